@@ -1,0 +1,14 @@
+"""Wave models: each a parameter struct plus a shared ``sample`` @wp.func (see base.py)."""
+
+from .base import (
+    MODEL_REGISTRY as MODEL_REGISTRY,
+    LayeredWaves as LayeredWaves,
+    WaveEvaluation as WaveEvaluation,
+    WaveModel as WaveModel,
+    WaveSample as WaveSample,
+    model_class as model_class,
+    register_model as register_model,
+    wave_jacobian as wave_jacobian,
+    wave_normal as wave_normal,
+)
+from .flat import FlatWater as FlatWater

@@ -1,0 +1,336 @@
+"""The wave-model contract, and the kernels every model shares.
+
+A wave model is a parameter ``@wp.struct`` (``Model.Params``) plus one ``@wp.func``
+``Model.sample(params, xz, t) -> WaveSample``. ``WaveSample`` holds, at the rest point
+x0 = (x, z) of the still surface and time t:
+
+* ``displacement`` d(x0, t) [m]: the surface point is P = (x, 0, z) + d;
+* ``ddx``, ``ddz``: the partial derivatives of d with respect to x and z (dimensionless),
+  so the surface tangents are T_x = (1, 0, 0) + ddx and T_z = (0, 0, 1) + ddz;
+* ``velocity`` dP/dt [m/s] at fixed x0 (for Gerstner waves the orbital particle velocity,
+  for height fields the vertical surface speed).
+
+From these, :func:`wave_normal` gives the exact unit normal N = normalize(T_z x T_x)
+(eq. 7-9 of the survey when d is vertical only) and :func:`wave_jacobian` the determinant
+of the horizontal map x0 -> x0 + (d_x, d_z); J <= 0 means the surface folds over itself.
+Because tangents add, models combine by summing samples (:class:`LayeredWaves`).
+
+Meshing (``warpwater.surface``), rendering and buoyancy all launch kernels built by the
+factories below around ``Model.sample``, so every consumer evaluates the same function.
+"""
+
+import functools
+from typing import ClassVar
+
+import numpy as np
+import warp as wp
+
+from ..core import WarpwaterError, check_finite, check_int, check_positive, resolve_device
+
+
+@wp.struct
+class WaveSample:
+    """Displacement, its horizontal derivatives and velocity at one rest point."""
+
+    displacement: wp.vec3
+    ddx: wp.vec3
+    ddz: wp.vec3
+    velocity: wp.vec3
+
+
+@wp.func
+def wave_sample_zero() -> WaveSample:
+    s = WaveSample()
+    s.displacement = wp.vec3(0.0)
+    s.ddx = wp.vec3(0.0)
+    s.ddz = wp.vec3(0.0)
+    s.velocity = wp.vec3(0.0)
+    return s
+
+
+@wp.func
+def wave_sample_add(a: WaveSample, b: WaveSample) -> WaveSample:
+    """Superpose two wave fields: displacements, derivatives and velocities add."""
+    s = WaveSample()
+    s.displacement = a.displacement + b.displacement
+    s.ddx = a.ddx + b.ddx
+    s.ddz = a.ddz + b.ddz
+    s.velocity = a.velocity + b.velocity
+    return s
+
+
+@wp.func
+def wave_normal(s: WaveSample) -> wp.vec3:
+    """Unit normal N = normalize(T_z x T_x), T_x = (1,0,0) + dd/dx, T_z = (0,0,1) + dd/dz.
+
+    At a cusp (J = 0 and vanishing slope) the cross product is zero; +Y is returned there
+    instead of NaN.
+    """
+    tx = wp.vec3(1.0, 0.0, 0.0) + s.ddx
+    tz = wp.vec3(0.0, 0.0, 1.0) + s.ddz
+    n = wp.cross(tz, tx)
+    length = wp.length(n)
+    if length < 1.0e-12:
+        return wp.vec3(0.0, 1.0, 0.0)
+    return n / length
+
+
+@wp.func
+def wave_jacobian(s: WaveSample) -> float:
+    """det of d(x + d_x, z + d_z)/d(x, z) = (1 + dd_x/dx)(1 + dd_z/dz) - (dd_x/dz)(dd_z/dx)."""
+    return (1.0 + s.ddx[0]) * (1.0 + s.ddz[2]) - s.ddz[0] * s.ddx[2]
+
+
+# --------------------------------------------------------------------------------------------
+# kernel factories: one compiled kernel per (model Params, sample) pair
+
+
+@functools.cache
+def eval_points_kernel(params_type, sample_func):
+    """Kernel writing displacement, normal, velocity and Jacobian at arbitrary rest points."""
+
+    def eval_points(
+        params: params_type,
+        rest_xz: wp.array(dtype=wp.vec2),
+        t: float,
+        out_displacement: wp.array(dtype=wp.vec3),
+        out_normal: wp.array(dtype=wp.vec3),
+        out_velocity: wp.array(dtype=wp.vec3),
+        out_jacobian: wp.array(dtype=float),
+    ):
+        i = wp.tid()
+        s = sample_func(params, rest_xz[i], t)
+        out_displacement[i] = s.displacement
+        out_normal[i] = wave_normal(s)
+        out_velocity[i] = s.velocity
+        out_jacobian[i] = wave_jacobian(s)
+
+    return wp.kernel(eval_points, module="unique")
+
+
+@functools.cache
+def min_jacobian_kernel(params_type, sample_func):
+    """Kernel folding the minimum Jacobian over a regular grid into ``out[0]`` (atomic min)."""
+
+    def min_jacobian(
+        params: params_type,
+        origin: wp.vec2,
+        spacing: wp.vec2,
+        nx: int,
+        t: float,
+        out: wp.array(dtype=float),
+    ):
+        i = wp.tid()
+        xz = origin + wp.vec2(float(i % nx) * spacing[0], float(i // nx) * spacing[1])
+        wp.atomic_min(out, 0, wave_jacobian(sample_func(params, xz, t)))
+
+    return wp.kernel(min_jacobian, module="unique")
+
+
+class WaveEvaluation:
+    """Device arrays of one :meth:`WaveModel.evaluate` call (length = number of points)."""
+
+    def __init__(self, count: int, device):
+        self.displacement = wp.empty(count, dtype=wp.vec3, device=device)
+        """Displacement d [m], shape (N,), vec3."""
+        self.normal = wp.empty(count, dtype=wp.vec3, device=device)
+        """Unit surface normal, shape (N,), vec3."""
+        self.velocity = wp.empty(count, dtype=wp.vec3, device=device)
+        """Surface point velocity dP/dt [m/s], shape (N,), vec3."""
+        self.jacobian = wp.empty(count, dtype=float, device=device)
+        """Determinant of the horizontal map, shape (N,), float (1 for height fields)."""
+
+    def numpy(self) -> dict[str, np.ndarray]:
+        return {k: getattr(self, k).numpy() for k in ("displacement", "normal", "velocity", "jacobian")}
+
+
+# --------------------------------------------------------------------------------------------
+# model base class and registry
+
+MODEL_REGISTRY: "dict[str, type[WaveModel]]" = {}
+
+
+def register_model(name: str):
+    """Class decorator: make ``name`` a value of the USD token ``warpwater:model``."""
+
+    def wrap(cls):
+        cls.model_name = name
+        MODEL_REGISTRY[name] = cls
+        return cls
+
+    return wrap
+
+
+def model_class(name: str) -> "type[WaveModel]":
+    """The model class registered under ``name``, or a clear error listing the known names."""
+    try:
+        return MODEL_REGISTRY[name]
+    except KeyError:
+        raise WarpwaterError(
+            f"unknown wave model {name!r}; known models: {', '.join(sorted(MODEL_REGISTRY))}"
+        ) from None
+
+
+class WaveModel:
+    """Base class: host-side parameters, their device struct, and evaluation helpers.
+
+    Subclasses set ``Params`` (a ``@wp.struct``) and ``sample`` (a ``@wp.func``), implement
+    :meth:`_make_params` (fill the struct on a device) and the USD attribute round trip
+    (:meth:`to_attributes` / :meth:`from_attributes`).
+    """
+
+    model_name: ClassVar[str] = ""
+    Params: ClassVar[type]
+    sample: ClassVar[wp.Function]
+
+    def __init__(self):
+        self._params_cache: dict[str, object] = {}
+
+    # -- device parameters -------------------------------------------------------------------
+    def params(self, device=None):
+        """The ``Params`` struct with its arrays on ``device`` (built once per device)."""
+        device = resolve_device(device)
+        key = str(device)
+        if key not in self._params_cache:
+            self._params_cache[key] = self._make_params(device)
+        return self._params_cache[key]
+
+    def _make_params(self, device):
+        raise NotImplementedError
+
+    # -- attributes (USD schema) -------------------------------------------------------------
+    def to_attributes(self) -> dict[str, object]:
+        """Parameters as ``warpwater:`` attribute values (name without the namespace)."""
+        raise NotImplementedError
+
+    @classmethod
+    def from_attributes(cls, attrs: dict[str, object]) -> "WaveModel":
+        raise NotImplementedError
+
+    # -- evaluation ----------------------------------------------------------------------------
+    def evaluate(self, rest_xz, t: float = 0.0, device=None, out: "WaveEvaluation | None" = None) -> WaveEvaluation:
+        """Evaluate the model at rest points ``rest_xz`` [m] ((N, 2) array or wp.array(vec2)).
+
+        Returns device arrays (:class:`WaveEvaluation`); nothing is read back to the host.
+        """
+        device = resolve_device(device)
+        if not isinstance(rest_xz, wp.array):
+            arr = check_finite("rest_xz", rest_xz)
+            if arr.ndim != 2 or arr.shape[1] != 2:
+                raise WarpwaterError(f"rest_xz must have shape (N, 2), got {arr.shape}")
+            rest_xz = wp.array(arr.astype(np.float32), dtype=wp.vec2, device=device)
+        n = rest_xz.shape[0]
+        out = out or WaveEvaluation(n, device)
+        kernel = eval_points_kernel(self.Params, self.sample)
+        wp.launch(kernel, dim=n, device=device,
+                  inputs=[self.params(device), rest_xz, float(t)],
+                  outputs=[out.displacement, out.normal, out.velocity, out.jacobian])
+        return out
+
+    def min_jacobian(self, size=(100.0, 100.0), resolution=(256, 256), t: float = 0.0,
+                     center=(0.0, 0.0), device=None) -> float:
+        """Minimum of the horizontal-map Jacobian J over a regular grid (1 = no compression,
+        <= 0 = folded). ``size`` [m] and ``resolution`` (points per side) define the grid."""
+        device = resolve_device(device)
+        size = check_positive("size", size)
+        nx = check_int("resolution[0]", resolution[0], 2)
+        nz = check_int("resolution[1]", resolution[1], 2)
+        center = check_finite("center", center)
+        spacing = wp.vec2(float(size[0]) / (nx - 1), float(size[1]) / (nz - 1))
+        origin = wp.vec2(float(center[0] - size[0] / 2), float(center[1] - size[1] / 2))
+        out = wp.full(1, 1.0e30, dtype=float, device=device)
+        kernel = min_jacobian_kernel(self.Params, self.sample)
+        wp.launch(kernel, dim=nx * nz, device=device,
+                  inputs=[self.params(device), origin, spacing, nx, float(t), out])
+        return float(out.numpy()[0])
+
+    def __repr__(self):
+        return f"{type(self).__name__}({self.to_attributes()!r})"
+
+
+# --------------------------------------------------------------------------------------------
+# superposition of models
+
+
+@functools.cache
+def _layered_types(layer_types: tuple[type, ...]):
+    """Build (Params struct, sample func) summing the samples of ``layer_types`` in order."""
+    if len(layer_types) == 1:
+        return layer_types[0].Params, layer_types[0].sample
+    head_params, head_sample = layer_types[0].Params, layer_types[0].sample
+    tail_params, tail_sample = _layered_types(layer_types[1:])
+
+    key = "_".join(t.__name__ for t in layer_types)
+    Layered = type(f"Layered_{key}", (), {"__annotations__": {"head": head_params, "tail": tail_params}})
+    Layered.__module__ = __name__
+    Layered = wp.struct(Layered)
+
+    def layered_sample(p: Layered, xz: wp.vec2, t: float) -> WaveSample:
+        return wave_sample_add(head_sample(p.head, xz, t), tail_sample(p.tail, xz, t))
+
+    layered_sample.__name__ = f"layered_sample_{key}"
+    layered_sample.__qualname__ = layered_sample.__name__
+    return Layered, wp.func(layered_sample)
+
+
+class LayeredWaves(WaveModel):
+    """Superposition of wave models: d = sum d_i, tangents add, so the normal stays exact.
+
+    Typical use: swell from :class:`GerstnerWaves` plus fBm detail from :class:`SineWaves`.
+    In USD: ``warpwater:model = "layered"``, ``warpwater:layers = [names...]`` and each layer's
+    attributes under ``warpwater:<layer name>:``.
+    """
+
+    model_name = "layered"
+
+    def __init__(self, layers):
+        super().__init__()
+        layers = list(layers)
+        if not layers:
+            raise WarpwaterError("layers must hold at least one wave model, got an empty list")
+        names = [layer.model_name for layer in layers]
+        for layer in layers:
+            if not isinstance(layer, WaveModel) or isinstance(layer, LayeredWaves):
+                raise WarpwaterError(f"layers must be non-layered wave models, got {layer!r}")
+        if len(set(names)) != len(names):
+            raise WarpwaterError(f"layers must have distinct model names, got {names}")
+        self.layers = layers
+        self.Params, self.sample = _layered_types(tuple(type(layer) for layer in layers))
+
+    def _make_params(self, device):
+        def build(layers):
+            if len(layers) == 1:
+                return layers[0].params(device)
+            Params, _ = _layered_types(tuple(type(layer) for layer in layers))
+            p = Params()
+            p.head = layers[0].params(device)
+            p.tail = build(layers[1:])
+            return p
+
+        return build(self.layers)
+
+    def to_attributes(self):
+        attrs: dict[str, object] = {"layers": [layer.model_name for layer in self.layers]}
+        for layer in self.layers:
+            for k, v in layer.to_attributes().items():
+                attrs[f"{layer.model_name}:{k}"] = v
+        return attrs
+
+    @classmethod
+    def from_attributes(cls, attrs):
+        attrs = dict(attrs)
+        if "layers" not in attrs:
+            raise WarpwaterError("a 'layered' water model needs the attribute warpwater:layers (model names)")
+        names = list(attrs.pop("layers"))
+        layers = []
+        for name in names:
+            prefix = f"{name}:"
+            sub = {k[len(prefix):]: v for k, v in attrs.items() if k.startswith(prefix)}
+            layers.append(model_class(name).from_attributes(sub))
+        unused = [k for k in attrs if k.split(":", 1)[0] not in names]
+        if unused:
+            raise WarpwaterError(f"layered water model: attributes {unused} belong to no layer in {names}")
+        return cls(layers)
+
+
+register_model("layered")(LayeredWaves)
