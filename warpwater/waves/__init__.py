@@ -12,3 +12,12 @@ from .base import (
     wave_normal as wave_normal,
 )
 from .flat import FlatWater as FlatWater
+from .gerstner import GerstnerWaves as GerstnerWaves, gerstner_normal_gpugems as gerstner_normal_gpugems
+from .sines import SineWaves as SineWaves
+from .waveset import (
+    WaveSet as WaveSet,
+    deep_water_speed as deep_water_speed,
+    fbm_waves as fbm_waves,
+    pierson_moskowitz as pierson_moskowitz,
+    wind_waves as wind_waves,
+)

@@ -171,6 +171,14 @@ def model_class(name: str) -> "type[WaveModel]":
         ) from None
 
 
+def reject_unknown(model: str, leftover: dict, allowed) -> None:
+    """Raise for attributes a model did not read (typos), listing the accepted names."""
+    if leftover:
+        raise WarpwaterError(
+            f"{model} water model: unknown attributes {sorted('warpwater:' + k for k in leftover)}; "
+            f"allowed: {', '.join(allowed)}")
+
+
 class WaveModel:
     """Base class: host-side parameters, their device struct, and evaluation helpers.
 
@@ -197,6 +205,11 @@ class WaveModel:
 
     def _make_params(self, device):
         raise NotImplementedError
+
+    def update(self, t: float, device=None) -> None:
+        """Bring time-dependent device state to time ``t`` before sampling (a no-op for analytic
+        models; a spectral ocean runs its inverse FFTs here). Surfaces, renderers and bodies call
+        it once per frame."""
 
     # -- attributes (USD schema) -------------------------------------------------------------
     def to_attributes(self) -> dict[str, object]:
@@ -296,6 +309,10 @@ class LayeredWaves(WaveModel):
             raise WarpwaterError(f"layers must have distinct model names, got {names}")
         self.layers = layers
         self.Params, self.sample = _layered_types(tuple(type(layer) for layer in layers))
+
+    def update(self, t, device=None):
+        for layer in self.layers:
+            layer.update(t, device)
 
     def _make_params(self, device):
         def build(layers):

@@ -4,7 +4,7 @@
 import warp as wp
 
 from ..core import WarpwaterError, check_finite
-from .base import WaveModel, WaveSample, register_model, wave_sample_zero
+from .base import WaveModel, WaveSample, register_model, reject_unknown, wave_sample_zero
 
 
 @wp.struct
@@ -50,6 +50,5 @@ class FlatWater(WaveModel):
     def from_attributes(cls, attrs):
         attrs = dict(attrs)
         model = cls(level=attrs.pop("level", 0.0), current=attrs.pop("current", (0.0, 0.0)))
-        if attrs:
-            raise WarpwaterError(f"flat water model: unknown attributes {sorted(attrs)}; allowed: level, current")
+        reject_unknown("flat", attrs, ("level", "current"))
         return model

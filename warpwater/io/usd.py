@@ -1,0 +1,373 @@
+"""USD scene I/O: shared specs, the ``warpwater:`` attribute type mapping, and stage validation.
+
+Stage conventions (see docs/usd-schema.md): ``upAxis = "Y"``, ``metersPerUnit = 1``,
+``defaultPrim = /World`` (an Xform); the water surface is a ``UsdGeom.Mesh`` whose ``points``,
+``normals`` and ``extent`` are time-sampled per frame; the wave model's parameters are custom
+attributes ``warpwater:model`` (token) and ``warpwater:<name>``.
+
+The writer is :class:`warpwater.io.usd_write.StageWriter`, the reader
+:func:`warpwater.io.usd_read.read_scene`; both are re-exported here and from ``warpwater.io``.
+``pxr`` (usd-core) is imported inside functions only.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core import WarpwaterError, check_finite, check_positive, check_range
+
+NAMESPACE = "warpwater"
+"""Prefix of every custom attribute warpwater authors (``warpwater:model``, ``warpwater:<param>``)."""
+
+MODEL_ATTRIBUTE = f"{NAMESPACE}:model"
+"""Token attribute marking a water prim; its value is a registered model name or ``"static"``."""
+
+STATIC_MODEL = "static"
+"""``warpwater:model`` value of a water mesh used as authored (no wave model)."""
+
+USD_EXTENSIONS = (".usda", ".usdc", ".usd")
+"""File extensions :class:`StageWriter` writes (``.usdz`` packages are not written)."""
+
+_INT32 = (-(2**31), 2**31 - 1)
+
+
+# --------------------------------------------------------------------------------------------
+# scene specs
+
+
+@dataclass
+class CameraSpec:
+    """A perspective camera (``UsdGeom.Camera``) looking from ``position`` at ``target``.
+
+    The USD camera looks down its local -Z with +Y up; the writer authors one matrix xformOp
+    with rows (right, up', -forward, position), forward = normalize(target - position),
+    right = normalize(forward x up), up' = right x forward. ``focal_length`` and the apertures
+    are written unchanged as USD ``focalLength``/``horizontalAperture``/``verticalAperture``;
+    only their ratio matters for a pinhole image (horizontal FOV = 2 atan(h_ap / (2 f))).
+    """
+
+    position: tuple[float, float, float] = (0.0, 10.0, -60.0)
+    """Eye point [m]."""
+    target: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Point looked at [m]. Read back as position + 10 * forward."""
+    up: tuple[float, float, float] = (0.0, 1.0, 0.0)
+    """Approximate up direction (re-orthogonalised against the view direction)."""
+    focal_length: float = 35.0
+    """Focal length [mm]."""
+    horizontal_aperture: float = 36.0
+    """Film width [mm]."""
+    vertical_aperture: float = 20.25
+    """Film height [mm] (36 x 20.25 is 16:9)."""
+    clipping_range: tuple[float, float] = (0.1, 10000.0)
+    """Near and far clipping distances [m], 0 < near < far."""
+
+
+@dataclass
+class SunSpec:
+    """A sun (``UsdLux.DistantLight``): parallel light travelling along ``direction``."""
+
+    direction: tuple[float, float, float] = (-0.3, -0.5, 0.8)
+    """Direction the light travels (from the sun toward the scene); normalised on use.
+    The light's local -Z axis is aligned with it."""
+    intensity: float = 3.0
+    """``inputs:intensity`` (USD light units, >= 0)."""
+    angle: float = 0.53
+    """Angular diameter of the sun disc [deg], in [0, 180]."""
+    color: tuple[float, float, float] = (1.0, 0.96, 0.9)
+    """Linear RGB tint, each >= 0."""
+
+
+@dataclass
+class WaterMaterial:
+    """The water's ``UsdPreviewSurface`` inputs."""
+
+    color: tuple[float, float, float] = (0.02, 0.12, 0.16)
+    """``diffuseColor``, linear RGB in [0, 1] (the deep-water body colour)."""
+    ior: float = 1.333
+    """Index of refraction, >= 1 (water: 1.333)."""
+    opacity: float = 0.35
+    """``opacity`` in [0, 1] (0 = fully transparent)."""
+    roughness: float = 0.04
+    """``roughness`` in [0, 1]."""
+    metallic: float = 0.0
+    """``metallic`` in [0, 1]."""
+
+
+def check_vec3(name: str, value) -> np.ndarray:
+    """Finite 3-vector as float64, else WarpwaterError."""
+    arr = check_finite(name, value)
+    if arr.shape != (3,):
+        raise WarpwaterError(f"{name} must be 3 numbers (x, y, z), got {value!r}")
+    return arr
+
+
+def check_unit_vec3(name: str, value) -> np.ndarray:
+    """Normalised non-zero finite 3-vector."""
+    arr = check_vec3(name, value)
+    norm = float(np.linalg.norm(arr))
+    if norm < 1e-12:
+        raise WarpwaterError(f"{name} must be a non-zero vector, got {value!r}")
+    return arr / norm
+
+
+def check_color(name: str, value, hi: float | None = None) -> np.ndarray:
+    """RGB triple with every channel in [0, hi]."""
+    arr = check_vec3(name, value)
+    check_range(name, arr, 0.0, hi)
+    return arr
+
+
+def check_camera(spec: CameraSpec) -> None:
+    """Validate every field of a :class:`CameraSpec` (raises WarpwaterError)."""
+    pos = check_vec3("camera.position", spec.position)
+    tgt = check_vec3("camera.target", spec.target)
+    up = check_unit_vec3("camera.up", spec.up)
+    fwd = tgt - pos
+    if np.linalg.norm(fwd) < 1e-9:
+        raise WarpwaterError(f"camera.target must differ from camera.position, both are {tuple(pos)}")
+    fwd /= np.linalg.norm(fwd)
+    if np.linalg.norm(np.cross(fwd, up)) < 1e-6:
+        raise WarpwaterError(
+            f"camera.up {tuple(spec.up)} must not be parallel to the view direction {tuple(fwd)}")
+    check_positive("camera.focal_length", spec.focal_length)
+    check_positive("camera.horizontal_aperture", spec.horizontal_aperture)
+    check_positive("camera.vertical_aperture", spec.vertical_aperture)
+    clip = check_finite("camera.clipping_range", spec.clipping_range)
+    if clip.shape != (2,) or not (0.0 < clip[0] < clip[1]):
+        raise WarpwaterError(f"camera.clipping_range must be (near, far) with 0 < near < far, got {spec.clipping_range!r}")
+
+
+def check_sun(spec: SunSpec) -> None:
+    """Validate every field of a :class:`SunSpec` (raises WarpwaterError)."""
+    check_unit_vec3("sun.direction", spec.direction)
+    check_positive("sun.intensity", spec.intensity, allow_zero=True)
+    check_range("sun.angle", spec.angle, 0.0, 180.0)
+    check_color("sun.color", spec.color)
+
+
+def check_material(material: WaterMaterial) -> None:
+    """Validate every field of a :class:`WaterMaterial` (raises WarpwaterError)."""
+    check_color("material.color", material.color, 1.0)
+    check_range("material.ior", material.ior, 1.0)
+    check_range("material.opacity", material.opacity, 0.0, 1.0)
+    check_range("material.roughness", material.roughness, 0.0, 1.0)
+    check_range("material.metallic", material.metallic, 0.0, 1.0)
+
+
+# --------------------------------------------------------------------------------------------
+# warpwater:* attribute type mapping (Python <-> USD)
+
+SUPPORTED_PYTHON_TYPES = (
+    "bool -> bool; int -> int (int64 if outside 32 bits); float -> double; str -> token; "
+    "list/tuple of str -> token[]; list/tuple of 2 or 3 numbers -> double2/double3; "
+    "list/tuple of other lengths -> double[]; 1-D float ndarray -> double[]; 1-D int ndarray -> int[]; "
+    "(N, 2) ndarray -> double2[]; (N, 3) ndarray -> double3[]"
+)
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+
+
+def usd_attribute_value(name: str, value):
+    """Map one model attribute to ``(Sdf value type name, USD value)``; see SUPPORTED_PYTHON_TYPES.
+
+    Raises WarpwaterError for unsupported types, non-finite numbers and ambiguous empty lists.
+    """
+    from pxr import Sdf, Vt
+
+    T = Sdf.ValueTypeNames
+    where = f"model attribute {name!r}"
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value.item()
+    if isinstance(value, (bool, np.bool_)):
+        return T.Bool, bool(value)
+    if isinstance(value, (int, np.integer)):
+        v = int(value)
+        return (T.Int if _INT32[0] <= v <= _INT32[1] else T.Int64), v
+    if isinstance(value, (float, np.floating)):
+        return T.Double, float(check_finite(where, value))
+    if isinstance(value, str):
+        return T.Token, value
+    if isinstance(value, (list, tuple)):
+        if not value:
+            raise WarpwaterError(f"{where} is an empty {type(value).__name__}, whose USD type is ambiguous; "
+                                 "pass np.zeros(0) for an empty number array or a list of str for tokens")
+        if all(isinstance(v, str) for v in value):
+            return T.TokenArray, Vt.TokenArray(list(value))
+        if all(_is_number(v) for v in value):
+            arr = check_finite(where, value)
+            if len(arr) == 2:
+                return T.Double2, tuple(float(v) for v in arr)
+            if len(arr) == 3:
+                return T.Double3, tuple(float(v) for v in arr)
+            return T.DoubleArray, Vt.DoubleArray.FromNumpy(arr)
+        raise WarpwaterError(f"{where} must be a list of str or a list of numbers, got {value!r}")
+    if isinstance(value, np.ndarray):
+        kind = value.dtype.kind
+        if kind in "US" and value.ndim == 1:
+            return T.TokenArray, Vt.TokenArray([str(v) for v in value])
+        if kind in "iu" and value.ndim == 1:
+            if value.size and (value.min() < _INT32[0] or value.max() > _INT32[1]):
+                raise WarpwaterError(f"{where}: integer array values must fit in 32 bits, got range "
+                                     f"[{value.min()}, {value.max()}]")
+            return T.IntArray, Vt.IntArray.FromNumpy(value.astype(np.int32))
+        if kind in "iuf":
+            arr = check_finite(where, value)
+            if arr.ndim == 1:
+                return T.DoubleArray, Vt.DoubleArray.FromNumpy(arr)
+            if arr.ndim == 2 and arr.shape[1] == 2:
+                return T.Double2Array, Vt.Vec2dArray.FromNumpy(np.ascontiguousarray(arr))
+            if arr.ndim == 2 and arr.shape[1] == 3:
+                return T.Double3Array, Vt.Vec3dArray.FromNumpy(np.ascontiguousarray(arr))
+            raise WarpwaterError(f"{where}: arrays must have shape (N,), (N, 2) or (N, 3), got {arr.shape}")
+        raise WarpwaterError(f"{where}: unsupported array dtype {value.dtype}; supported: {SUPPORTED_PYTHON_TYPES}")
+    raise WarpwaterError(f"{where}: unsupported type {type(value).__name__} ({value!r}); "
+                         f"supported: {SUPPORTED_PYTHON_TYPES}")
+
+
+def _tuple(v):
+    return tuple(float(x) for x in v)
+
+
+# USD type name -> converter to the Python value a model's from_attributes receives. Float
+# variants are accepted for hand-authored files; role types (color3f, point3f, ...) are not.
+_FROM_USD = {
+    "bool": bool,
+    "int": int,
+    "int64": int,
+    "uint": int,
+    "double": float,
+    "float": float,
+    "token": str,
+    "string": str,
+    "token[]": lambda v: [str(x) for x in v],
+    "string[]": lambda v: [str(x) for x in v],
+    "double[]": lambda v: np.array(v, dtype=np.float64),
+    "float[]": lambda v: np.array(v, dtype=np.float64),
+    "int[]": lambda v: np.array(v, dtype=np.int64),
+    "double2": _tuple,
+    "float2": _tuple,
+    "double3": _tuple,
+    "float3": _tuple,
+    "double2[]": lambda v: np.array(v, dtype=np.float64).reshape(-1, 2),
+    "float2[]": lambda v: np.array(v, dtype=np.float64).reshape(-1, 2),
+    "double3[]": lambda v: np.array(v, dtype=np.float64).reshape(-1, 3),
+    "float3[]": lambda v: np.array(v, dtype=np.float64).reshape(-1, 3),
+}
+
+SUPPORTED_USD_TYPES = tuple(_FROM_USD)
+"""USD value types :func:`python_attribute_value` converts back."""
+
+
+def python_attribute_value(attr):
+    """The Python value of one authored ``warpwater:*`` ``Usd.Attribute`` (mapping of _FROM_USD).
+
+    The value is read at the default time, else at the earliest time sample.
+    """
+    from pxr import Usd
+
+    type_name = str(attr.GetTypeName())
+    where = f"USD attribute {attr.GetPath()}"
+    conv = _FROM_USD.get(type_name)
+    if conv is None:
+        raise WarpwaterError(f"{where} has unsupported type {type_name!r}; supported types: {', '.join(_FROM_USD)}")
+    value = attr.Get(Usd.TimeCode.Default())
+    if value is None:
+        value = attr.Get(Usd.TimeCode.EarliestTime())
+    if value is None:
+        raise WarpwaterError(f"{where} has no value (neither a default nor a time sample)")
+    return conv(value)
+
+
+# --------------------------------------------------------------------------------------------
+# validation
+
+
+@functools.cache
+def _validation_context():
+    """A ValidationContext of every registered validator that applies to a plain layer stage.
+
+    Excluded: the ``UsdzValidators`` (usdUtilsValidators: UsdzPackageValidator, RootPackageValidator,
+    PackageEncapsulationValidator, FileExtensionValidator). They check zip alignment, compression
+    and self-containment of .usdz packages, which a .usda/.usdc stage is not.
+    Kept: UsdCoreValidators (composition errors, defaultPrim, schema attribute types), UsdGeom
+    (upAxis/metersPerUnit metadata, no nested gprims, subsets), UsdShade (Sdr compliance of
+    shader inputs, binding API applied, encapsulation), UsdLux, UsdSkel, UsdPhysics (they only
+    fire on prims with their schemas) and usdUtilsValidators:MissingReferenceValidator
+    (unresolvable asset paths).
+    """
+    from pxr import UsdValidation
+
+    registry = UsdValidation.ValidationRegistry()
+    validators = []
+    for meta in registry.GetAllValidatorMetadata():
+        if meta.isSuite or "UsdzValidators" in meta.GetKeywords():
+            continue
+        validator = registry.GetOrLoadValidatorByName(meta.name)
+        if validator is not None:
+            validators.append(validator)
+    return UsdValidation.ValidationContext(validators)
+
+
+def open_stage(path, name: str = "path"):
+    """Open a USD file, raising WarpwaterError (not Tf.ErrorException) if it is missing or unreadable."""
+    from pxr import Tf, Usd
+
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        what = "is a folder, not a USD file" if os.path.isdir(path) else "does not exist"
+        raise WarpwaterError(f"{name} {path!r} {what}")
+    try:
+        stage = Usd.Stage.Open(path)
+    except Tf.ErrorException as exc:
+        msg = " ".join(str(exc).split())
+        raise WarpwaterError(f"{name} {path!r} could not be read as a USD stage: {msg}") from None
+    if stage is None:
+        raise WarpwaterError(f"{name} {path!r} could not be read as a USD stage")
+    return stage
+
+
+def validate_stage(stage_or_path, include_warnings: bool = False):
+    """Run the applicable ``pxr.UsdValidation`` validators over a stage (all time codes).
+
+    Args:
+        stage_or_path: a ``Usd.Stage`` or the path of a USD file.
+        include_warnings: also return the validators' warnings.
+
+    Returns:
+        ``errors``: a list of messages such as
+        ``"Error: (usdGeomValidators:StageMetadataChecker.MissingUpAxisMetadata) ..."``; an empty
+        list means valid. With ``include_warnings``, the tuple ``(errors, warnings)``.
+    """
+    from pxr import Usd, UsdValidation
+
+    stage = stage_or_path if isinstance(stage_or_path, Usd.Stage) else open_stage(stage_or_path, "stage_or_path")
+    results = _validation_context().Validate(stage)
+    errors, warnings = [], []
+    for res in results:
+        kind = res.GetType()
+        if kind == UsdValidation.ValidationErrorType.Error:
+            errors.append(res.GetErrorAsString())
+        elif kind == UsdValidation.ValidationErrorType.Warn:
+            warnings.append(res.GetErrorAsString())
+    return (errors, warnings) if include_warnings else errors
+
+
+# --------------------------------------------------------------------------------------------
+# re-exports (the writer and reader modules import the helpers above)
+
+from .usd_read import (  # noqa: E402
+    MeshData as MeshData,
+    SceneData as SceneData,
+    WaterFrames as WaterFrames,
+    WaterPrimData as WaterPrimData,
+    build_water_model as build_water_model,
+    read_scene as read_scene,
+    read_water_frames as read_water_frames,
+)
+from .usd_write import StageWriter as StageWriter  # noqa: E402

@@ -1,0 +1,144 @@
+"""WaterSurface: the rest mesh displaced by a wave model on the device, with a refitted wp.Mesh.
+
+Each vertex with rest point r (in the prim's local frame, ``local_to_world`` M) becomes
+p = M^-1 (M r + d(x0, t)), x0 = ((M r)_x, (M r)_z): the wave model is evaluated at world (x, z).
+Normals transform with M^T (the inverse transpose of M^-1).
+"""
+
+import functools
+
+import numpy as np
+import warp as wp
+
+from ..core import WarpwaterError, check_finite, check_int, check_positive, resolve_device
+from ..waves.base import WaveModel, wave_normal
+from .grid import build_grid_indices, build_grid_points
+
+
+@functools.cache
+def displace_surface_kernel(params_type, sample_func):
+    """Kernel: rest vertices -> displaced points, unit normals and velocities (local frame)."""
+
+    def displace_surface(
+        params: params_type,
+        rest: wp.array(dtype=wp.vec3),
+        local_to_world: wp.mat44,
+        world_to_local: wp.mat44,
+        t: float,
+        points: wp.array(dtype=wp.vec3),
+        normals: wp.array(dtype=wp.vec3),
+        velocities: wp.array(dtype=wp.vec3),
+    ):
+        i = wp.tid()
+        rw = wp.transform_point(local_to_world, rest[i])
+        s = sample_func(params, wp.vec2(rw[0], rw[2]), t)
+        points[i] = wp.transform_point(world_to_local, rw + s.displacement)
+        normals[i] = wp.normalize(wp.transform_vector(wp.transpose(local_to_world), wave_normal(s)))
+        velocities[i] = wp.transform_vector(world_to_local, s.velocity)
+
+    return wp.kernel(displace_surface, module="unique")
+
+
+class WaterSurface:
+    """A water mesh whose vertices follow a wave model; ``update(t)`` displaces and refits.
+
+    Either a regular grid (``size`` [m] x ``resolution`` vertices per side, centred at ``center``
+    on y = 0), or an authored mesh (``rest_points`` (V, 3) and ``faces`` (F, 3), in the frame
+    given by ``local_to_world`` (4x4, row-vector convention as USD/Gf, i.e. p_world = p M)).
+    With ``model=None`` the surface is static: the authored mesh as it is (``normals`` optional).
+
+    Attributes (device arrays, length V unless noted): ``points`` [m], ``normals``, ``velocities``
+    [m/s], ``uvs``, ``indices`` (3F int32), ``mesh`` (``wp.Mesh`` over ``points``, refitted on update).
+    """
+
+    def __init__(self, model: WaveModel | None, size=(100.0, 100.0), resolution=(129, 129), center=(0.0, 0.0),
+                 rest_points=None, faces=None, normals=None, uvs=None, local_to_world=None, device=None):
+        self.device = resolve_device(device)
+        self.model = model
+        if model is not None and not isinstance(model, WaveModel):
+            raise WarpwaterError(f"model must be a WaveModel or None (static), got {type(model).__name__}")
+        d = self.device
+        if rest_points is None:
+            if model is None:
+                raise WarpwaterError("a static water surface (model=None) needs rest_points and faces")
+            size = check_positive("size", size)
+            nx = check_int("resolution[0]", resolution[0], 2, 1 << 14)
+            nz = check_int("resolution[1]", resolution[1], 2, 1 << 14)
+            center = check_finite("center", center)
+            if size.shape != (2,) or center.shape != (2,):
+                raise WarpwaterError(f"size and center must be (x, z) pairs, got {size} and {center}")
+            self.resolution = (nx, nz)
+            self.size = (float(size[0]), float(size[1]))
+            n = nx * nz
+            self.rest = wp.empty(n, dtype=wp.vec3, device=d)
+            self.uvs = wp.empty(n, dtype=wp.vec2, device=d)
+            origin = wp.vec2(float(center[0] - size[0] / 2), float(center[1] - size[1] / 2))
+            spacing = wp.vec2(float(size[0]) / (nx - 1), float(size[1]) / (nz - 1))
+            wp.launch(build_grid_points, n, inputs=[origin, spacing, nx, nz], outputs=[self.rest, self.uvs], device=d)
+            self.indices = wp.empty(6 * (nx - 1) * (nz - 1), dtype=wp.int32, device=d)
+            wp.launch(build_grid_indices, (nx - 1) * (nz - 1), inputs=[nx], outputs=[self.indices], device=d)
+        else:
+            rest_np = check_finite("rest_points", rest_points)
+            if rest_np.ndim != 2 or rest_np.shape[1] != 3 or rest_np.shape[0] < 3:
+                raise WarpwaterError(f"rest_points must have shape (V >= 3, 3), got {rest_np.shape}")
+            if faces is None:
+                raise WarpwaterError("rest_points given without faces (F, 3) vertex indices")
+            faces = np.asarray(faces)
+            if faces.ndim != 2 or faces.shape[1] != 3 or faces.size == 0:
+                raise WarpwaterError(f"faces must have shape (F, 3), got {faces.shape}")
+            if faces.min() < 0 or faces.max() >= rest_np.shape[0]:
+                raise WarpwaterError(f"faces index vertices in [0, {rest_np.shape[0] - 1}], got range "
+                                     f"[{faces.min()}, {faces.max()}]")
+            self.resolution = None
+            self.size = None
+            self.rest = wp.array(rest_np.astype(np.float32), dtype=wp.vec3, device=d)
+            self.indices = wp.array(faces.astype(np.int32).ravel(), dtype=wp.int32, device=d)
+            if uvs is None:
+                lo, hi = rest_np[:, [0, 2]].min(0), rest_np[:, [0, 2]].max(0)
+                uvs = (rest_np[:, [0, 2]] - lo) / np.maximum(hi - lo, 1e-12)
+            self.uvs = wp.array(check_finite("uvs", uvs).astype(np.float32), dtype=wp.vec2, device=d)
+        n = self.rest.shape[0]
+        m = np.eye(4) if local_to_world is None else check_finite("local_to_world", local_to_world)
+        if m.shape != (4, 4) or abs(np.linalg.det(m[:3, :3])) < 1e-12:
+            raise WarpwaterError(f"local_to_world must be an invertible 4x4 matrix, got {m}")
+        # Gf matrices are row-vector (p M); Warp's transform_point is column-vector (M p)
+        self.local_to_world = wp.mat44(*m.T.astype(np.float32).ravel())
+        self.world_to_local = wp.mat44(*np.linalg.inv(m).T.astype(np.float32).ravel())
+        self.points = wp.clone(self.rest)
+        self.velocities = wp.zeros(n, dtype=wp.vec3, device=d)
+        if normals is not None:
+            nrm = check_finite("normals", normals)
+            if nrm.shape != (n, 3):
+                raise WarpwaterError(f"normals must have shape ({n}, 3), got {nrm.shape}")
+            self.normals = wp.array(nrm.astype(np.float32), dtype=wp.vec3, device=d)
+        else:
+            self.normals = wp.full(n, wp.vec3(0.0, 1.0, 0.0), dtype=wp.vec3, device=d)
+        self.mesh: wp.Mesh | None = None
+        self.time: float | None = None
+
+    @property
+    def vertex_count(self) -> int:
+        return self.rest.shape[0]
+
+    @property
+    def face_count(self) -> int:
+        return self.indices.shape[0] // 3
+
+    def update(self, t: float) -> "WaterSurface":
+        """Displace every vertex to time ``t`` [s] and refit the BVH (built on the first call)."""
+        t = float(check_finite("t", t))
+        if self.model is not None:
+            self.model.update(t, self.device)
+            kernel = displace_surface_kernel(self.model.Params, self.model.sample)
+            wp.launch(kernel, self.vertex_count, device=self.device,
+                      inputs=[self.model.params(self.device), self.rest, self.local_to_world, self.world_to_local, t],
+                      outputs=[self.points, self.normals, self.velocities])
+        if self.mesh is None:
+            self.mesh = wp.Mesh(points=self.points, indices=self.indices, velocities=self.velocities)
+        elif self.model is not None:
+            self.mesh.refit()
+        self.time = t
+        return self
+
+    def faces_numpy(self) -> np.ndarray:
+        return self.indices.numpy().reshape(-1, 3)
