@@ -1,8 +1,10 @@
+import logging
+
 import numpy as np
 import pytest
 import warp as wp
 
-wp.config.quiet = True
+wp.config.log_level = logging.WARNING  # no per-module load lines
 
 
 def _devices():

@@ -1,15 +1,40 @@
 """warpwater: real-time-style water in NVIDIA Warp.
 
 Data flow: ``waves`` (wave models as @wp.func) -> ``surface`` (displaced mesh) ->
-``render`` | ``bodies`` -> ``io`` (USD). Importing this package needs only warp and numpy.
+``render`` | ``bodies`` -> ``io`` (USD). Importing this package needs only warp and numpy;
+usd-core and trimesh are imported inside the I/O functions that use them.
 """
 
 __version__ = "0.1.0"
 
-from .core import GRAVITY as GRAVITY, WarpwaterError as WarpwaterError
+# -- core -------------------------------------------------------------------------------------
+from .core import GRAVITY as GRAVITY, WATER_DENSITY as WATER_DENSITY, WarpwaterError as WarpwaterError
+
+# -- waves ------------------------------------------------------------------------------------
 from .waves import (
     FlatWater as FlatWater,
+    GerstnerWaves as GerstnerWaves,
     LayeredWaves as LayeredWaves,
+    SineWaves as SineWaves,
     WaveModel as WaveModel,
+    WaveSet as WaveSet,
+    fbm_waves as fbm_waves,
     model_class as model_class,
+    wind_waves as wind_waves,
 )
+
+# -- surface ----------------------------------------------------------------------------------
+from .surface import WaterSurface as WaterSurface
+
+# -- scenes and simulation --------------------------------------------------------------------
+from . import scene as scene
+from .scene import Scene as Scene, WaterBody as WaterBody, default_scene as default_scene
+from .scene import load_scene as load_scene, simulate as simulate
+
+__all__ = [
+    "GRAVITY", "WATER_DENSITY", "WarpwaterError",
+    "FlatWater", "GerstnerWaves", "LayeredWaves", "SineWaves", "WaveModel", "WaveSet", "fbm_waves",
+    "model_class", "wind_waves",
+    "WaterSurface",
+    "Scene", "WaterBody", "default_scene", "load_scene", "simulate", "scene",
+]

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from tests.reference import waves_ref as ref
+from warpwater.bench import reference as ref
 from warpwater import WarpwaterError
 from warpwater.surface import WaterSurface
 from warpwater.waves import GerstnerWaves, SineWaves, WaveSet

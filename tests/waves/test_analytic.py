@@ -9,7 +9,7 @@ itself carries ~1e-6, so normals, Jacobians and velocities are compared at 2e-4 
 import numpy as np
 import pytest
 
-from tests.reference import waves_ref as ref
+from warpwater.bench import reference as ref
 from warpwater import WarpwaterError
 from warpwater.waves import GerstnerWaves, LayeredWaves, SineWaves, WaveSet, fbm_waves
 

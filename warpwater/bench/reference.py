@@ -1,6 +1,7 @@
 """float64 numpy references for the analytic wave models (no Warp here).
 
-Each function evaluates the survey's equations directly at rest points ``xz`` (N, 2) and time t.
+Used by the tests and as the baseline and error reference of `warpwater bench waves`. Each
+function evaluates the survey's equations directly at rest points ``xz`` (N, 2) and time t.
 Derivative checks use central differences of these references, so they test the Warp models'
 analytic derivatives against an independent computation.
 """

@@ -1,0 +1,7 @@
+"""``python -m warpwater`` runs the ``warpwater`` command."""
+
+import sys
+
+from .cli.main import main
+
+sys.exit(main())

@@ -1,0 +1,1 @@
+"""Benchmarks: time and error against a reference, per technique (`warpwater bench`)."""

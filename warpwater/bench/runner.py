@@ -1,0 +1,52 @@
+"""The benchmark harness: areas register a ``run(device, repeats, quick) -> list[dict]``.
+
+Every row has ``area, case, quality, size, device, ms`` (median, device-synchronised),
+``baseline, baseline_ms, speedup`` (a baseline measured in the same run; speedup =
+baseline_ms / ms) and ``error, error_metric`` (against that area's reference).
+"""
+
+import importlib
+import json
+
+from ..core import WarpwaterError, atomic_output, check_int
+
+AREAS = {
+    "waves": "warpwater.bench.waves_bench",
+}
+"""Area name -> module with ``run(device=None, repeats=10, quick=False)``."""
+
+
+def run_bench(area="all", device=None, json_path=None, repeats=10, quick=False, echo=True) -> list[dict]:
+    """Run one area (or ``"all"``), print a table, optionally write JSON; return the rows."""
+    repeats = check_int("repeats", repeats, 1, 10000)
+    names = list(AREAS) if area == "all" else [area]
+    for name in names:
+        if name not in AREAS:
+            raise WarpwaterError(f"bench area must be one of {', '.join(['all', *AREAS])}; got {area!r}")
+    if json_path is not None:
+        with atomic_output(json_path, "--json"):
+            pass  # fail early on an unwritable path, before minutes of benchmarking
+    rows = []
+    for name in names:
+        mod = importlib.import_module(AREAS[name])
+        area_rows = mod.run(device=device, repeats=repeats, quick=quick)
+        rows.extend(area_rows)
+        if echo:
+            print(format_table(area_rows))
+    if json_path is not None:
+        with atomic_output(json_path, "--json") as tmp:
+            with open(tmp, "w") as f:
+                json.dump(rows, f, indent=1)
+    return rows
+
+
+def format_table(rows) -> str:
+    head = f"{'area':8} {'case':20} {'quality':>7} {'size':>9} {'device':8} {'ms':>10} {'baseline ms':>12} " \
+           f"{'speedup':>8} {'error':>10}"
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        lines.append(f"{r['area']:8} {r['case']:20} {r['quality']:>7} {r['size']:>9} {r['device']:8} "
+                     f"{r['ms']:10.3f} {r['baseline_ms']:12.3f} {r['speedup']:8.1f} {r['error']:10.2e}")
+    if rows:
+        lines.append(f"baseline: {rows[0]['baseline']}; error: {rows[0]['error_metric']}")
+    return "\n".join(lines)

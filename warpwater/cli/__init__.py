@@ -1,0 +1,1 @@
+"""Command-line interface (``warpwater``, ``python -m warpwater``)."""

@@ -1,0 +1,116 @@
+"""The ``warpwater`` command: argparse subcommands over the public API (no kernels here)."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+
+
+def _add_device(p: argparse.ArgumentParser):
+    p.add_argument("--device", default=None, help="Warp device: cpu, cuda:0, ... (default: Warp's default)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="warpwater",
+        description="Real-time-style water in NVIDIA Warp: waves, surfaces and USD output.",
+    )
+    parser.add_argument("--version", action="store_true", help="print the version and exit")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser("demo", help="simulate the built-in lake scene into DIR/demo.usda",
+                       description="Simulate the built-in default scene (a lake with Gerstner swell and fBm "
+                                   "detail, a camera and a sun) and write DIR/demo.usda.")
+    p.add_argument("--out", default="warpwater_demo", metavar="DIR", help="output folder (default: %(default)s)")
+    p.add_argument("--frames", type=int, default=48, help="number of frames (default: %(default)s)")
+    p.add_argument("--fps", type=float, default=24.0, help="frames per second (default: %(default)s)")
+    p.add_argument("--resolution", type=int, default=129, help="grid vertices per side (default: %(default)s)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_device(p)
+
+    p = sub.add_parser("simulate", help="run the waves of a USD scene and write an animated stage",
+                       description="Read the water prims (warpwater:model) of SCENE and write their animation, "
+                                   "with the scene's camera and sun, to OUT.")
+    p.add_argument("scene", help="input stage (.usda/.usdc/.usd)")
+    p.add_argument("--out", required=True, help="output stage (.usda/.usdc/.usd)")
+    p.add_argument("--frames", type=int, default=48, help="number of frames (default: %(default)s)")
+    p.add_argument("--fps", type=float, default=None, help="frames per second (default: the scene's)")
+    p.add_argument("--start", type=float, default=0.0, help="simulation time of frame 0 [s] (default: 0)")
+    p.add_argument("--water", default=None, metavar="PRIM", help="simulate only this water prim path")
+    p.add_argument("--resolution", type=int, default=None, help="override grid vertices per side")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_device(p)
+
+    p = sub.add_parser("bench", help="time and error of each technique against its reference",
+                       description="Benchmark every technique of an area: time (median after warm-up, device-"
+                                   "synchronised) beside a baseline measured in the same run, and the error "
+                                   "against a float64 reference.")
+    p.add_argument("area", nargs="?", default="all", help="area to run: waves, all (default: all)")
+    p.add_argument("--json", default=None, metavar="FILE", help="also write the results as JSON")
+    p.add_argument("--repeats", type=int, default=10, help="timed repeats per case (default: %(default)s)")
+    p.add_argument("--quick", action="store_true", help="small sizes only (for smoke tests)")
+    _add_device(p)
+    return parser
+
+
+def cmd_demo(args) -> int:
+    import warpwater as ww
+
+    out_dir = args.out
+    if os.path.exists(out_dir) and not os.path.isdir(out_dir):
+        raise ww.WarpwaterError(f"--out {out_dir!r} exists and is not a folder")
+    scene = ww.default_scene(resolution=args.resolution)
+    path = ww.simulate(scene, os.path.join(out_dir, "demo.usda"), frames=args.frames, fps=args.fps,
+                       device=args.device, progress=not args.quiet)
+    print(f"wrote {path} ({args.frames} frames at {args.fps:g} fps)")
+    return 0
+
+
+def cmd_simulate(args) -> int:
+    import warpwater as ww
+
+    scene = ww.load_scene(args.scene, water_prim=args.water)
+    scene = ww.scene.with_overrides(scene, resolution=args.resolution)
+    path = ww.simulate(scene, args.out, frames=args.frames, fps=args.fps, start_time=args.start,
+                       device=args.device, progress=not args.quiet)
+    print(f"wrote {path} ({args.frames} frames, {len(scene.water)} water prim(s))")
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from warpwater.bench.runner import run_bench
+
+    run_bench(args.area, device=args.device, json_path=args.json, repeats=args.repeats, quick=args.quick)
+    return 0
+
+
+COMMANDS = {"demo": cmd_demo, "simulate": cmd_simulate, "bench": cmd_bench}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.version:
+        from warpwater import __version__
+
+        print(f"warpwater {__version__}")
+        return 0
+    if args.command is None:
+        parser.print_help()
+        return 2
+    import warp as wp
+
+    wp.config.log_level = logging.WARNING  # keep the output to what the command says
+    from warpwater.core import WarpwaterError
+
+    try:
+        return COMMANDS[args.command](args)
+    except WarpwaterError as exc:
+        print(f"warpwater {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
