@@ -170,6 +170,9 @@ def atomic_output(path: str | os.PathLike, name: str = "output path"):
     base, ext = os.path.splitext(os.path.basename(path))
     fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".tmp{ext}", dir=folder)
     os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the permissions of a normally created file
     try:
         yield tmp
         os.replace(tmp, path)

@@ -76,7 +76,7 @@ class Scene:
     """Other scene geometry carried through (read from USD), for renderers."""
 
 
-def default_scene(resolution: int = 129, size: float = 160.0) -> Scene:
+def default_scene(resolution: int = 65, size: float = 160.0) -> Scene:
     """The built-in lake: Gerstner swell from an 8 m/s wind plus sharpened, domain-warped fBm
     detail, a camera on the shore looking across the water, and a low afternoon sun."""
     from .io import CameraSpec, SunSpec
@@ -87,7 +87,7 @@ def default_scene(resolution: int = 129, size: float = 160.0) -> Scene:
                        sharpness=1.5, warp=0.4)
     water = WaterBody(LayeredWaves([swell, detail]), size=(size, size), resolution=(resolution, resolution))
     camera = CameraSpec(position=(0.0, 6.0, -size * 0.45), target=(0.0, 0.0, size * 0.1), focal_length=28.0)
-    sun = SunSpec(direction=(-0.35, -0.42, 0.84), intensity=3.0)
+    sun = SunSpec(direction=(-0.25, -0.35, -0.9), intensity=3.0)  # low sun ahead: a glitter path
     return Scene(water=[water], camera=camera, sun=sun, fps=24.0)
 
 
@@ -106,12 +106,13 @@ def water_body_from_data(data) -> WaterBody:
         if attrs:
             raise WarpwaterError(f"{where}: a static water mesh takes no wave attributes, got {sorted(attrs)}")
         return WaterBody(None, prim_path=data.path, rest_points=data.points, faces=data.face_indices,
-                         normals=data.normals, uvs=data.uv, local_to_world=data.local_to_world)
+                         normals=data.normals, uvs=data.uv, local_to_world=data.local_to_world,
+                         material=data.material)
     try:
         model = model_class(data.model_name).from_attributes(attrs)
     except WarpwaterError as exc:
         raise WarpwaterError(f"{where}: {exc}") from None
-    body = WaterBody(model, prim_path=data.path, local_to_world=data.local_to_world)
+    body = WaterBody(model, prim_path=data.path, local_to_world=data.local_to_world, material=data.material)
     if surface:
         size = check_positive(f"{where}: warpwater:size", surface.get("size", body.size))
         res = surface.get("resolution", body.resolution)
@@ -181,11 +182,9 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
 
 
 def _mesh_kwargs(mesh) -> dict:
-    if isinstance(mesh, dict):
-        return mesh
-    fields = ("prim_path", "points", "face_indices", "normals", "uv", "color")
-    return {k: getattr(mesh, k) for k in fields if hasattr(mesh, k)} | (
-        {"prim_path": mesh.path} if hasattr(mesh, "path") and not hasattr(mesh, "prim_path") else {})
+    """StageWriter.add_mesh arguments for a :class:`warpwater.io.MeshData` (scenery carried through)."""
+    return dict(prim_path=mesh.path, points=mesh.points, face_indices=mesh.face_indices, normals=mesh.normals,
+                uv=mesh.uv, color=mesh.color, local_to_world=mesh.local_to_world)
 
 
 def _progress(total: int, enabled: bool, desc: str):

@@ -29,12 +29,13 @@ def test_grid_matches_reference(device, rng):
     np.testing.assert_allclose(surf.points.numpy(), p_ref, atol=1e-4)
     faces = surf.faces_numpy()
     assert faces.shape == (16 * 12 * 2, 3) and faces.max() == 17 * 13 - 1
-    # winding: every face normal points up and agrees with the analytic vertex normals
+    # winding: every face normal points up and agrees in orientation with the analytic vertex
+    # normals (the 2.5 m grid under-samples 5 m waves, so they differ by discretisation, not sign)
     p = surf.points.numpy()
     fn = np.cross(p[faces[:, 1]] - p[faces[:, 0]], p[faces[:, 2]] - p[faces[:, 0]])
     fn /= np.linalg.norm(fn, axis=1, keepdims=True)
     vn = surf.normals.numpy()[faces].mean(axis=1)
-    assert np.all(fn[:, 1] > 0) and np.all(np.einsum("ij,ij->i", fn, vn) > 0.95)
+    assert np.all(fn[:, 1] > 0) and np.all(np.einsum("ij,ij->i", fn, vn) > 0.8)
     uv = surf.uvs.numpy()
     assert uv.min() == 0.0 and uv.max() == 1.0
 

@@ -37,7 +37,11 @@ def test_pm_closed_form_m0():
 
 def test_wind_waves_gerstner_steepness():
     ws = wind_waves(wind_speed=9.0, count=12, steepness=0.7)
-    assert GerstnerWaves.fold_measure(ws) == pytest.approx(0.7)
+    share = 0.7 / 12
+    # each wave contributes steepness / N unless its Q_i would exceed 1 (circular orbits)
+    np.testing.assert_allclose(ws.steepness * ws.wavenumber * ws.amplitude,
+                               np.minimum(share, ws.wavenumber * ws.amplitude))
+    assert np.all(ws.steepness <= 1.0) and GerstnerWaves.fold_measure(ws) <= 0.7 + 1e-12
     with pytest.raises(WarpwaterError, match="steepness"):
         wind_waves(steepness=1.5)
 

@@ -26,7 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="warpwater_demo", metavar="DIR", help="output folder (default: %(default)s)")
     p.add_argument("--frames", type=int, default=48, help="number of frames (default: %(default)s)")
     p.add_argument("--fps", type=float, default=24.0, help="frames per second (default: %(default)s)")
-    p.add_argument("--resolution", type=int, default=129, help="grid vertices per side (default: %(default)s)")
+    p.add_argument("--resolution", type=int, default=65, help="grid vertices per side (default: %(default)s)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_device(p)
 

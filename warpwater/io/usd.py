@@ -138,7 +138,8 @@ def check_camera(spec: CameraSpec) -> None:
     check_positive("camera.vertical_aperture", spec.vertical_aperture)
     clip = check_finite("camera.clipping_range", spec.clipping_range)
     if clip.shape != (2,) or not (0.0 < clip[0] < clip[1]):
-        raise WarpwaterError(f"camera.clipping_range must be (near, far) with 0 < near < far, got {spec.clipping_range!r}")
+        raise WarpwaterError(
+            f"camera.clipping_range must be (near, far) with 0 < near < far, got {spec.clipping_range!r}")
 
 
 def check_sun(spec: SunSpec) -> None:
@@ -163,7 +164,8 @@ def check_material(material: WaterMaterial) -> None:
 
 SUPPORTED_PYTHON_TYPES = (
     "bool -> bool; int -> int (int64 if outside 32 bits); float -> double; str -> token; "
-    "list/tuple of str -> token[]; list/tuple of 2 or 3 numbers -> double2/double3; "
+    "list/tuple of str -> token[]; list/tuple of 2 or 3 ints -> int2/int3; "
+    "list/tuple of 2 or 3 numbers -> double2/double3; "
     "list/tuple of other lengths -> double[]; 1-D float ndarray -> double[]; 1-D int ndarray -> int[]; "
     "(N, 2) ndarray -> double2[]; (N, 3) ndarray -> double3[]"
 )
@@ -178,7 +180,7 @@ def usd_attribute_value(name: str, value):
 
     Raises WarpwaterError for unsupported types, non-finite numbers and ambiguous empty lists.
     """
-    from pxr import Sdf, Vt
+    from pxr import Gf, Sdf, Vt
 
     T = Sdf.ValueTypeNames
     where = f"model attribute {name!r}"
@@ -199,12 +201,18 @@ def usd_attribute_value(name: str, value):
                                  "pass np.zeros(0) for an empty number array or a list of str for tokens")
         if all(isinstance(v, str) for v in value):
             return T.TokenArray, Vt.TokenArray(list(value))
+        if len(value) in (2, 3) and all(isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+                                        for v in value):
+            ints = tuple(int(v) for v in value)
+            if min(ints) < _INT32[0] or max(ints) > _INT32[1]:
+                raise WarpwaterError(f"{where}: integer tuples must fit in 32 bits, got {value!r}")
+            return (T.Int2, Gf.Vec2i(*ints)) if len(ints) == 2 else (T.Int3, Gf.Vec3i(*ints))
         if all(_is_number(v) for v in value):
             arr = check_finite(where, value)
             if len(arr) == 2:
-                return T.Double2, tuple(float(v) for v in arr)
+                return T.Double2, Gf.Vec2d(*map(float, arr))
             if len(arr) == 3:
-                return T.Double3, tuple(float(v) for v in arr)
+                return T.Double3, Gf.Vec3d(*map(float, arr))
             return T.DoubleArray, Vt.DoubleArray.FromNumpy(arr)
         raise WarpwaterError(f"{where} must be a list of str or a list of numbers, got {value!r}")
     if isinstance(value, np.ndarray):
@@ -250,6 +258,8 @@ _FROM_USD = {
     "double[]": lambda v: np.array(v, dtype=np.float64),
     "float[]": lambda v: np.array(v, dtype=np.float64),
     "int[]": lambda v: np.array(v, dtype=np.int64),
+    "int2": lambda v: tuple(int(x) for x in v),
+    "int3": lambda v: tuple(int(x) for x in v),
     "double2": _tuple,
     "float2": _tuple,
     "double3": _tuple,
@@ -316,12 +326,16 @@ def _validation_context():
 
 def open_stage(path, name: str = "path"):
     """Open a USD file, raising WarpwaterError (not Tf.ErrorException) if it is missing or unreadable."""
-    from pxr import Tf, Usd
+    from pxr import Sdf, Tf, Usd
 
     path = os.fspath(path)
     if not os.path.isfile(path):
         what = "is a folder, not a USD file" if os.path.isdir(path) else "does not exist"
         raise WarpwaterError(f"{name} {path!r} {what}")
+    # Sdf caches open layers by path: refresh a clean cached copy in case the file was replaced
+    layer = Sdf.Layer.Find(path)
+    if layer and not layer.dirty:
+        layer.Reload()
     try:
         stage = Usd.Stage.Open(path)
     except Tf.ErrorException as exc:

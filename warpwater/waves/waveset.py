@@ -99,7 +99,8 @@ def wind_waves(wind_speed: float = 8.0, direction: float = 0.0, spread: float = 
     S_i = g / omega_i. Directions are drawn from a cos^2 lobe of half-width ``spread`` [deg]
     around ``direction`` [deg, 0 = +x, 90 = +z]; phases uniformly. With ``steepness`` (total
     Gerstner steepness, sum Q_i k_i A_i, in (0, 1]) each wave gets Q_i = steepness / (k_i A_i N),
-    as in GPU Gems, so every wave contributes steepness / N to the fold bound.
+    as in GPU Gems, so every wave contributes steepness / N to the fold bound, capped at Q_i = 1
+    (circular orbits; larger Q has no physical meaning), so the sum may fall below ``steepness``.
 
     Args:
         wind_speed: U_19.5 [m/s], > 0.
@@ -137,7 +138,8 @@ def wind_waves(wind_speed: float = 8.0, direction: float = 0.0, spread: float = 
     q = None
     if steepness is not None:
         steepness = float(check_range("steepness", steepness, 0.0, 1.0, lo_open=True))
-        q = steepness / (k * amplitude * count)
+        # at most 1 per wave: Q = 1 is the circular orbit of a true trochoid
+        q = np.minimum(steepness / (k * amplitude * count), 1.0)
     return WaveSet(wavelength=2.0 * np.pi / k, amplitude=amplitude, direction=angles,
                    speed=GRAVITY / omega, phase=phase, steepness=q)
 

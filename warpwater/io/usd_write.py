@@ -1,0 +1,422 @@
+"""StageWriter: build a warpwater USD stage in memory, then save it atomically.
+
+Layout of a written stage::
+
+    /World                  Xform (defaultPrim)
+      /World/Water          Mesh, warpwater:model + warpwater:<param>, points/normals/extent per frame
+      /World/Camera         Camera (one matrix xformOp)
+      /World/Sun            DistantLight (one matrix xformOp, -Z along the light direction)
+      /World/<scenery>      Mesh, static
+      /World/Looks/...      Material + UsdPreviewSurface shader per mesh
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from .. import __version__
+from ..core import WarpwaterError, atomic_output, check_finite, check_output_path, check_positive
+from .usd import (
+    MODEL_ATTRIBUTE,
+    NAMESPACE,
+    STATIC_MODEL,
+    USD_EXTENSIONS,
+    CameraSpec,
+    SunSpec,
+    WaterMaterial,
+    check_camera,
+    check_color,
+    check_material,
+    check_sun,
+    check_unit_vec3,
+    check_vec3,
+    usd_attribute_value,
+)
+
+ROOT = "/World"
+LOOKS = "/World/Looks"
+_RESERVED_PRIMVARS = ("st", "normals", "displayColor", "displayOpacity")
+
+
+def _points_array(name: str, value, count: int | None, width: int) -> np.ndarray:
+    """(count, width) finite float array (count None = any)."""
+    arr = check_finite(name, value)
+    if arr.ndim != 2 or arr.shape[1] != width or (count is not None and arr.shape[0] != count):
+        n = "N" if count is None else str(count)
+        raise WarpwaterError(f"{name} must have shape ({n}, {width}), got {arr.shape}")
+    return arr
+
+
+def _face_array(name: str, value, vertex_count: int) -> np.ndarray:
+    """(F, 3) int32 triangle indices, each in [0, vertex_count)."""
+    arr = np.asarray(value)
+    if arr.ndim != 2 or arr.shape[1] != 3 or arr.shape[0] == 0:
+        raise WarpwaterError(f"{name} must have shape (F, 3) with F >= 1 (triangles), got {arr.shape}")
+    if arr.dtype.kind not in "iu":
+        raise WarpwaterError(f"{name} must be an integer array, got dtype {arr.dtype}")
+    lo, hi = int(arr.min()), int(arr.max())
+    if lo < 0 or hi >= vertex_count:
+        raise WarpwaterError(f"{name} must index vertices in [0, {vertex_count - 1}], got range [{lo}, {hi}]")
+    return arr.astype(np.int32)
+
+
+def _extent(points: np.ndarray):
+    from pxr import Vt
+
+    return Vt.Vec3fArray.FromNumpy(np.stack([points.min(axis=0), points.max(axis=0)]).astype(np.float32))
+
+
+def _vec3f(arr: np.ndarray):
+    from pxr import Vt
+
+    return Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(arr, dtype=np.float32))
+
+
+def _frame_matrix(x: np.ndarray, y: np.ndarray, z: np.ndarray, t: np.ndarray):
+    """Gf.Matrix4d with rows (x, y, z, t): local axes and origin in world (row-vector convention)."""
+    from pxr import Gf
+
+    m = np.zeros((4, 4))
+    m[0, :3], m[1, :3], m[2, :3], m[3, :3] = x, y, z, t
+    m[3, 3] = 1.0
+    return Gf.Matrix4d(m.tolist())
+
+
+def camera_matrix(spec: CameraSpec):
+    """Camera-to-world matrix: rows (right, up', -forward, position), forward = normalize(target - position)."""
+    pos = check_vec3("camera.position", spec.position)
+    fwd = check_vec3("camera.target", spec.target) - pos
+    fwd /= np.linalg.norm(fwd)
+    right = np.cross(fwd, check_unit_vec3("camera.up", spec.up))
+    right /= np.linalg.norm(right)
+    return _frame_matrix(right, np.cross(right, fwd), -fwd, pos)
+
+
+def sun_matrix(spec: SunSpec):
+    """Light-to-world rotation whose -Z row is the normalised light direction d."""
+    d = check_unit_vec3("sun.direction", spec.direction)
+    z = -d
+    helper = np.array([0.0, 1.0, 0.0]) if abs(z[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    return _frame_matrix(x, np.cross(z, x), z, np.zeros(3))
+
+
+class StageWriter:
+    """Write water, camera, sun and scenery to one USD file (.usda text, .usdc or .usd binary).
+
+    Typical use::
+
+        w = StageWriter("out/ocean.usda", fps=30)
+        w.add_water("/World/Water", faces, uv, model.to_attributes(), model.model_name)
+        for i, t in enumerate(times):
+            w.write_water_frame("/World/Water", i, points, normals)
+        w.add_camera(CameraSpec()); w.add_sun(SunSpec()); w.save()
+
+    Time codes are frame numbers: seconds = time_code / fps. The stage stays in memory (``stage``)
+    until :meth:`save` exports it to a temporary file beside ``path`` and renames it into place.
+    """
+
+    def __init__(self, path: str | os.PathLike, fps: float = 24.0, start_time_code: float = 0.0):
+        """Start an in-memory stage with the warpwater metadata and the /World root.
+
+        Args:
+            path: output file; its folder must be writable (checked now, before any work).
+            fps: frames (= time codes) per second [1/s], > 0.
+            start_time_code: the stage's startTimeCode until frames are written or
+                :meth:`set_time_range` is called.
+        """
+        from pxr import Usd, UsdGeom
+
+        self.path = check_output_path("path", path)
+        ext = os.path.splitext(self.path)[1].lower()
+        if ext not in USD_EXTENSIONS:
+            raise WarpwaterError(f"path {self.path!r} must end in one of {', '.join(USD_EXTENSIONS)}, got {ext!r}")
+        self.fps = float(check_positive("fps", fps))
+        self.start_time_code = float(check_finite("start_time_code", start_time_code))
+        self._time_range: tuple[float, float] | None = None
+        self._frames: set[float] = set()
+        self._water: dict[str, int] = {}  # prim path -> vertex count
+        self._materials = 0
+
+        stage = Usd.Stage.CreateInMemory(f"warpwater{ext}")
+        UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+        UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+        stage.SetTimeCodesPerSecond(self.fps)
+        stage.SetFramesPerSecond(self.fps)
+        stage.SetStartTimeCode(self.start_time_code)
+        stage.SetEndTimeCode(self.start_time_code)
+        world = UsdGeom.Xform.Define(stage, ROOT)
+        stage.SetDefaultPrim(world.GetPrim())
+        stage.GetRootLayer().documentation = f"Written by warpwater {__version__}"
+        self._stage = stage
+
+    @property
+    def stage(self):
+        """The ``Usd.Stage`` being built (in memory until :meth:`save`)."""
+        return self._stage
+
+    # -- prims ---------------------------------------------------------------------------------
+    def _new_prim_path(self, prim_path: str):
+        """Check ``prim_path`` is a new absolute prim path under /World; define missing parents as Xforms."""
+        from pxr import Sdf, UsdGeom
+
+        if not isinstance(prim_path, str) or not Sdf.Path.IsValidPathString(prim_path):
+            raise WarpwaterError(f"prim_path must be a USD prim path such as '/World/Water', got {prim_path!r}")
+        path = Sdf.Path(prim_path)
+        if not path.IsAbsolutePath() or not path.IsPrimPath() or not path.HasPrefix(Sdf.Path(ROOT)) \
+                or path == Sdf.Path(ROOT):
+            raise WarpwaterError(f"prim_path must be an absolute prim path below {ROOT}, got {prim_path!r}")
+        if self._stage.GetPrimAtPath(path):
+            raise WarpwaterError(f"prim_path {prim_path!r} is already defined in this stage")
+        for parent in reversed(path.GetParentPath().GetPrefixes()):
+            prim = self._stage.GetPrimAtPath(parent)
+            if not prim:
+                continue
+            if prim.IsA(UsdGeom.Gprim):
+                raise WarpwaterError(f"prim_path {prim_path!r} lies below the gprim {parent}; "
+                                     "USD does not allow gprims to be nested")
+            break
+        for parent in path.GetParentPath().GetPrefixes():
+            if not self._stage.GetPrimAtPath(parent):
+                UsdGeom.Xform.Define(self._stage, parent)
+        return path
+
+    def _material(self, prim, name: str, color, opacity: float, ior: float, roughness: float, metallic: float):
+        """Define /World/Looks/<name>_<n> (Material + UsdPreviewSurface) and bind it to ``prim``."""
+        from pxr import Gf, Sdf, UsdGeom, UsdShade
+
+        if not self._stage.GetPrimAtPath(LOOKS):
+            UsdGeom.Scope.Define(self._stage, LOOKS)
+        self._materials += 1
+        mat_path = f"{LOOKS}/{name}_{self._materials}"
+        material = UsdShade.Material.Define(self._stage, mat_path)
+        shader = UsdShade.Shader.Define(self._stage, f"{mat_path}/PreviewSurface")
+        shader.CreateIdAttr("UsdPreviewSurface")
+        F = Sdf.ValueTypeNames
+        shader.CreateInput("diffuseColor", F.Color3f).Set(Gf.Vec3f(*map(float, color)))
+        shader.CreateInput("opacity", F.Float).Set(float(opacity))
+        shader.CreateInput("ior", F.Float).Set(float(ior))
+        shader.CreateInput("roughness", F.Float).Set(float(roughness))
+        shader.CreateInput("metallic", F.Float).Set(float(metallic))
+        material.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
+        UsdShade.MaterialBindingAPI.Apply(prim).Bind(material)
+        gprim = UsdGeom.Gprim(prim)
+        gprim.CreateDisplayColorAttr().Set([Gf.Vec3f(*map(float, color))])
+        gprim.CreateDisplayOpacityAttr().Set([float(opacity)])
+        return material
+
+    def _define_mesh(self, path, face_indices: np.ndarray, uv: np.ndarray | None):
+        from pxr import Sdf, UsdGeom, Vt
+
+        mesh = UsdGeom.Mesh.Define(self._stage, path)
+        mesh.CreateFaceVertexCountsAttr().Set(Vt.IntArray.FromNumpy(np.full(len(face_indices), 3, np.int32)))
+        mesh.CreateFaceVertexIndicesAttr().Set(Vt.IntArray.FromNumpy(face_indices.reshape(-1)))
+        mesh.CreateSubdivisionSchemeAttr().Set(UsdGeom.Tokens.none)
+        mesh.CreateDoubleSidedAttr().Set(True)
+        if uv is not None:
+            st = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray,
+                                                         UsdGeom.Tokens.vertex)
+            st.Set(Vt.Vec2fArray.FromNumpy(np.ascontiguousarray(uv, dtype=np.float32)))
+        return mesh
+
+    def add_water(self, prim_path: str, face_indices: np.ndarray, uv: np.ndarray,
+                  model_attributes: dict | None, model_name: str,
+                  material: WaterMaterial | None = None, rest_points: np.ndarray | None = None) -> None:
+        """Define the water mesh: topology, UVs, material and the wave model's attributes.
+
+        Args:
+            prim_path: new prim below /World, e.g. "/World/Water".
+            face_indices: (F, 3) int triangles into the V vertices (counter-clockwise seen from
+                the side the normals point to: USD's default rightHanded orientation).
+            uv: (V, 2) texture coordinates, authored as ``primvars:st`` (texCoord2f[], vertex).
+            model_attributes: ``model.to_attributes()``; each entry becomes ``warpwater:<name>``.
+            model_name: ``model.model_name`` (authored as token ``warpwater:model``), or "static"
+                for a mesh used as authored (then ``model_attributes`` must be empty).
+            material: UsdPreviewSurface inputs (default :class:`WaterMaterial`).
+            rest_points: (V, 3) rest positions [m], authored as the untimed default of ``points``.
+        """
+        from .. import waves  # noqa: F401  (imports register the models)
+        from ..waves.base import MODEL_REGISTRY
+        from pxr import Sdf
+
+        material = material or WaterMaterial()
+        check_material(material)
+        if not isinstance(model_name, str) or not (model_name == STATIC_MODEL or model_name in MODEL_REGISTRY):
+            known = ", ".join(sorted([STATIC_MODEL, *MODEL_REGISTRY]))
+            raise WarpwaterError(f"model_name must be one of {known}; got {model_name!r}")
+        attrs = dict(model_attributes or {})
+        if model_name == STATIC_MODEL and attrs:
+            raise WarpwaterError(f"model_name 'static' takes no model_attributes, got {sorted(attrs)}")
+        typed = {}
+        for name, value in attrs.items():
+            if not isinstance(name, str) or not Sdf.Path.IsValidNamespacedIdentifier(name) or name == "model":
+                raise WarpwaterError(f"model attribute names must be identifiers, optionally namespaced "
+                                     f"with ':' (e.g. 'gerstner:wavelengths'), and not 'model'; got {name!r}")
+            typed[name] = usd_attribute_value(name, value)
+        uv = _points_array("uv", uv, None, 2)
+        count = uv.shape[0]
+        faces = _face_array("face_indices", face_indices, count)
+        if rest_points is not None:
+            rest_points = _points_array("rest_points", rest_points, count, 3)
+        path = self._new_prim_path(prim_path)
+
+        mesh = self._define_mesh(path, faces, uv)
+        prim = mesh.GetPrim()
+        if rest_points is not None:
+            mesh.CreatePointsAttr().Set(_vec3f(rest_points))
+            mesh.CreateExtentAttr().Set(_extent(rest_points))
+        prim.CreateAttribute(MODEL_ATTRIBUTE, Sdf.ValueTypeNames.Token, custom=True).Set(model_name)
+        for name, (type_name, value) in typed.items():
+            prim.CreateAttribute(f"{NAMESPACE}:{name}", type_name, custom=True).Set(value)
+        self._material(prim, f"{path.name}_material", material.color, material.opacity, material.ior,
+                       material.roughness, material.metallic)
+        self._water[str(path)] = count
+
+    def write_water_frame(self, prim_path: str, time_code: float, points: np.ndarray, normals: np.ndarray,
+                          primvars: dict[str, np.ndarray] | None = None) -> None:
+        """Author one frame: ``points``, ``normals`` (vertex), ``extent`` and extra primvars at ``time_code``.
+
+        Args:
+            prim_path: a prim defined by :meth:`add_water`.
+            time_code: frame number (seconds * fps).
+            points: (V, 3) displaced positions [m].
+            normals: (V, 3) unit normals.
+            primvars: extra per-vertex float values, name -> (V,) array, authored as time-sampled
+                ``primvars:<name>`` (float[], vertex), e.g. {"foam": foam}.
+        """
+        from pxr import Sdf, UsdGeom, Vt
+
+        if prim_path not in self._water:
+            raise WarpwaterError(f"prim_path {prim_path!r} is not a water prim of this writer; "
+                                 f"call add_water first (water prims: {sorted(self._water) or 'none'})")
+        count = self._water[prim_path]
+        t = float(check_finite("time_code", time_code))
+        points = _points_array("points", points, count, 3)
+        normals = _points_array("normals", normals, count, 3)
+        extra = {}
+        for name, values in (primvars or {}).items():
+            if not isinstance(name, str) or not Sdf.Path.IsValidIdentifier(name) or name in _RESERVED_PRIMVARS:
+                raise WarpwaterError(f"primvar names must be identifiers other than {_RESERVED_PRIMVARS}, got {name!r}")
+            arr = check_finite(f"primvars[{name!r}]", values)
+            if arr.shape != (count,):
+                raise WarpwaterError(f"primvars[{name!r}] must have shape ({count},), got {arr.shape}")
+            extra[name] = arr
+
+        mesh = UsdGeom.Mesh(self._stage.GetPrimAtPath(prim_path))
+        mesh.GetPointsAttr().Set(_vec3f(points), t)
+        normals_attr = mesh.GetNormalsAttr()
+        if not normals_attr.HasAuthoredValue() and not normals_attr.GetNumTimeSamples():
+            mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+        normals_attr.Set(_vec3f(normals), t)
+        mesh.GetExtentAttr().Set(_extent(points), t)
+        pv_api = UsdGeom.PrimvarsAPI(mesh)
+        for name, arr in extra.items():
+            pv = pv_api.GetPrimvar(name)
+            if not pv:
+                pv = pv_api.CreatePrimvar(name, Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.vertex)
+            pv.Set(Vt.FloatArray.FromNumpy(arr.astype(np.float32)), t)
+        self._frames.add(t)
+
+    def add_camera(self, spec: CameraSpec | None = None, prim_path: str = "/World/Camera") -> None:
+        """Define a perspective ``UsdGeom.Camera`` (see :class:`CameraSpec` for the transform)."""
+        from pxr import Gf, UsdGeom
+
+        spec = spec or CameraSpec()
+        check_camera(spec)
+        path = self._new_prim_path(prim_path)
+        cam = UsdGeom.Camera.Define(self._stage, path)
+        cam.AddTransformOp().Set(camera_matrix(spec))
+        cam.CreateProjectionAttr().Set(UsdGeom.Tokens.perspective)
+        cam.CreateFocalLengthAttr().Set(float(spec.focal_length))
+        cam.CreateHorizontalApertureAttr().Set(float(spec.horizontal_aperture))
+        cam.CreateVerticalApertureAttr().Set(float(spec.vertical_aperture))
+        cam.CreateClippingRangeAttr().Set(Gf.Vec2f(*map(float, spec.clipping_range)))
+
+    def add_sun(self, spec: SunSpec | None = None, prim_path: str = "/World/Sun") -> None:
+        """Define a ``UsdLux.DistantLight`` whose -Z axis points along ``spec.direction``."""
+        from pxr import Gf, UsdLux
+
+        spec = spec or SunSpec()
+        check_sun(spec)
+        path = self._new_prim_path(prim_path)
+        light = UsdLux.DistantLight.Define(self._stage, path)
+        light.AddTransformOp().Set(sun_matrix(spec))
+        light.CreateIntensityAttr().Set(float(spec.intensity))
+        light.CreateAngleAttr().Set(float(spec.angle))
+        light.CreateColorAttr().Set(Gf.Vec3f(*map(float, spec.color)))
+
+    def add_mesh(self, prim_path: str, points: np.ndarray, face_indices: np.ndarray,
+                 normals: np.ndarray | None = None, uv: np.ndarray | None = None,
+                 color=(0.5, 0.5, 0.5), local_to_world: np.ndarray | None = None) -> None:
+        """Define static scenery: a triangle mesh with its own UsdPreviewSurface (diffuse ``color``).
+
+        Args:
+            points: (V, 3) positions [m] in the mesh's frame; face_indices: (F, 3) int;
+                normals: optional (V, 3) (vertex interpolation); uv: optional (V, 2)
+                (``primvars:st``); color: RGB in [0, 1].
+            local_to_world: optional (4, 4) matrix, row-vector convention (world = [p, 1] @ M,
+                translation in the last row, as :class:`MeshData` gives it), authored as the
+                mesh's xformOp:transform. Parents the writer creates are identity Xforms.
+        """
+        from pxr import Gf, UsdGeom
+
+        points = _points_array("points", points, None, 3)
+        count = points.shape[0]
+        faces = _face_array("face_indices", face_indices, count)
+        normals = None if normals is None else _points_array("normals", normals, count, 3)
+        uv = None if uv is None else _points_array("uv", uv, count, 2)
+        color = check_color("color", color, 1.0)
+        if local_to_world is not None:
+            local_to_world = check_finite("local_to_world", local_to_world)
+            if local_to_world.shape != (4, 4) or np.any(local_to_world[:3, 3] != 0) or local_to_world[3, 3] != 1:
+                raise WarpwaterError("local_to_world must be a (4, 4) affine matrix in row-vector convention "
+                                     f"(last column (0, 0, 0, 1)), got {local_to_world.tolist()}")
+        path = self._new_prim_path(prim_path)
+        mesh = self._define_mesh(path, faces, uv)
+        if local_to_world is not None:
+            mesh.AddTransformOp().Set(Gf.Matrix4d(local_to_world.tolist()))
+        mesh.CreatePointsAttr().Set(_vec3f(points))
+        mesh.CreateExtentAttr().Set(_extent(points))
+        if normals is not None:
+            mesh.CreateNormalsAttr().Set(_vec3f(normals))
+            mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+        self._material(mesh.GetPrim(), f"{path.name}_material", color, 1.0, 1.5, 0.5, 0.0)
+
+    # -- time and output -------------------------------------------------------------------------
+    def set_time_range(self, start: float, end: float) -> None:
+        """Set start/end time codes explicitly (default: the first and last frame written)."""
+        start = float(check_finite("start", start))
+        end = float(check_finite("end", end))
+        if end < start:
+            raise WarpwaterError(f"end must be >= start ({start}), got {end}")
+        self._time_range = (start, end)
+
+    def _apply_time_range(self) -> None:
+        if self._time_range is not None:
+            start, end = self._time_range
+        elif self._frames:
+            start, end = min(self._frames), max(self._frames)
+        else:
+            start = end = self.start_time_code
+        self._stage.SetStartTimeCode(start)
+        self._stage.SetEndTimeCode(end)
+
+    def _export(self, tmp: str) -> None:
+        from pxr import Tf
+
+        try:
+            ok = self._stage.GetRootLayer().Export(tmp)
+        except Tf.ErrorException as exc:
+            raise WarpwaterError(f"path {self.path!r}: USD export failed: {' '.join(str(exc).split())}") from None
+        if not ok:
+            raise WarpwaterError(f"path {self.path!r}: USD export failed")
+
+    def save(self) -> str:
+        """Write the stage to ``path`` atomically (temp file beside it, then ``os.replace``); return ``path``."""
+        self._apply_time_range()
+        with atomic_output(self.path, "path") as tmp:
+            self._export(tmp)
+        return self.path
