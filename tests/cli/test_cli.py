@@ -1,0 +1,123 @@
+"""The `warpwater` command end to end into temporary folders (CPU, tiny grids)."""
+
+import glob
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from warpwater.cli.main import main
+
+pxr = pytest.importorskip("pxr")
+from warpwater.io import read_scene, read_water_frames, validate_stage  # noqa: E402
+
+ASSETS = os.path.join(os.path.dirname(__file__), "..", "..", "usd_assets")
+
+
+def run(*args):
+    return main([str(a) for a in args])
+
+
+def test_demo_writes_valid_animated_stage(tmp_path, capsys):
+    assert run("demo", "--out", tmp_path / "d", "--frames", 4, "--resolution", 9, "--quiet") == 0
+    path = tmp_path / "d" / "demo.usda"
+    assert path.is_file() and "wrote" in capsys.readouterr().out
+    assert validate_stage(str(path)) == []
+    frames = read_water_frames(str(path))
+    assert list(frames.time_codes) == [0.0, 1.0, 2.0, 3.0]  # points time-sampled for every frame
+    assert frames.points.shape == (4, 81, 3)
+    assert not np.allclose(frames.points[0], frames.points[1])  # the water moves
+    scene = read_scene(str(path))
+    assert scene.camera is not None and scene.sun is not None and scene.fps == 24.0
+    assert scene.water[0].model_name == "layered"
+    assert [f for f in os.listdir(tmp_path / "d") if f != "demo.usda"] == []  # no temp files left
+
+
+def test_simulate_round_trip_reproduces_demo(tmp_path):
+    """Re-simulating the demo's own stage gives the same surface: parameters survive in USD."""
+    run("demo", "--out", tmp_path, "--frames", 2, "--resolution", 9, "--quiet")
+    again = tmp_path / "again.usda"
+    assert run("simulate", tmp_path / "demo.usda", "--out", again, "--frames", 2, "--quiet") == 0
+    a = read_water_frames(str(tmp_path / "demo.usda"))
+    b = read_water_frames(str(again))
+    np.testing.assert_allclose(b.points, a.points, atol=1e-5)
+    assert validate_stage(str(again)) == []
+
+
+@pytest.mark.parametrize("asset", sorted(glob.glob(os.path.join(ASSETS, "*.usda"))), ids=os.path.basename)
+def test_simulate_every_asset(tmp_path, asset):
+    assert validate_stage(asset) == []
+    out = tmp_path / "out.usdc"
+    assert run("simulate", asset, "--out", out, "--frames", 2, "--resolution", 9, "--quiet") == 0
+    assert validate_stage(str(out)) == []
+    src, dst = read_scene(asset), read_scene(str(out))
+    assert [w.path for w in dst.water] == [w.path for w in src.water]
+    assert len(dst.meshes) == len(src.meshes)
+    assert dst.camera is not None and dst.sun is not None
+
+
+def _scene_with(tmp_path, body):
+    path = tmp_path / "scene.usda"
+    path.write_text('#usda 1.0\n(\n    defaultPrim = "World"\n    metersPerUnit = 1\n    upAxis = "Y"\n)\n\n'
+                    'def Xform "World"\n{\n    def Xform "Water"\n    {\n' + body + "\n    }\n}\n")
+    return path
+
+
+@pytest.mark.parametrize("body,message", [
+    ('        custom token warpwater:model = "tsunami"', "unknown wave model 'tsunami'"),
+    ('        custom token warpwater:model = "gerstner"\n        custom double[] warpwater:wavelengths = [10]\n'
+     '        custom double[] warpwater:amplitudes = [1]\n        custom double[] warpwater:directions = [0]\n'
+     '        custom double[] warpwater:steepness = [2]', "sum\\(Q_i \\* k_i \\* A_i\\)"),
+    ('        custom token warpwater:model = "sines"\n        custom double[] warpwater:wavelengths = [-3]\n'
+     '        custom double[] warpwater:amplitudes = [1]\n        custom double[] warpwater:directions = [0]', "wavelength must be > 0"),
+    ('        custom token warpwater:model = "sines"\n        custom int warpwater:octaves = 4\n'
+     '        custom double warpwater:amplitude = nan', "amplitude must be finite"),
+    ('        custom token warpwater:model = "gerstner"\n        custom double warpwater:wind_speed = 5\n'
+     '        custom int2 warpwater:resolution = (0, 8)', r"resolution\[0\]"),
+])
+def test_bad_scene_is_a_clear_error(tmp_path, capsys, body, message):
+    scene = _scene_with(tmp_path, body)
+    out = tmp_path / "out.usda"
+    assert run("simulate", scene, "--out", out, "--frames", 2, "--quiet") == 2
+    err = capsys.readouterr().err
+    assert "error" in err
+    import re
+    assert re.search(message, err), err
+    assert not out.exists()
+
+
+def test_bad_paths(tmp_path, capsys):
+    asset = os.path.join(ASSETS, "lake_gerstner.usda")
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    for args in (("simulate", tmp_path / "missing.usda", "--out", tmp_path / "o.usda"),
+                 ("simulate", asset, "--out", blocker / "o.usda"),
+                 ("simulate", asset, "--out", tmp_path / "o.txt"),
+                 ("simulate", asset, "--out", tmp_path / "o.usda", "--water", "/World/Nope"),
+                 ("simulate", asset, "--out", tmp_path / "o.usda", "--frames", 0),
+                 ("demo", "--out", blocker)):
+        assert run(*args, "--quiet") == 2, args
+    err = capsys.readouterr().err
+    for needle in ("missing.usda", "/World/Nope", "frames", ".txt"):
+        assert needle in err
+    assert sorted(os.listdir(tmp_path)) == ["file"]
+
+
+def test_bench_quick_json(tmp_path):
+    out = tmp_path / "bench.json"
+    assert run("bench", "waves", "--quick", "--repeats", 1, "--json", out) == 0
+    import json
+    rows = json.loads(out.read_text())
+    assert {r["case"] for r in rows} == {"sines", "sines_sharp_warp", "gerstner"}
+    for r in rows:
+        assert r["ms"] > 0 and r["baseline_ms"] > 0
+        assert r["error"] < 1e-4  # float32 vs float64 over |x| < 200 m: ~ k |x| 6e-8
+
+
+def test_console_script_help():
+    exe = os.path.join(os.path.dirname(sys.executable), "warpwater")
+    cmd = [exe] if os.path.exists(exe) else [sys.executable, "-m", "warpwater"]
+    out = subprocess.run(cmd + ["demo", "--help"], capture_output=True, text=True)
+    assert out.returncode == 0 and "--frames" in out.stdout
