@@ -109,7 +109,7 @@ def test_bench_quick_json(tmp_path):
     out = tmp_path / "bench.json"
     assert run("bench", "waves", "--quick", "--repeats", 1, "--json", out) == 0
     import json
-    rows = json.loads(out.read_text())
+    rows = [r for r in json.loads(out.read_text()) if "meta" not in r]
     assert {r["case"] for r in rows} == {"sines", "sines_sharp_warp", "gerstner"}
     for r in rows:
         assert r["ms"] > 0 and r["baseline_ms"] > 0

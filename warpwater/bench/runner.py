@@ -8,7 +8,7 @@ baseline_ms / ms) and ``error, error_metric`` (against that area's reference).
 import importlib
 import json
 
-from ..core import WarpwaterError, atomic_output, check_int
+from ..core import WarpwaterError, atomic_output, check_int, resolve_device
 
 AREAS = {
     "waves": "warpwater.bench.waves_bench",
@@ -36,8 +36,21 @@ def run_bench(area="all", device=None, json_path=None, repeats=10, quick=False, 
     if json_path is not None:
         with atomic_output(json_path, "--json") as tmp:
             with open(tmp, "w") as f:
-                json.dump(rows, f, indent=1)
+                json.dump(rows + [{"meta": run_metadata(device)}], f, indent=1)
     return rows
+
+
+def run_metadata(device=None) -> dict:
+    """Device, date and versions recorded beside the rows."""
+    import datetime
+    import platform
+
+    import warp as wp
+
+    d = resolve_device(device)
+    return {"device": str(d), "device_name": d.name if d.is_cuda else platform.processor() or platform.machine(),
+            "date": datetime.date.today().isoformat(), "warp": wp.__version__,
+            "cpu_count": __import__("os").cpu_count()}
 
 
 def format_table(rows) -> str:
