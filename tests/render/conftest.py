@@ -1,0 +1,17 @@
+import pytest
+import warp as wp
+
+wp.config.quiet = True
+
+
+def _devices():
+    devs = ["cpu"]
+    if wp.is_cuda_available():
+        devs.append("cuda:0")
+    return devs
+
+
+@pytest.fixture(params=_devices())
+def device(request):
+    """Every render test runs on the CPU, and on CUDA when present."""
+    return request.param

@@ -1,0 +1,122 @@
+"""Display transform and atomic PNG / NPY output."""
+
+import os
+import struct
+import zlib
+
+import numpy as np
+import pytest
+import warp as wp
+
+from warpwater.core import WarpwaterError
+from warpwater.render import save_npy, save_png, to_srgb8
+from warpwater.render import image as image_mod
+
+
+def _np_srgb(c):
+    c = np.clip(c, 0.0, 1.0)
+    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1 / 2.4) - 0.055)
+
+
+def _read_png(path):
+    data = open(path, "rb").read()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    pos, idat, chunks = 8, b"", []
+    while pos < len(data):
+        (n,) = struct.unpack(">I", data[pos:pos + 4])
+        tag, body = data[pos + 4:pos + 8], data[pos + 8:pos + 8 + n]
+        (crc,) = struct.unpack(">I", data[pos + 8 + n:pos + 12 + n])
+        assert crc == zlib.crc32(tag + body) & 0xFFFFFFFF
+        chunks.append(tag)
+        if tag == b"IHDR":
+            w, h, depth, ctype = struct.unpack(">IIBB", body[:10])
+        elif tag == b"IDAT":
+            idat += body
+        pos += 12 + n
+    assert chunks[0] == b"IHDR" and chunks[-1] == b"IEND"
+    ch = {0: 1, 2: 3, 6: 4}[ctype]
+    raw = np.frombuffer(zlib.decompress(idat), np.uint8).reshape(h, 1 + w * ch)
+    assert np.all(raw[:, 0] == 0)
+    return w, h, depth, raw[:, 1:].reshape(h, w, ch)
+
+
+@pytest.mark.parametrize("tonemap", ["clamp", "reinhard", "aces"])
+def test_tonemap_and_srgb(device, tonemap):
+    rng = np.random.default_rng(51)
+    lin = rng.uniform(0.0, 4.0, (6, 7, 3))
+    lin[0, 0] = (0.0, 0.002, 10.0)  # black, the linear sRGB segment, saturated
+    exposure = float(rng.uniform(0.5, 2.0))
+    out = to_srgb8(wp.array(lin.astype(np.float32), dtype=wp.vec3, device=device), exposure, tonemap).numpy()
+    x = exposure * lin
+    if tonemap == "clamp":
+        y = np.clip(x, 0, 1)
+    elif tonemap == "reinhard":
+        y = x / (1 + x)
+    else:
+        y = np.clip(x * (2.51 * x + 0.03) / (x * (2.43 * x + 0.59) + 0.14), 0, 1)
+    ref = np.floor(255 * _np_srgb(y) + 0.5)
+    assert out.dtype == np.uint8 and out.shape == (6, 7, 3)
+    assert np.max(np.abs(out.astype(int) - ref)) <= 1  # float32 rounding at .5 boundaries: 1 LSB
+    if tonemap == "clamp":
+        assert out[0, 0, 0] == 0 and out[0, 0, 2] == 255
+
+
+def test_save_png_roundtrip(tmp_path):
+    rng = np.random.default_rng(52)
+    for shape in ((5, 9, 3), (4, 3, 4), (7, 2)):
+        img = rng.integers(0, 256, shape, dtype=np.uint8)
+        path = tmp_path / f"img_{len(shape)}_{shape[-1]}.png"
+        assert save_png(path, img) == os.fspath(path)
+        w, h, depth, back = _read_png(path)
+        assert (w, h, depth) == (shape[1], shape[0], 8)
+        np.testing.assert_array_equal(back.reshape(shape), img)
+    f = rng.uniform(0, 1, (3, 4, 3))
+    save_png(tmp_path / "f.png", f)
+    np.testing.assert_array_equal(_read_png(tmp_path / "f.png")[3], np.floor(f * 255 + 0.5).astype(np.uint8))
+
+
+def test_save_png_is_atomic(tmp_path, monkeypatch):
+    path = tmp_path / "out.png"
+    save_png(path, np.zeros((2, 2, 3), np.uint8))
+    before = path.read_bytes()
+
+    real_open = open
+
+    class FailingFile:
+        def __init__(self, p, mode):
+            self.f = real_open(p, mode)
+
+        def __enter__(self):
+            return self
+
+        def write(self, data):
+            self.f.write(data[: len(data) // 2])  # a partial write, then failure
+            self.f.flush()
+            raise OSError("disk full")
+
+        def __exit__(self, *exc):
+            self.f.close()
+
+    monkeypatch.setattr(image_mod, "open", FailingFile, raising=False)
+    with pytest.raises(OSError, match="disk full"):
+        save_png(path, np.full((4, 4, 3), 200, np.uint8))
+    assert path.read_bytes() == before  # old file untouched
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.png"]  # no temp file left
+    with pytest.raises(OSError):
+        save_png(tmp_path / "new.png", np.zeros((2, 2, 3), np.uint8))
+    assert not (tmp_path / "new.png").exists()
+
+
+def test_save_png_rejects_bad_input(tmp_path):
+    with pytest.raises(WarpwaterError, match="shape"):
+        save_png(tmp_path / "a.png", np.zeros((2, 2, 2), np.uint8))
+    with pytest.raises(WarpwaterError, match="finite"):
+        save_png(tmp_path / "a.png", np.full((2, 2, 3), np.nan))
+    assert not (tmp_path / "a.png").exists()
+
+
+def test_save_npy(tmp_path, device):
+    rng = np.random.default_rng(53)
+    lin = rng.uniform(0, 5, (3, 4, 3)).astype(np.float32)
+    path = save_npy(tmp_path / "x.npy", wp.array(lin, dtype=wp.vec3, device=device))
+    np.testing.assert_array_equal(np.load(path), lin)

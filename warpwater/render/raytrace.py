@@ -1,0 +1,906 @@
+"""Ray-traced water over ``wp.Mesh``: a buffers pass and a water-shading pass (survey II.D, II.E).
+
+Scene (:class:`RenderScene`): opaque triangle meshes (one ``wp.Mesh`` each, world space, with a
+constant :class:`Material` or per-face diffuse colours), one water surface (:class:`RenderWater`:
+a ``wp.Mesh`` whose points the caller updates and ``refit()``s, plus per-vertex normals pointing
+out of the water), a :class:`~warpwater.render.environment.Sun` and an
+:class:`~warpwater.render.environment.EnvironmentMap`.
+
+:meth:`Renderer.render` launches, per pixel (no host readback):
+
+1. **buffers**: the primary ray against the scene meshes (water excluded) and, separately,
+   against the water mesh -> scene-without-water colour, depth, position, normal, material id,
+   water mask/depth/position/normal/Fresnel and where the refracted ray lands
+   (layout: docs/rendering.md).
+2. **colour**: a path tree with an explicit stack (no recursion on the device). At each water
+   hit the ray splits into a mirror-reflection ray (weight F) and a Snell refraction ray
+   (weight (1 - F)(n_i / n_t)^2 in camera-ray terms, i.e. radiance crossing the interface is
+   scaled by (n_t / n_i)^2 in the direction light travels; no refraction ray under total
+   internal reflection). ``max_bounces`` caps the water interactions along a path; at the cap
+   the reflected and refracted radiance are estimated from the environment (air side) or the
+   in-scatter colour (water side). Segments travelled under water are attenuated by
+   Beer-Lambert, T = exp(-sigma_a d) per channel, and gain in-scatter (1 - T) * scatter_color.
+   The sun adds a specular lobe (GGX or normalised Blinn-Phong, with the chosen Fresnel
+   F(v . h)) at air-side water hits; rays reflected off the water therefore see the
+   environment *without* the sun disc, so the sun is not counted twice.
+
+Diffuse shading (any opaque hit): L = emissive + albedo / pi * (E_sun + E_ambient), with a
+shadow ray to the sun and E_ambient the environment's SH irradiance (no occlusion). A point
+under the water (an upward ray meets the underside of the water mesh at height h) receives the
+sun refracted through a flat interface, d_w = (l_x / n, cos t, l_z / n): beam irradiance
+E_sun (1 - F(cos i)) cos i / cos t times exp(-sigma_a s) along the s metres to the surface,
+with shadow rays under and above the surface; its ambient is scaled by exp(-sigma_a h).
+Caustics are not modelled.
+
+Limitations: scene meshes are static world-space triangles with flat (face) normals and
+two-sided shading; reflection rays are mirror rays (roughness only widens the sun lobe);
+shadow rays ignore the water surface above the water; no anti-aliasing (one ray per pixel).
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import warp as wp
+
+from ..core import WATER_IOR, WarpwaterError, check_choice, check_int, check_positive, check_range, resolve_device
+from .camera import Camera, camera_ray
+from .environment import Environment, EnvironmentMap, Sun, _vec3, environment_irradiance, environment_lookup
+from .optics import (
+    GGX_MIN_ALPHA,
+    beer_lambert,
+    blinn_phong,
+    fresnel_dielectric,
+    fresnel_schlick,
+    ggx_specular,
+    reflect,
+    refract,
+)
+
+FRESNEL_MODES = {"exact": 0, "schlick": 1}
+SPECULAR_MODES = {"ggx": 0, "blinn_phong": 1, "none": 2}
+FRESNEL_SCHLICK = wp.constant(1)
+SPECULAR_GGX = wp.constant(0)
+SPECULAR_BLINN_PHONG = wp.constant(1)
+
+STACK_SIZE = 8
+"""Ray stack slots per pixel; a depth-first split tree needs max_bounces + 1 of them."""
+MAX_BOUNCES_LIMIT = STACK_SIZE - 1
+
+stack_vec3 = wp.types.matrix(shape=(STACK_SIZE, 3), dtype=wp.float32)
+stack_int = wp.types.vector(length=STACK_SIZE, dtype=wp.int32)
+
+BUFFER_NAMES = (
+    "color", "scene_color", "depth", "position", "normal", "material_id",
+    "water_mask", "water_depth", "water_position", "water_normal", "water_fresnel",
+    "water_refracted_position", "water_refracted_distance",
+)
+
+
+# --------------------------------------------------------------------------------------------
+# device structs
+
+
+@wp.struct
+class SceneArgs:
+    """Device view of a :class:`RenderScene` (assembled per render; arrays cached per device)."""
+
+    mesh_ids: wp.array(dtype=wp.uint64)
+    mesh_diffuse: wp.array(dtype=wp.vec3)
+    mesh_emissive: wp.array(dtype=wp.vec3)
+    mesh_face_offset: wp.array(dtype=wp.int32)
+    face_diffuse: wp.array(dtype=wp.vec3)
+    mesh_count: int
+    has_water: int
+    water_id: wp.uint64
+    water_indices: wp.array(dtype=wp.int32)
+    water_normals: wp.array(dtype=wp.vec3)
+    water_ior: float
+    water_absorption: wp.vec3
+    water_scatter: wp.vec3
+    water_roughness: float
+    sun_direction: wp.vec3
+    sun_irradiance: wp.vec3
+    sun_angular_radius: float
+
+
+@wp.struct
+class RenderOptions:
+    fresnel: int
+    specular: int
+    shininess: float
+    max_bounces: int
+    reflection: int
+    refraction: int
+    shadows: int
+    ambient: float
+    ray_epsilon: float
+    max_distance: float
+
+
+@wp.struct
+class Hit:
+    """Closest hit: distance t [m], mesh index (-1 miss; 0 for the water), face, barycentrics, normal."""
+
+    t: float
+    mesh: int
+    face: int
+    u: float
+    v: float
+    normal: wp.vec3
+
+
+@wp.struct
+class Interface:
+    """A ray meeting the water surface (all directions unit)."""
+
+    p: wp.vec3
+    """Hit point [m]."""
+    n_water: wp.vec3
+    """Interpolated shading normal, pointing out of the water."""
+    n: wp.vec3
+    """Shading normal on the incident side."""
+    ng: wp.vec3
+    """Geometric normal on the incident side."""
+    entering: int
+    """1 if the ray goes from air into water."""
+    n1: float
+    n2: float
+    cos_i: float
+    fresnel: float
+    """Reflectance F (1 under total internal reflection)."""
+    reflected: wp.vec3
+    refracted: wp.vec3
+    refract_ok: int
+
+
+# --------------------------------------------------------------------------------------------
+# device functions
+
+
+@wp.func
+def offset_origin(p: wp.vec3, side: wp.vec3, eps: float) -> wp.vec3:
+    """Move a surface point off the surface towards ``side``: p + side * eps (1 + max |p_k|)."""
+    m = wp.max(wp.max(wp.abs(p[0]), wp.abs(p[1])), wp.abs(p[2]))
+    return p + side * (eps * (1.0 + m))
+
+
+@wp.func
+def trace_scene(scene: SceneArgs, o: wp.vec3, d: wp.vec3, tmax: float) -> Hit:
+    """Closest hit of ray o + t d (unit d), 0 < t < tmax, over the opaque meshes."""
+    h = Hit()
+    h.t = tmax
+    h.mesh = -1
+    h.face = -1
+    for m in range(scene.mesh_count):
+        q = wp.mesh_query_ray(scene.mesh_ids[m], o, d, h.t)
+        if q.result:
+            h.t = q.t
+            h.mesh = m
+            h.face = q.face
+            h.u = q.u
+            h.v = q.v
+            h.normal = q.normal
+    return h
+
+
+@wp.func
+def trace_water(scene: SceneArgs, o: wp.vec3, d: wp.vec3, tmax: float) -> Hit:
+    """Closest hit of ray o + t d on the water mesh (mesh = 0 on a hit, -1 otherwise)."""
+    h = Hit()
+    h.t = tmax
+    h.mesh = -1
+    h.face = -1
+    if scene.has_water != 0:
+        q = wp.mesh_query_ray(scene.water_id, o, d, tmax)
+        if q.result:
+            h.t = q.t
+            h.mesh = 0
+            h.face = q.face
+            h.u = q.u
+            h.v = q.v
+            h.normal = q.normal
+    return h
+
+
+@wp.func
+def occluded(scene: SceneArgs, o: wp.vec3, d: wp.vec3, tmax: float) -> bool:
+    """True if any opaque mesh intersects o + t d for 0 < t < tmax."""
+    hit = bool(False)
+    for m in range(scene.mesh_count):
+        if not hit:
+            if wp.mesh_query_ray_anyhit(scene.mesh_ids[m], o, d, tmax):
+                hit = True
+    return hit
+
+
+@wp.func
+def water_normal_at(scene: SceneArgs, face: int, u: float, v: float, fallback: wp.vec3) -> wp.vec3:
+    """Barycentric interpolation n = u n_0 + v n_1 + (1 - u - v) n_2 of the vertex normals
+    (Warp's barycentric convention), normalised; ``fallback`` if it vanishes."""
+    i0 = scene.water_indices[3 * face + 0]
+    i1 = scene.water_indices[3 * face + 1]
+    i2 = scene.water_indices[3 * face + 2]
+    n = u * scene.water_normals[i0] + v * scene.water_normals[i1] + (1.0 - u - v) * scene.water_normals[i2]
+    length = wp.length(n)
+    if length < 1.0e-12:
+        return fallback
+    return n / length
+
+
+@wp.func
+def water_geometric_normal(scene: SceneArgs, hit: Hit) -> wp.vec3:
+    """Face normal of a water hit turned to agree with the shading normal (out of the water)."""
+    ns = water_normal_at(scene, hit.face, hit.u, hit.v, hit.normal)
+    ng = hit.normal
+    if wp.dot(ng, ns) < 0.0:
+        ng = -ng
+    return ng
+
+
+@wp.func
+def fresnel_mode(mode: int, cos_i: float, n1: float, n2: float) -> float:
+    if mode == FRESNEL_SCHLICK:
+        return fresnel_schlick(cos_i, n1, n2)
+    return fresnel_dielectric(cos_i, n1, n2)
+
+
+@wp.func
+def water_interface(scene: SceneArgs, opts: RenderOptions, o: wp.vec3, d: wp.vec3, hit: Hit) -> Interface:
+    """Fresnel, reflected and refracted directions where ray (o, d) meets the water at ``hit``.
+
+    The shading normal is used unless it faces away from the ray; directions that would cross
+    the geometric surface to the wrong side fall back to the geometric normal.
+    """
+    s = Interface()
+    s.p = o + d * hit.t
+    ns = water_normal_at(scene, hit.face, hit.u, hit.v, hit.normal)
+    ng = hit.normal
+    if wp.dot(ng, ns) < 0.0:
+        ng = -ng
+    s.n_water = ns
+    s.entering = 1
+    s.n1 = 1.0
+    s.n2 = scene.water_ior
+    n = ns
+    if wp.dot(d, ng) > 0.0:
+        s.entering = 0
+        s.n1 = scene.water_ior
+        s.n2 = 1.0
+        n = -ns
+        ng = -ng
+    cos_i = -wp.dot(d, n)
+    if cos_i <= 1.0e-6:
+        n = ng
+        cos_i = wp.max(-wp.dot(d, n), 0.0)
+    s.n = n
+    s.ng = ng
+    s.cos_i = cos_i
+    r = reflect(d, n)
+    if wp.dot(r, ng) <= 0.0:
+        r = reflect(d, ng)
+    s.reflected = r
+    eta = s.n1 / s.n2
+    t, ok = refract(d, n, eta)
+    if ok and wp.dot(t, ng) >= 0.0:
+        t, ok = refract(d, ng, eta)
+    s.refracted = t
+    s.refract_ok = 0
+    s.fresnel = 1.0
+    if ok:
+        s.refract_ok = 1
+        s.fresnel = fresnel_mode(opts.fresnel, cos_i, s.n1, s.n2)
+    return s
+
+
+@wp.func
+def surface_albedo(scene: SceneArgs, mesh: int, face: int) -> wp.vec3:
+    off = scene.mesh_face_offset[mesh]
+    if off >= 0:
+        return scene.face_diffuse[off + face]
+    return scene.mesh_diffuse[mesh]
+
+
+@wp.func
+def sun_irradiance_at(scene: SceneArgs, opts: RenderOptions, p: wp.vec3, n: wp.vec3,
+                      under: int, depth: float) -> wp.vec3:
+    """Sun irradiance [W/m^2] on a surface (p, n); under water refracted through a flat interface."""
+    l = scene.sun_direction
+    e = scene.sun_irradiance
+    o = offset_origin(p, n, opts.ray_epsilon)
+    if under == 0:
+        nl = wp.dot(n, l)
+        if nl <= 0.0:
+            return wp.vec3(0.0)
+        if opts.shadows != 0:
+            if occluded(scene, o, l, opts.max_distance):
+                return wp.vec3(0.0)
+        return e * nl
+    cos_i = l[1]
+    if cos_i <= 0.0:
+        return wp.vec3(0.0)
+    eta = 1.0 / scene.water_ior
+    sin2_t = eta * eta * (1.0 - cos_i * cos_i)
+    cos_t = wp.sqrt(1.0 - sin2_t)
+    lw = wp.vec3(l[0] * eta, cos_t, l[2] * eta)
+    nl = wp.dot(n, lw)
+    if nl <= 0.0:
+        return wp.vec3(0.0)
+    beam = e * ((1.0 - fresnel_mode(opts.fresnel, cos_i, 1.0, scene.water_ior)) * cos_i / cos_t)
+    hw = trace_water(scene, o, lw, opts.max_distance)
+    dist = depth / cos_t
+    visible = bool(True)
+    if hw.mesh >= 0:
+        dist = hw.t
+        if opts.shadows != 0:
+            if occluded(scene, o, lw, hw.t):
+                visible = False
+            else:
+                s = offset_origin(o + lw * hw.t, wp.vec3(0.0, 1.0, 0.0), opts.ray_epsilon)
+                if occluded(scene, s, l, opts.max_distance):
+                    visible = False
+    elif opts.shadows != 0:
+        if occluded(scene, o, lw, opts.max_distance):
+            visible = False
+    if not visible:
+        return wp.vec3(0.0)
+    return wp.cw_mul(beam, beer_lambert(scene.water_absorption, dist)) * nl
+
+
+@wp.func
+def shade_surface(scene: SceneArgs, env: Environment, opts: RenderOptions, p: wp.vec3, n: wp.vec3,
+                  mesh: int, face: int) -> wp.vec3:
+    """Outgoing radiance of an opaque Lambertian point: emissive + albedo / pi (E_sun + E_ambient)."""
+    up = wp.vec3(0.0, 1.0, 0.0)
+    under = int(0)
+    depth = float(0.0)
+    hw = trace_water(scene, offset_origin(p, up, opts.ray_epsilon), up, opts.max_distance)
+    if hw.mesh >= 0:
+        if wp.dot(up, water_geometric_normal(scene, hw)) > 0.0:
+            under = 1
+            depth = hw.t
+    e = sun_irradiance_at(scene, opts, p, n, under, depth)
+    amb = environment_irradiance(env, n) * opts.ambient
+    if under != 0:
+        amb = wp.cw_mul(amb, beer_lambert(scene.water_absorption, depth))
+    albedo = surface_albedo(scene, mesh, face)
+    return scene.mesh_emissive[mesh] + wp.cw_mul(albedo, e + amb) / wp.pi
+
+
+@wp.func
+def sun_specular(scene: SceneArgs, opts: RenderOptions, p: wp.vec3, n: wp.vec3, ng: wp.vec3,
+                 v: wp.vec3) -> wp.vec3:
+    """Sun radiance reflected towards v by the specular lobe at an air-side water point.
+
+    L = E_sun f(n, v, l) (n . l), f = GGX (alpha_eff^2 = alpha^2 + tan^2(r_sun / 2), the sun
+    disc's half-vector spread) or (p + 8) / (8 pi) max(0, n . h)^p with p = 2 / alpha_eff^2 - 2
+    unless a shininess is given; both times the chosen Fresnel F(v . h).
+    """
+    if opts.specular != SPECULAR_GGX and opts.specular != SPECULAR_BLINN_PHONG:
+        return wp.vec3(0.0)
+    l = scene.sun_direction
+    nl = wp.dot(n, l)
+    nv = wp.dot(n, v)
+    if nl <= 0.0 or nv <= 0.0 or wp.dot(ng, l) <= 0.0:
+        return wp.vec3(0.0)
+    h = wp.normalize(v + l)
+    alpha = wp.max(scene.water_roughness * scene.water_roughness, GGX_MIN_ALPHA)
+    tr = wp.tan(0.5 * scene.sun_angular_radius)
+    alpha_eff = wp.sqrt(alpha * alpha + tr * tr)
+    f = fresnel_mode(opts.fresnel, wp.clamp(wp.dot(v, h), 0.0, 1.0), 1.0, scene.water_ior)
+    brdf = float(0.0)
+    if opts.specular == SPECULAR_GGX:
+        brdf = ggx_specular(n, v, l, wp.sqrt(alpha_eff), 1.0) * f
+    else:
+        shin = opts.shininess
+        if shin < 0.0:
+            shin = 2.0 / (alpha_eff * alpha_eff) - 2.0
+        brdf = (shin + 8.0) / (8.0 * wp.pi) * blinn_phong(n, h, shin) * f
+    if brdf <= 0.0:
+        return wp.vec3(0.0)
+    if opts.shadows != 0:
+        if occluded(scene, offset_origin(p, ng, opts.ray_epsilon), l, opts.max_distance):
+            return wp.vec3(0.0)
+    return scene.sun_irradiance * (brdf * nl)
+
+
+@wp.func
+def pack_flags(medium: int, disc: int, depth: int) -> int:
+    return medium | (disc << 1) | (depth << 2)
+
+
+# --------------------------------------------------------------------------------------------
+# kernels
+
+
+@wp.kernel
+def classify_camera_medium(scene: SceneArgs, position: wp.vec3, max_distance: float,
+                           out: wp.array(dtype=wp.int32)):
+    """out[0] = 1 if an upward ray from the camera meets the underside of the water mesh."""
+    up = wp.vec3(0.0, 1.0, 0.0)
+    hw = trace_water(scene, position, up, max_distance)
+    res = int(0)
+    if hw.mesh >= 0:
+        if wp.dot(up, water_geometric_normal(scene, hw)) > 0.0:
+            res = 1
+    out[0] = res
+
+
+@wp.kernel
+def render_buffers(
+    cam: Camera,
+    scene: SceneArgs,
+    env: Environment,
+    opts: RenderOptions,
+    scene_color: wp.array2d(dtype=wp.vec3),
+    depth: wp.array2d(dtype=float),
+    position: wp.array2d(dtype=wp.vec3),
+    normal: wp.array2d(dtype=wp.vec3),
+    material_id: wp.array2d(dtype=wp.int32),
+    water_mask: wp.array2d(dtype=wp.int32),
+    water_depth: wp.array2d(dtype=float),
+    water_position: wp.array2d(dtype=wp.vec3),
+    water_normal: wp.array2d(dtype=wp.vec3),
+    water_fresnel: wp.array2d(dtype=float),
+    water_refracted_position: wp.array2d(dtype=wp.vec3),
+    water_refracted_distance: wp.array2d(dtype=float),
+):
+    """Per-pixel G-buffer of the primary ray: scene without water, and the water surface."""
+    i, j = wp.tid()
+    o, d = camera_ray(cam, i, j)
+    hs = trace_scene(scene, o, d, opts.max_distance)
+    if hs.mesh >= 0:
+        p = o + d * hs.t
+        n = hs.normal
+        if wp.dot(n, d) > 0.0:
+            n = -n
+        scene_color[i, j] = shade_surface(scene, env, opts, p, n, hs.mesh, hs.face)
+        depth[i, j] = hs.t
+        position[i, j] = p
+        normal[i, j] = n
+        material_id[i, j] = hs.mesh
+    else:
+        scene_color[i, j] = environment_lookup(env, d)
+        depth[i, j] = wp.inf
+        position[i, j] = wp.vec3(0.0)
+        normal[i, j] = wp.vec3(0.0)
+        material_id[i, j] = -1
+
+    water_mask[i, j] = 0
+    water_depth[i, j] = wp.inf
+    water_position[i, j] = wp.vec3(0.0)
+    water_normal[i, j] = wp.vec3(0.0)
+    water_fresnel[i, j] = 0.0
+    water_refracted_position[i, j] = wp.vec3(0.0)
+    water_refracted_distance[i, j] = wp.inf
+    hw = trace_water(scene, o, d, opts.max_distance)
+    if hw.mesh >= 0:
+        s = water_interface(scene, opts, o, d, hw)
+        if hs.mesh < 0 or hw.t < hs.t:
+            water_mask[i, j] = 1
+        water_depth[i, j] = hw.t
+        water_position[i, j] = s.p
+        water_normal[i, j] = s.n_water
+        water_fresnel[i, j] = s.fresnel
+        if s.refract_ok != 0:
+            hr = trace_scene(scene, offset_origin(s.p, -s.ng, opts.ray_epsilon), s.refracted, opts.max_distance)
+            if hr.mesh >= 0:
+                water_refracted_position[i, j] = s.p + s.refracted * hr.t
+                water_refracted_distance[i, j] = hr.t
+
+
+@wp.kernel
+def render_color(
+    cam: Camera,
+    scene: SceneArgs,
+    env: Environment,
+    env_reflected: Environment,
+    opts: RenderOptions,
+    camera_medium: wp.array(dtype=wp.int32),
+    color: wp.array2d(dtype=wp.vec3),
+):
+    """Linear radiance per pixel: depth-first split tree of reflection/refraction rays."""
+    i, j = wp.tid()
+    o0, d0 = camera_ray(cam, i, j)
+    st_o = stack_vec3()
+    st_d = stack_vec3()
+    st_w = stack_vec3()
+    st_f = stack_int()
+    st_o[0] = o0
+    st_d[0] = d0
+    st_w[0] = wp.vec3(1.0)
+    st_f[0] = pack_flags(camera_medium[0], 1, opts.max_bounces)
+    sp = int(1)
+    radiance = wp.vec3(0.0)
+    sigma = scene.water_absorption
+    scatter = scene.water_scatter
+    while sp > 0:
+        sp -= 1
+        o = st_o[sp]
+        d = st_d[sp]
+        w = st_w[sp]
+        flags = st_f[sp]
+        medium = flags & 1
+        disc = (flags >> 1) & 1
+        bounces = flags >> 2
+
+        hs = trace_scene(scene, o, d, opts.max_distance)
+        hw = trace_water(scene, o, d, hs.t)
+        seg = hs.t
+        if hw.mesh >= 0:
+            seg = hw.t
+        if medium != 0:
+            if hs.mesh < 0 and hw.mesh < 0:
+                radiance = radiance + wp.cw_mul(w, scatter)  # endless water: T = 0
+                continue
+            tr = beer_lambert(sigma, seg)
+            radiance = radiance + wp.cw_mul(w, wp.cw_mul(scatter, wp.vec3(1.0) - tr))
+            w = wp.cw_mul(w, tr)
+
+        if hw.mesh >= 0:
+            s = water_interface(scene, opts, o, d, hw)
+            f = s.fresnel
+            scale = (s.n1 / s.n2) * (s.n1 / s.n2)
+            if s.entering != 0 and opts.reflection != 0:
+                radiance = radiance + wp.cw_mul(w, sun_specular(scene, opts, s.p, s.n, s.ng, -d))
+            if bounces <= 0:
+                # leaf: distant estimate of both branches
+                lr = scatter
+                lt = scatter
+                if s.entering != 0:
+                    lr = environment_lookup(env_reflected, s.reflected)
+                else:
+                    lt = environment_lookup(env, s.refracted)
+                est = wp.vec3(0.0)
+                if opts.reflection != 0:
+                    est = est + f * lr
+                if opts.refraction != 0 and s.refract_ok != 0:
+                    est = est + ((1.0 - f) * scale) * lt
+                radiance = radiance + wp.cw_mul(w, est)
+            else:
+                if opts.refraction != 0 and s.refract_ok != 0 and f < 1.0 and sp < STACK_SIZE:
+                    st_o[sp] = offset_origin(s.p, -s.ng, opts.ray_epsilon)
+                    st_d[sp] = s.refracted
+                    st_w[sp] = w * ((1.0 - f) * scale)
+                    st_f[sp] = pack_flags(s.entering, 1, bounces - 1)
+                    sp += 1
+                if opts.reflection != 0 and f > 0.0 and sp < STACK_SIZE:
+                    st_o[sp] = offset_origin(s.p, s.ng, opts.ray_epsilon)
+                    st_d[sp] = s.reflected
+                    st_w[sp] = w * f
+                    st_f[sp] = pack_flags(1 - s.entering, 1 - s.entering, bounces - 1)
+                    sp += 1
+        elif hs.mesh >= 0:
+            p = o + d * hs.t
+            n = hs.normal
+            if wp.dot(n, d) > 0.0:
+                n = -n
+            radiance = radiance + wp.cw_mul(w, shade_surface(scene, env, opts, p, n, hs.mesh, hs.face))
+        else:
+            if disc != 0:
+                radiance = radiance + wp.cw_mul(w, environment_lookup(env, d))
+            else:
+                radiance = radiance + wp.cw_mul(w, environment_lookup(env_reflected, d))
+    color[i, j] = radiance
+
+
+@wp.kernel
+def accumulate_face_normals(points: wp.array(dtype=wp.vec3), indices: wp.array(dtype=wp.int32),
+                            normals: wp.array(dtype=wp.vec3)):
+    """normals[v] += (p1 - p0) x (p2 - p0) for each face's vertices (area weighting)."""
+    f = wp.tid()
+    i0 = indices[3 * f + 0]
+    i1 = indices[3 * f + 1]
+    i2 = indices[3 * f + 2]
+    n = wp.cross(points[i1] - points[i0], points[i2] - points[i0])
+    wp.atomic_add(normals, i0, n)
+    wp.atomic_add(normals, i1, n)
+    wp.atomic_add(normals, i2, n)
+
+
+@wp.kernel
+def normalize_normals(normals: wp.array(dtype=wp.vec3)):
+    i = wp.tid()
+    n = normals[i]
+    length = wp.length(n)
+    if length > 1.0e-20:
+        normals[i] = n / length
+    else:
+        normals[i] = wp.vec3(0.0, 1.0, 0.0)
+
+
+def compute_vertex_normals(mesh: wp.Mesh, out: wp.array | None = None) -> wp.array:
+    """Area-weighted vertex normals of ``mesh`` (orientation from the winding: counter-clockwise
+    seen from the side the normal points to). Writes into ``out`` if given; no host readback."""
+    device = mesh.points.device
+    n_points = mesh.points.shape[0]
+    if out is None:
+        out = wp.zeros(n_points, dtype=wp.vec3, device=device)
+    else:
+        out.zero_()
+    n_faces = mesh.indices.shape[0] // 3
+    wp.launch(accumulate_face_normals, dim=n_faces, inputs=[mesh.points, mesh.indices, out], device=device)
+    wp.launch(normalize_normals, dim=n_points, inputs=[out], device=device)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# host-side scene description
+
+
+@dataclass
+class Material:
+    """Lambertian material: linear-RGB ``diffuse`` albedo, ``emissive`` radiance [relative units].
+
+    ``face_diffuse`` (optional, (F, 3)) overrides the albedo per triangle (e.g. a checkerboard,
+    or USD ``displayColor`` with uniform interpolation).
+    """
+
+    diffuse: tuple = (0.8, 0.8, 0.8)
+    emissive: tuple = (0.0, 0.0, 0.0)
+    face_diffuse: np.ndarray | None = None
+
+    def __post_init__(self):
+        self.diffuse = _vec3("material diffuse", self.diffuse, nonneg=True)
+        self.emissive = _vec3("material emissive", self.emissive, nonneg=True)
+        if self.face_diffuse is not None:
+            fd = check_positive("material face_diffuse", self.face_diffuse, allow_zero=True)
+            if fd.ndim != 2 or fd.shape[1] != 3:
+                raise WarpwaterError(f"material face_diffuse must have shape (F, 3), got {fd.shape}")
+            self.face_diffuse = fd
+
+
+@dataclass
+class SceneMesh:
+    """An opaque triangle mesh in world space [m] and its material."""
+
+    mesh: wp.Mesh
+    material: Material = field(default_factory=Material)
+    name: str = ""
+
+
+@dataclass
+class RenderWater:
+    """The water surface and the water's optics.
+
+    Attributes:
+        mesh: ``wp.Mesh`` of the surface [m]; update ``mesh.points`` and call ``mesh.refit()``
+            between renders.
+        normals: per-vertex unit normals pointing out of the water (vec3, one per point); None
+            computes area-weighted normals from the mesh every render (winding must be
+            counter-clockwise seen from above).
+        ior: refractive index of the water.
+        absorption: Beer-Lambert sigma_a per RGB channel [1/m]; the default is roughly pure
+            water at 600/550/460 nm (Pope & Fry 1997).
+        scatter_color: in-scattered radiance of an infinitely deep water column (linear RGB).
+        roughness: perceptual roughness of the sun's specular lobe (alpha = roughness^2).
+    """
+
+    mesh: wp.Mesh
+    normals: wp.array | None = None
+    ior: float = WATER_IOR
+    absorption: tuple = (0.22, 0.057, 0.010)
+    scatter_color: tuple = (0.002, 0.012, 0.022)
+    roughness: float = 0.1
+
+    def __post_init__(self):
+        self.ior = float(check_range("water ior", self.ior, 1.0, 3.0, lo_open=True))
+        self.absorption = _vec3("water absorption", self.absorption, nonneg=True)
+        self.scatter_color = _vec3("water scatter_color", self.scatter_color, nonneg=True)
+        self.roughness = float(check_range("water roughness", self.roughness, 0.0, 1.0))
+        if self.normals is not None:
+            if not isinstance(self.normals, wp.array) or self.normals.dtype != wp.vec3:
+                raise WarpwaterError(f"water normals must be a wp.array of vec3, got {type(self.normals).__name__}")
+            if self.normals.shape[0] != self.mesh.points.shape[0]:
+                raise WarpwaterError(f"water normals must have one entry per mesh point "
+                                     f"({self.mesh.points.shape[0]}), got {self.normals.shape[0]}")
+        self._auto_normals = None
+
+
+@dataclass
+class RenderScene:
+    """Everything :meth:`Renderer.render` draws. ``meshes`` items may be (wp.Mesh, Material) pairs.
+
+    Material arrays are uploaded once per device; call :meth:`notify_materials_changed` after
+    editing ``meshes``. Water points, water normals and the sun are read every render.
+    """
+
+    meshes: list = field(default_factory=list)
+    water: RenderWater | None = None
+    sun: Sun = field(default_factory=Sun)
+    environment: EnvironmentMap | None = None
+
+    def __post_init__(self):
+        items = []
+        for k, m in enumerate(self.meshes):
+            if isinstance(m, SceneMesh):
+                items.append(m)
+            elif isinstance(m, tuple) and len(m) == 2:
+                items.append(SceneMesh(m[0], m[1]))
+            else:
+                raise WarpwaterError(f"meshes[{k}] must be a SceneMesh or a (wp.Mesh, Material) pair, got {m!r}")
+            if not isinstance(items[-1].mesh, wp.Mesh):
+                raise WarpwaterError(f"meshes[{k}].mesh must be a wp.Mesh, got {type(items[-1].mesh).__name__}")
+            fd = items[-1].material.face_diffuse
+            n_faces = items[-1].mesh.indices.shape[0] // 3
+            if fd is not None and fd.shape[0] != n_faces:
+                raise WarpwaterError(f"meshes[{k}] face_diffuse has {fd.shape[0]} rows; the mesh has {n_faces} faces")
+        self.meshes = items
+        if not isinstance(self.sun, Sun):
+            raise WarpwaterError(f"sun must be a Sun, got {type(self.sun).__name__}")
+        self._cache: dict[str, dict] = {}
+
+    def notify_materials_changed(self):
+        self._cache.clear()
+
+    def _material_arrays(self, device) -> dict:
+        key = str(device)
+        if key not in self._cache:
+            diffuse = np.array([m.material.diffuse for m in self.meshes] or [(0.0, 0.0, 0.0)], dtype=np.float32)
+            emissive = np.array([m.material.emissive for m in self.meshes] or [(0.0, 0.0, 0.0)], dtype=np.float32)
+            offsets, faces, total = [], [], 0
+            for m in self.meshes:
+                if m.material.face_diffuse is None:
+                    offsets.append(-1)
+                else:
+                    offsets.append(total)
+                    faces.append(m.material.face_diffuse)
+                    total += m.material.face_diffuse.shape[0]
+            face_diffuse = np.concatenate(faces).astype(np.float32) if faces else np.zeros((1, 3), np.float32)
+            ids = np.array([m.mesh.id for m in self.meshes] or [0], dtype=np.uint64)
+            self._cache[key] = {
+                "ids": wp.array(ids, dtype=wp.uint64, device=device),
+                "diffuse": wp.array(diffuse, dtype=wp.vec3, device=device),
+                "emissive": wp.array(emissive, dtype=wp.vec3, device=device),
+                "offset": wp.array(np.array(offsets or [-1], dtype=np.int32), dtype=wp.int32, device=device),
+                "face_diffuse": wp.array(face_diffuse, dtype=wp.vec3, device=device),
+                "dummy_indices": wp.zeros(3, dtype=wp.int32, device=device),
+                "dummy_normals": wp.zeros(1, dtype=wp.vec3, device=device),
+            }
+        return self._cache[key]
+
+    def device_args(self, device) -> SceneArgs:
+        """Assemble the :class:`SceneArgs` struct on ``device`` (no host readback)."""
+        for k, m in enumerate(self.meshes):
+            if m.mesh.points.device != device:
+                raise WarpwaterError(f"meshes[{k}] lives on {m.mesh.points.device}, the renderer on {device}; "
+                                     f"build the mesh with device={device!s}")
+        arrays = self._material_arrays(device)
+        a = SceneArgs()
+        a.mesh_ids = arrays["ids"]
+        a.mesh_diffuse = arrays["diffuse"]
+        a.mesh_emissive = arrays["emissive"]
+        a.mesh_face_offset = arrays["offset"]
+        a.face_diffuse = arrays["face_diffuse"]
+        a.mesh_count = len(self.meshes)
+        water = self.water
+        if water is not None:
+            if water.mesh.points.device != device:
+                raise WarpwaterError(f"the water mesh lives on {water.mesh.points.device}, the renderer on {device}")
+            normals = water.normals
+            if normals is None:
+                water._auto_normals = compute_vertex_normals(water.mesh, water._auto_normals)
+                normals = water._auto_normals
+            a.has_water = 1
+            a.water_id = water.mesh.id
+            a.water_indices = water.mesh.indices
+            a.water_normals = normals
+            a.water_ior = water.ior
+            a.water_absorption = wp.vec3(*water.absorption)
+            a.water_scatter = wp.vec3(*water.scatter_color)
+            a.water_roughness = water.roughness
+        else:
+            a.has_water = 0
+            a.water_id = wp.uint64(0)
+            a.water_indices = arrays["dummy_indices"]
+            a.water_normals = arrays["dummy_normals"]
+            a.water_ior = WATER_IOR
+            a.water_absorption = wp.vec3(0.0)
+            a.water_scatter = wp.vec3(0.0)
+            a.water_roughness = 0.1
+        a.sun_direction = wp.vec3(*self.sun.direction)
+        a.sun_irradiance = wp.vec3(*self.sun.irradiance)
+        a.sun_angular_radius = self.sun.angular_radius
+        return a
+
+
+# --------------------------------------------------------------------------------------------
+# renderer
+
+
+class Renderer:
+    """Ray-traced water renderer with fixed image size and device.
+
+    Args:
+        width: image width W [pixels].
+        height: image height H [pixels].
+        device: Warp device (None: current).
+        fresnel: "exact" (unpolarised dielectric Fresnel) or "schlick" (eq. 1-2 of the survey).
+        specular: sun lobe "ggx", "blinn_phong" (eq. 3, energy-normalised) or "none".
+        max_bounces: water-surface interactions per path, 0..7 (0: the primary water hit is
+            estimated from the environment / in-scatter colour).
+        reflection: trace reflection rays and add the sun's specular lobe.
+        refraction: trace refraction rays.
+        shadows: trace shadow rays to the sun.
+        shininess: Blinn-Phong exponent p; None derives it from the water roughness,
+            p = 2 / alpha^2 - 2.
+        ambient: scale of the environment's irradiance on diffuse surfaces.
+        ray_epsilon: relative origin offset of secondary rays, eps (1 + max |p_k|) [m].
+        max_distance: ray length limit [m].
+    """
+
+    def __init__(self, width: int, height: int, device=None, *, fresnel: str = "exact", specular: str = "ggx",
+                 max_bounces: int = 2, reflection: bool = True, refraction: bool = True, shadows: bool = True,
+                 shininess: float | None = None, ambient: float = 1.0, ray_epsilon: float = 2.0e-5,
+                 max_distance: float = 1.0e6):
+        self.device = resolve_device(device)
+        self.width = check_int("width", width, 1, 1 << 15)
+        self.height = check_int("height", height, 1, 1 << 15)
+        opts = RenderOptions()
+        opts.fresnel = FRESNEL_MODES[check_choice("fresnel", fresnel, FRESNEL_MODES)]
+        opts.specular = SPECULAR_MODES[check_choice("specular", specular, SPECULAR_MODES)]
+        opts.shininess = -1.0 if shininess is None else float(check_positive("shininess", shininess, allow_zero=True))
+        opts.max_bounces = check_int("max_bounces", max_bounces, 0, MAX_BOUNCES_LIMIT)
+        opts.reflection = int(bool(reflection))
+        opts.refraction = int(bool(refraction))
+        opts.shadows = int(bool(shadows))
+        opts.ambient = float(check_positive("ambient", ambient, allow_zero=True))
+        opts.ray_epsilon = float(check_range("ray_epsilon", ray_epsilon, 0.0, 1.0e-2, lo_open=True))
+        opts.max_distance = float(check_range("max_distance", max_distance, 0.0, 1.0e30, lo_open=True))
+        self.options = opts
+        shape = (self.height, self.width)
+        dev = self.device
+        self.buffers: dict[str, wp.array] = {
+            "color": wp.zeros(shape, dtype=wp.vec3, device=dev),
+            "scene_color": wp.zeros(shape, dtype=wp.vec3, device=dev),
+            "depth": wp.zeros(shape, dtype=float, device=dev),
+            "position": wp.zeros(shape, dtype=wp.vec3, device=dev),
+            "normal": wp.zeros(shape, dtype=wp.vec3, device=dev),
+            "material_id": wp.zeros(shape, dtype=wp.int32, device=dev),
+            "water_mask": wp.zeros(shape, dtype=wp.int32, device=dev),
+            "water_depth": wp.zeros(shape, dtype=float, device=dev),
+            "water_position": wp.zeros(shape, dtype=wp.vec3, device=dev),
+            "water_normal": wp.zeros(shape, dtype=wp.vec3, device=dev),
+            "water_fresnel": wp.zeros(shape, dtype=float, device=dev),
+            "water_refracted_position": wp.zeros(shape, dtype=wp.vec3, device=dev),
+            "water_refracted_distance": wp.zeros(shape, dtype=float, device=dev),
+        }
+        """Output arrays, reused by every :meth:`render` (copy them to keep a frame)."""
+        self._camera_medium = wp.zeros(1, dtype=wp.int32, device=dev)
+
+    def render(self, scene: RenderScene, camera: Camera, camera_in_water: bool | None = None) -> dict[str, wp.array]:
+        """Render ``scene`` from ``camera``; returns :attr:`buffers` (device arrays, no readback).
+
+        ``camera_in_water`` None decides per frame on the device (an upward ray from the camera
+        meets the underside of the water mesh); True/False forces it.
+        """
+        if not isinstance(scene, RenderScene):
+            raise WarpwaterError(f"scene must be a RenderScene, got {type(scene).__name__}")
+        if not hasattr(camera, "tan_half_fov_x"):
+            raise WarpwaterError(f"camera must be a Camera struct (make_camera), got {type(camera).__name__}")
+        if camera.width != self.width or camera.height != self.height:
+            raise WarpwaterError(f"camera is {camera.width}x{camera.height} pixels, the renderer "
+                                 f"{self.width}x{self.height}; build both with the same size")
+        if scene.environment is None:
+            raise WarpwaterError("scene.environment must be an EnvironmentMap, got None "
+                                 "(use EnvironmentMap.daylight(sun) or EnvironmentMap.constant())")
+        if scene.environment.device != self.device:
+            raise WarpwaterError(f"scene.environment lives on {scene.environment.device}, the renderer on {self.device}")
+        dev = self.device
+        args = scene.device_args(dev)
+        env = scene.environment.struct(True)
+        env_reflected = scene.environment.struct(False)
+        b = self.buffers
+        shape = (self.height, self.width)
+        if camera_in_water is None:
+            wp.launch(classify_camera_medium, dim=1, device=dev,
+                      inputs=[args, camera.position, self.options.max_distance], outputs=[self._camera_medium])
+        else:
+            self._camera_medium.fill_(int(bool(camera_in_water)))
+        wp.launch(render_buffers, dim=shape, device=dev, inputs=[camera, args, env, self.options],
+                  outputs=[b["scene_color"], b["depth"], b["position"], b["normal"], b["material_id"],
+                           b["water_mask"], b["water_depth"], b["water_position"], b["water_normal"],
+                           b["water_fresnel"], b["water_refracted_position"], b["water_refracted_distance"]])
+        wp.launch(render_color, dim=shape, device=dev,
+                  inputs=[camera, args, env, env_reflected, self.options, self._camera_medium],
+                  outputs=[b["color"]])
+        return b
