@@ -1,0 +1,160 @@
+"""Water wrench on sampled rigid bodies: buoyancy, drag and angular damping.
+
+Each body carries sample points p_i (body frame) with volumes V_i, one per cell of a regular
+grid of cell size c (``shapes.py``). Each sample is treated as its own small cuboid cell
+(centre p_i, size c, the body's rotation R) cut by the water's tangent plane at the point
+P_s = (x_i, eta, z_i) straight above or below it, with eta and the unit normal N from
+``water_query.height_at`` (the same wave ``sample`` the renderer uses). ``cell_cut.cuboid_cut``
+gives the exact submerged fraction f_i of that cuboid and the centroid d_i of its submerged
+part, so
+
+    V_sub,i = f_i V_i,   applied at   r_i = R (p_i + diag(c) d_i).                    (1)
+
+For a box every cell is exactly inside the shape, so under flat water the total submerged
+volume and buoyancy moment of a box are exact at any orientation (up to float32 round-off);
+for other shapes the error comes only from the voxelised boundary (tests/bodies). The forces
+on the sample, applied at r_i (relative to the centre of mass), are
+
+    buoyancy   F_b = rho g V_sub,i e_y                       (Archimedes, eq. 13 of the survey)
+    drag       F_d = -rho V_sub,i (lambda_1 + lambda_2 |v_rel|) v_rel,
+               v_rel = v + omega x r_i - u_water                                     (2)
+
+with u_water the surface particle velocity from the wave model's ``WaveSample.velocity``
+(used at every depth: orbital decay with depth is not modelled; nor is the dynamic
+pressure of the waves: buoyancy is hydrostatic against the local surface). lambda_1 [1/s]
+and lambda_2 [1/m] are per body, so a fully submerged body feels rho V (lambda_1 +
+lambda_2 |v|) v whatever its sample count. When ``dt > 0`` the drag coefficient of one
+sample is capped at m_i / dt with m_i = m V_i / V (its share of the mass), so one explicit
+step can at most stop, never reverse, the relative velocity (this keeps quadratic drag
+stable at any speed).
+
+Forces and torques tau = r_i x F are summed atomically about the centre of mass into
+``body_f`` (force, torque; world frame). Finally every body gets the angular damping torque
+
+    tau_d = -lambda_3 (V_sub / V) I_world omega.                                      (3)
+
+References:
+    Archimedes' principle and sample-point buoyancy: the survey's section V and its
+    reference [30] ("Buoyancy for Dummies").
+"""
+
+import functools
+
+import warp as wp
+
+from ..core import WarpwaterError
+from ..waves.base import WaveModel
+from .cell_cut import cuboid_cut
+from .water_query import height_at
+
+
+@functools.cache
+def water_wrench_kernel(params_type, sample_func):
+    """Kernel adding eqs. (1)-(2) of every sample into ``body_f`` and ``body_submerged_volume``."""
+    query = height_at(params_type, sample_func)
+
+    def accumulate_water_wrench(
+        params: params_type,
+        t: float,
+        body_q: wp.array(dtype=wp.transform),
+        body_qd: wp.array(dtype=wp.spatial_vector),
+        sample_body: wp.array(dtype=wp.int32),
+        sample_point: wp.array(dtype=wp.vec3),
+        sample_volume: wp.array(dtype=float),
+        body_cell_size: wp.array(dtype=wp.vec3),
+        body_volume: wp.array(dtype=float),
+        body_mass: wp.array(dtype=float),
+        body_linear_drag: wp.array(dtype=float),
+        body_quadratic_drag: wp.array(dtype=float),
+        water_density: float,
+        gravity: float,
+        dt: float,
+        body_f: wp.array(dtype=wp.spatial_vector),
+        body_submerged_volume: wp.array(dtype=float),
+    ):
+        i = wp.tid()
+        b = sample_body[i]
+        pose = body_q[b]
+        rot = wp.quat_to_matrix(wp.transform_get_rotation(pose))
+        r = rot * sample_point[i]
+        p = wp.transform_get_translation(pose) + r
+        water = query(params, wp.vec2(p[0], p[2]), t)
+
+        # the sample's cuboid cell against the tangent plane through (x, eta, z) with normal N
+        c = body_cell_size[b]
+        n = water.normal
+        w = wp.vec3(wp.dot(n, wp.vec3(rot[0, 0], rot[1, 0], rot[2, 0])) * c[0],
+                    wp.dot(n, wp.vec3(rot[0, 1], rot[1, 1], rot[2, 1])) * c[1],
+                    wp.dot(n, wp.vec3(rot[0, 2], rot[1, 2], rot[2, 2])) * c[2])
+        cut = cuboid_cut(w, n[1] * (water.height - p[1]))
+        frac = cut[3]
+        if frac <= 0.0:
+            return
+        r = r + rot * wp.cw_mul(wp.vec3(cut[0], cut[1], cut[2]), c)
+        vol = sample_volume[i]
+        vsub = frac * vol
+        f = wp.vec3(0.0, water_density * gravity * vsub, 0.0)
+
+        qd = body_qd[b]
+        v_rel = wp.spatial_top(qd) + wp.cross(wp.spatial_bottom(qd), r) - water.velocity
+        k = water_density * vsub * (body_linear_drag[b] + body_quadratic_drag[b] * wp.length(v_rel))
+        if dt > 0.0:
+            k = wp.min(k, body_mass[b] * vol / (body_volume[b] * dt))
+        f = f - k * v_rel
+
+        wp.atomic_add(body_f, b, wp.spatial_vector(f, wp.cross(r, f)))
+        wp.atomic_add(body_submerged_volume, b, vsub)
+
+    return wp.kernel(accumulate_water_wrench, module="unique")
+
+
+@wp.kernel
+def add_angular_damping(
+    body_q: wp.array(dtype=wp.transform),
+    body_qd: wp.array(dtype=wp.spatial_vector),
+    body_inertia: wp.array(dtype=wp.mat33),
+    body_volume: wp.array(dtype=float),
+    body_angular_drag: wp.array(dtype=float),
+    body_submerged_volume: wp.array(dtype=float),
+    body_f: wp.array(dtype=wp.spatial_vector),
+):
+    """tau_d = -lambda_3 (V_sub / V) I_world omega (eq. 3), added to ``body_f``."""
+    i = wp.tid()
+    rot = wp.quat_to_matrix(wp.transform_get_rotation(body_q[i]))
+    inertia_world = rot * body_inertia[i] * wp.transpose(rot)
+    frac = body_submerged_volume[i] / body_volume[i]
+    tau = -body_angular_drag[i] * frac * (inertia_world * wp.spatial_bottom(body_qd[i]))
+    body_f[i] = body_f[i] + wp.spatial_vector(wp.vec3(0.0), tau)
+
+
+def eval_water_wrench(model, water: WaveModel, state, t: float, water_density: float, gravity: float,
+                      dt: float = 0.0) -> None:
+    """Overwrite ``state.body_f`` with the water wrench and ``state.body_submerged_volume``.
+
+    Args:
+        model: :class:`~warpwater.bodies.model.BodyModel`.
+        water: wave model giving eta and the water velocity (same ``sample`` as the renderer).
+        state: :class:`~warpwater.bodies.state.BodyState` read (pose, velocity) and written.
+        t: time [s] at which the waves are sampled.
+        water_density: rho [kg/m^3].
+        gravity: g [m/s^2] (magnitude; up is +Y).
+        dt: step the forces are used for [s]; > 0 enables the drag cap, 0 disables it.
+    """
+    if not isinstance(water, WaveModel):
+        raise WarpwaterError(f"water model must be a warpwater WaveModel instance, got {water!r}")
+    device = model.device
+    state.body_f.zero_()
+    state.body_submerged_volume.zero_()
+    if model.sample_count == 0:
+        return
+    kernel = water_wrench_kernel(water.Params, water.sample)
+    wp.launch(kernel, dim=model.sample_count, device=device,
+              inputs=[water.params(device), float(t), state.body_q, state.body_qd, model.sample_body,
+                      model.sample_point, model.sample_volume, model.body_cell_size, model.body_volume,
+                      model.body_mass, model.body_linear_drag, model.body_quadratic_drag,
+                      float(water_density), float(gravity), float(dt)],
+              outputs=[state.body_f, state.body_submerged_volume])
+    wp.launch(add_angular_damping, dim=model.body_count, device=device,
+              inputs=[state.body_q, state.body_qd, model.body_inertia, model.body_volume, model.body_angular_drag,
+                      state.body_submerged_volume],
+              outputs=[state.body_f])
