@@ -1,9 +1,12 @@
-"""Scenes: what is simulated (water bodies, camera, sun), the built-in default scene, and the
-simulation loop that writes an animated USD stage.
+"""Scenes: what is simulated (water bodies, floating rigid bodies, camera, sun), the built-in
+default scene, and the simulation loop that writes an animated USD stage.
 
 A :class:`Scene` is plain data. :func:`load_scene` reads one from a USD stage (see
-docs/usd-schema.md); :func:`simulate` advances every water surface frame by frame on the device
-and writes time-sampled points and normals through :class:`warpwater.io.StageWriter`.
+docs/usd-schema.md; floating bodies through the UsdPhysics schema, ``warpwater.io.usd_physics``);
+:func:`simulate` advances every water surface frame by frame on the device, steps the floating
+bodies on the same wave models between frames, and writes time-sampled points and normals
+through :class:`warpwater.io.StageWriter` and body transforms through
+:class:`warpwater.io.usd_physics.BodyPrimWriter`.
 """
 
 from __future__ import annotations
@@ -14,8 +17,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .bodies.spec import BodySolverSettings, BodySpec, build_bodies
 from .core import WarpwaterError, check_finite, check_int, check_positive, resolve_device
-from .waves import GerstnerWaves, LayeredWaves, SineWaves, WaveModel, model_class
+from .waves import FlatWater, GerstnerWaves, LayeredWaves, SineWaves, WaveModel, model_class
 from .waves.waveset import fbm_waves
 
 SURFACE_ATTRIBUTES = ("size", "resolution", "center")
@@ -61,10 +65,31 @@ class WaterBody:
     def model_name(self) -> str:
         return "static" if self.model is None else self.model.model_name
 
+    def footprint(self) -> tuple[float, float, float, float] | None:
+        """World (x_min, x_max, z_min, z_max) [m] the surface covers (grid or authored mesh)."""
+        if self.rest_points is None:
+            hx, hz = 0.5 * self.size[0], 0.5 * self.size[1]
+            return (self.center[0] - hx, self.center[0] + hx, self.center[1] - hz, self.center[1] + hz)
+        world = self.world_rest_points()
+        return (float(world[:, 0].min()), float(world[:, 0].max()), float(world[:, 2].min()), float(world[:, 2].max()))
+
+    def world_rest_points(self) -> np.ndarray:
+        """Authored mesh points in world (V, 3) (row-vector transform, as USD gives it)."""
+        pts = np.asarray(self.rest_points, dtype=np.float64)
+        m = np.eye(4) if self.local_to_world is None else np.asarray(self.local_to_world, dtype=np.float64)
+        return pts @ m[:3, :3] + m[3, :3]
+
+    def body_water_model(self) -> WaveModel:
+        """The wave model floating bodies feel here: this water's model, or for a static mesh
+        still water (:class:`FlatWater`) at the mesh's mean world height."""
+        if self.model is not None:
+            return self.model
+        return FlatWater(level=float(self.world_rest_points()[:, 1].mean()))
+
 
 @dataclass
 class Scene:
-    """Water bodies plus the camera and sun written beside them."""
+    """Water bodies, floating rigid bodies, and the camera and sun written beside them."""
 
     water: list[WaterBody]
     camera: object | None = None
@@ -74,11 +99,46 @@ class Scene:
     fps: float = 24.0
     meshes: list = field(default_factory=list)
     """Other scene geometry carried through (read from USD), for renderers."""
+    bodies: list[BodySpec] = field(default_factory=list)
+    """Floating rigid bodies (:class:`warpwater.bodies.BodySpec`), stepped on the water by :func:`simulate`."""
+    body_solver: BodySolverSettings = field(default_factory=BodySolverSettings)
+    """Substeps, water density, gravity and default drags of the bodies' solver."""
+    dome: object | None = None
+    """A :class:`warpwater.io.usd_read.DomeSpec` read from the stage (for renderers; not written by simulate)."""
 
 
-def default_scene(resolution: int = 65, size: float = 160.0) -> Scene:
+def _yaw_roll(yaw_deg: float, roll_deg: float = 0.0) -> tuple[float, float, float, float]:
+    """Quaternion (x, y, z, w) of a roll about Z followed by a yaw about Y [deg]."""
+    y, r = np.radians(yaw_deg) / 2, np.radians(roll_deg) / 2
+    qy = np.array([0.0, np.sin(y), 0.0, np.cos(y)])
+    qr = np.array([0.0, 0.0, np.sin(r), np.cos(r)])
+    v = qy[3] * qr[:3] + qr[3] * qy[:3] + np.cross(qy[:3], qr[:3])
+    return (*map(float, v), float(qy[3] * qr[3] - qy[:3] @ qr[:3]))
+
+
+def default_bodies(z0: float = -58.0) -> list[BodySpec]:
+    """The demo's floating bodies, placed around world z = ``z0`` [m]: three
+    crates of densities 300, 550 and 800 kg/m^3, a buoy (sphere, 250 kg/m^3) and a log
+    (capsule, 600 kg/m^3). Each starts near its still-water equilibrium (box centre at
+    h (1/2 - rho_b / rho_w))."""
+    wood, dark, red = (0.55, 0.38, 0.2), (0.35, 0.24, 0.14), (0.8, 0.15, 0.1)
+    return [
+        BodySpec("box", density=300.0, half_extents=(0.5, 0.5, 0.5), position=(-3.0, 0.2, z0 + 2.0),
+                 orientation=_yaw_roll(15.0), name="CrateLight", color=wood),
+        BodySpec("box", density=550.0, half_extents=(0.6, 0.4, 0.45), position=(-0.6, -0.04, z0 + 4.0),
+                 orientation=_yaw_roll(-30.0), name="Crate", color=wood),
+        BodySpec("box", density=800.0, half_extents=(0.4, 0.4, 0.4), position=(1.6, -0.24, z0 + 1.0),
+                 orientation=_yaw_roll(40.0), name="CrateHeavy", color=dark),
+        BodySpec("sphere", density=250.0, radius=0.45, position=(3.4, 0.15, z0 + 5.0), name="Buoy", color=red),
+        BodySpec("capsule", density=600.0, radius=0.22, half_height=1.1, position=(0.8, 0.0, z0 - 1.5),
+                 orientation=_yaw_roll(70.0, 90.0), samples_per_axis=(3, 8, 3), name="Log", color=dark),
+    ]
+
+
+def default_scene(resolution: int = 65, size: float = 160.0, bodies: bool = True) -> Scene:
     """The built-in lake: Gerstner swell from an 8 m/s wind plus sharpened, domain-warped fBm
-    detail, a camera on the shore looking across the water, and a low afternoon sun."""
+    detail, a camera on the shore looking across the water, a low afternoon sun, and (with
+    ``bodies``) three crates, a buoy and a log floating 14 m in front of the camera."""
     from .io import CameraSpec, SunSpec
 
     swell = GerstnerWaves.from_wind(wind_speed=8.0, direction=20.0, spread=35.0, count=10, seed=7, steepness=0.55)
@@ -88,7 +148,8 @@ def default_scene(resolution: int = 65, size: float = 160.0) -> Scene:
     water = WaterBody(LayeredWaves([swell, detail]), size=(size, size), resolution=(resolution, resolution))
     camera = CameraSpec(position=(0.0, 6.0, -size * 0.45), target=(0.0, 0.0, size * 0.1), focal_length=28.0)
     sun = SunSpec(direction=(-0.25, -0.35, -0.9), intensity=3.0)  # low sun ahead: a glitter path
-    return Scene(water=[water], camera=camera, sun=sun, fps=24.0)
+    floating = default_bodies(z0=-size * 0.45 + 14.0) if bodies else []
+    return Scene(water=[water], camera=camera, sun=sun, fps=24.0, bodies=floating)
 
 
 # --------------------------------------------------------------------------------------------
@@ -127,28 +188,93 @@ def water_body_from_data(data) -> WaterBody:
     return body
 
 
-def load_scene(path: str | os.PathLike, water_prim: str | None = None) -> Scene:
-    """Read a :class:`Scene` from a USD stage (every prim carrying ``warpwater:model``)."""
+def load_scene(path: str | os.PathLike, water_prim: str | None = None, body_prims: list[str] | None = None) -> Scene:
+    """Read a :class:`Scene` from a USD stage: every prim carrying ``warpwater:model`` (or only
+    ``water_prim``), every enabled UsdPhysics rigid body (or only ``body_prims``) and the
+    first ``PhysicsScene``'s solver settings (see ``warpwater.io.usd_physics``). Meshes that
+    are bodies' collision shapes are not carried as scenery."""
     from .io import read_scene
+    from .io.usd_physics import read_bodies, read_body_solver
 
     data = read_scene(path, water_prim=water_prim)
     water = [water_body_from_data(w) for w in data.water]
-    return Scene(water=water, camera=data.camera, sun=data.sun, fps=data.fps, meshes=list(data.meshes))
+    bodies = read_bodies(path, body_prims=body_prims)
+    solver = read_body_solver(path) or BodySolverSettings()
+    body_paths = [b.prim_path for b in bodies if b.prim_path]
+    meshes = [m for m in data.meshes
+              if not any(m.path == p or m.path.startswith(p + "/") for p in body_paths)]
+    return Scene(water=water, camera=data.camera, sun=data.sun, fps=data.fps, meshes=meshes, bodies=bodies,
+                 body_solver=solver, dome=getattr(data, "dome", None))
 
 
 # --------------------------------------------------------------------------------------------
 # simulation
 
 
+def water_index_for(scene: Scene, position) -> int:
+    """Index of the water body a floating body at world ``position`` [m] floats on: the first
+    whose footprint (grid extent, or authored mesh bounds) contains its (x, z), else 0."""
+    x, z = float(position[0]), float(position[2])
+    for i, w in enumerate(scene.water):
+        fp = w.footprint()
+        if fp is not None and fp[0] <= x <= fp[1] and fp[2] <= z <= fp[3]:
+            return i
+    return 0
+
+
+class _BodyGroup:
+    """The bodies floating on one water body: their model, two states and the solver."""
+
+    def __init__(self, scene: Scene, water: WaveModel, indices: list[int], solver, device):
+        self.water = water
+        self.indices = np.asarray(indices, dtype=np.int64)
+        self.model = build_bodies([scene.bodies[i] for i in indices], scene.body_solver, device)
+        self.solver = solver
+        self.s0, self.s1 = self.model.state(), self.model.state()
+
+    def step(self, dt: float, t: float) -> None:
+        self.solver.step(self.model, self.water, self.s0, self.s1, dt=dt, t=t)
+        self.s0, self.s1 = self.s1, self.s0
+
+
+def _body_groups(scene: Scene, fps: float, device) -> list[_BodyGroup]:
+    """Group the scene's bodies by the water they float on (:func:`water_index_for`) and check
+    that a frame of 1/fps is within the solver's substep limit (before any work is done)."""
+    if not scene.bodies:
+        return []
+    solver = scene.body_solver.make_solver()
+    by_water: dict[int, list[int]] = {}
+    for i, spec in enumerate(scene.bodies):
+        by_water.setdefault(water_index_for(scene, spec.position), []).append(i)
+    groups = []
+    for w, indices in sorted(by_water.items()):
+        try:
+            group = _BodyGroup(scene, scene.water[w].body_water_model(), indices, solver, device)
+        except WarpwaterError as exc:
+            names = ", ".join(scene.bodies[i].prim_path or scene.bodies[i].name or f"body {i}" for i in indices)
+            raise WarpwaterError(f"bodies ({names}): {exc}") from None
+        solver.substeps_for(group.model, 1.0 / fps)  # raises with the largest usable dt
+        groups.append(group)
+    return groups
+
+
 def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: float | None = None,
              start_time: float = 0.0, device=None, progress: bool = True) -> str:
-    """Advance every water body for ``frames`` frames at ``fps`` and write an animated stage.
+    """Advance every water body and floating body for ``frames`` frames at ``fps`` and write an
+    animated stage.
 
     Frame f is at time t = start_time + f / fps [s] and time code f. The stage gets the water
     meshes (time-sampled points and normals), the scene's camera and sun, and each body's
-    ``warpwater:`` attributes, so it can be simulated again. Written atomically.
+    ``warpwater:`` attributes, so it can be simulated again. Floating bodies are stepped on the
+    device between frames by one ``BodySolver.step(model, water_model, ..., dt=1/fps, t)`` (the
+    solver substeps to stay stable, at least ``scene.body_solver.substeps`` times) on the same
+    wave model object as the surface they float on (:func:`water_index_for`; a static mesh
+    counts as still water at its mean height); their shape-frame poses are written every frame
+    as time-sampled ``xformOp:translate``/``xformOp:orient`` on UsdPhysics rigid-body prims.
+    Written atomically; a non-finite body pose raises and leaves no file.
     """
     from .io import StageWriter
+    from .io.usd_physics import BodyPrimWriter
 
     frames = check_int("frames", frames, 1, 100000)
     fps = float(check_positive("fps", scene.fps if fps is None else fps))
@@ -169,12 +295,25 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
         writer.add_camera(scene.camera)
     if scene.sun is not None:
         writer.add_sun(scene.sun)
+    groups = _body_groups(scene, fps, device)
+    body_writer = BodyPrimWriter(writer.stage, scene.bodies, scene.body_solver) if scene.bodies else None
+    com_offset = np.zeros((len(scene.bodies), 3))
+    for g in groups:
+        com_offset[g.indices] = g.model.body_com_offset
+    poses = np.zeros((len(scene.bodies), 7))
     bar = _progress(frames, progress, desc=f"simulate {os.path.basename(os.fspath(out_path))}")
     for f in range(frames):
         t = start_time + f / fps
         for body, surf in zip(scene.water, surfaces):
             surf.update(t)
             writer.write_water_frame(body.prim_path, float(f), surf.points.numpy(), surf.normals.numpy())
+        if body_writer is not None:
+            for g in groups:
+                poses[g.indices] = g.s0.body_q.numpy()
+            body_writer.write_frame(float(f), com_offset, poses)
+            if f + 1 < frames:
+                for g in groups:
+                    g.step(1.0 / fps, t)
         bar.update(1)
     bar.close()
     writer.set_time_range(0.0, float(frames - 1))

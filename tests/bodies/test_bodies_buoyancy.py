@@ -70,8 +70,14 @@ def test_cuboid_cut_vs_reference(device, rng):
     wp.launch(eval_cuboid_cut, len(ws), device=device,
               inputs=[wp.array(np.array(ws, np.float32), dtype=wp.vec3, device=device),
                       wp.array(np.array(ss, np.float32), dtype=float, device=device)], outputs=[out])
-    # float32 inputs (w, s) limit agreement to ~1e-6; the reference to ~1e-6 (n = 1200)
-    np.testing.assert_allclose(out.numpy(), np.array(refs), atol=1e-5)
+    # float32 inputs (w, s) limit agreement to ~1e-6; the reference to ~1e-6 (n = 1200) except
+    # for the centroid of a tiny corner (F < 1e-3, a few grid cells wide), so centroids are
+    # compared there through the first moment F u, which is what the torque uses
+    got, ref = out.numpy().astype(np.float64), np.array(refs)
+    np.testing.assert_allclose(got[:, 3], ref[:, 3], atol=1e-5)
+    np.testing.assert_allclose(got[:, :3] * got[:, 3:], ref[:, :3] * ref[:, 3:], atol=1e-5)
+    big = ref[:, 3] > 1e-3
+    np.testing.assert_allclose(got[big, :3], ref[big, :3], atol=1e-5)
 
 
 def test_sphere_cap_volume(device, rng):

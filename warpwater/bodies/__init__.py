@@ -18,6 +18,7 @@ from .buoyancy import eval_water_wrench as eval_water_wrench
 from .builder import BodyBuilder as BodyBuilder
 from .integrator import BodySolver as BodySolver
 from .model import BodyModel as BodyModel
+from .spec import BodySolverSettings as BodySolverSettings, BodySpec as BodySpec, build_bodies as build_bodies
 from .state import BodyState as BodyState
 from .water_query import (
     WaterQuery as WaterQuery,
@@ -30,9 +31,12 @@ __all__ = [
     "BodyBuilder",
     "BodyModel",
     "BodySolver",
+    "BodySolverSettings",
+    "BodySpec",
     "BodyState",
     "WaterQuery",
     "WaterQueryResult",
+    "build_bodies",
     "eval_water_wrench",
     "height_at",
     "query_water",

@@ -128,6 +128,52 @@ class BodyBuilder:
                  "faces": np.asarray(tm.faces, dtype=np.int64)}
         return self._append(shape, volume, unit_inertia, points, volumes, cell, upper - lower, com, opts)
 
+    def add_samples(self, points, volumes, cell_size=None, density=None, mass=None, inertia=None,
+                    **options) -> int:
+        """A body given directly by its buoyancy samples (e.g. from another engine's shapes).
+
+        Args:
+            points: (N, 3) sample centres [m] in the body frame, whose origin is the centre
+                of mass (the samples' volume centroid may differ: a ballasted hull).
+            volumes: (N,) sample volumes [m^3], > 0; the body volume V is their sum.
+            cell_size: size [m] of the cuboid each sample stands for (a number or 3 numbers,
+                body axes); default: cubes of the mean sample volume.
+            density, mass: exactly one; mass = density V.
+            inertia: (3, 3) inertia about the centre of mass in the body frame [kg m^2]; default:
+                the samples as point masses m V_i / V plus each cell's own cuboid inertia.
+        """
+        pts = check_finite("points", points)
+        if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] == 0:
+            raise WarpwaterError(f"points must have shape (N, 3) with N >= 1, got {pts.shape}")
+        vol = check_positive("volumes", volumes)
+        if vol.shape != (pts.shape[0],):
+            raise WarpwaterError(f"volumes must have shape ({pts.shape[0]},) like points, got {vol.shape}")
+        if cell_size is None:
+            cell = np.full(3, float(np.mean(vol)) ** (1.0 / 3.0))
+        else:
+            cell = np.broadcast_to(check_positive("cell_size", cell_size), (3,)).astype(np.float64)
+        opts = self._options(density, mass, options)
+        for key in ("samples_per_axis", "sample_count"):
+            if opts.pop(key) is not None:
+                raise WarpwaterError(f"{key} does not apply to add_samples (the samples are given)")
+        volume = float(vol.sum())
+        m = opts["mass"] if opts["mass"] is not None else opts["density"] * volume
+        if inertia is None:
+            w = vol / volume
+            r2 = np.sum(pts * pts, axis=1)
+            own = np.diag([cell[1] ** 2 + cell[2] ** 2, cell[0] ** 2 + cell[2] ** 2, cell[0] ** 2 + cell[1] ** 2]) / 12.0
+            unit = (w[:, None, None] * (r2[:, None, None] * np.eye(3) - pts[:, :, None] * pts[:, None, :])).sum(0) + own
+            inertia = unit * m
+        inertia = check_finite("inertia", inertia)
+        if inertia.shape != (3, 3) or not np.allclose(inertia, inertia.T, rtol=1e-6, atol=1e-12 * abs(inertia).max()) \
+                or np.linalg.eigvalsh(0.5 * (inertia + inertia.T)).min() <= 0.0:
+            raise WarpwaterError(f"inertia must be a symmetric positive definite (3, 3) matrix [kg m^2], got "
+                                 f"{inertia.tolist()}")
+        extent = (pts.max(axis=0) - pts.min(axis=0)) + cell
+        shape = {"type": "samples"}
+        return self._append(shape, volume, inertia * (volume / m), pts.copy(), vol.copy(), cell, extent,
+                            np.zeros(3), opts)
+
     # -- common part --------------------------------------------------------------------------
     _DEFAULTS = {
         "position": (0.0, 0.0, 0.0), "orientation": (0.0, 0.0, 0.0, 1.0),

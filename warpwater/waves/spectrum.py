@@ -154,23 +154,24 @@ def spectrum_omega(p: SpectrumParams, omega: float) -> float:
 
 
 @wp.func
-def log_gamma(x: float) -> float:
-    """ln Gamma(x), x > 0: recurrence up to x >= 8, then the Stirling series (error < 1e-10)."""
-    acc = float(0.0)
-    y = x
+def gamma_ratio_half(s: float) -> float:
+    """Gamma(s + 1) / Gamma(s + 1/2), s >= 0: upward recurrence to y >= 8, then
+    sqrt(y) (1 + 1/(8y) + 1/(128y^2) - 5/(1024y^3) - 21/(32768y^4)) (relative error < 5e-8)."""
+    acc = float(1.0)
+    y = s
     while y < 8.0:
-        acc -= wp.log(y)
+        acc *= (y + 0.5) / (y + 1.0)
         y += 1.0
     inv = 1.0 / y
-    inv2 = inv * inv
-    series = inv * (1.0 / 12.0 - inv2 * (1.0 / 360.0 - inv2 * (1.0 / 1260.0 - inv2 / 1680.0)))
-    return acc + (y - 0.5) * wp.log(y) - y + 0.91893853320467274 + series
+    series = 1.0 + inv * (0.125 + inv * (0.0078125 - inv * (0.0048828125 + inv * 0.000640869140625)))
+    return acc * wp.sqrt(y) * series
 
 
 @wp.func
 def cos2s_normalization(s: float) -> float:
-    """Q(s) = 2^(2s-1) / pi Gamma(s+1)^2 / Gamma(2s+1), so that integral Q |cos(theta/2)|^(2s) = 1."""
-    return wp.exp((2.0 * s - 1.0) * 0.69314718055994531 + 2.0 * log_gamma(s + 1.0) - log_gamma(2.0 * s + 1.0)) / wp.pi
+    """Q(s) = 2^(2s-1) / pi Gamma(s+1)^2 / Gamma(2s+1) = Gamma(s+1) / (2 sqrt(pi) Gamma(s+1/2))
+    (Legendre duplication; this form keeps float32 accuracy for large s)."""
+    return gamma_ratio_half(s) / (2.0 * wp.sqrt(wp.pi))
 
 
 @wp.func
