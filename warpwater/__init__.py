@@ -26,6 +26,15 @@ from .waves import (
 # -- surface ----------------------------------------------------------------------------------
 from .surface import WaterSurface as WaterSurface
 
+# -- bodies -----------------------------------------------------------------------------------
+from . import bodies as bodies
+from .bodies import (
+    BodyBuilder as BodyBuilder,
+    BodySolver as BodySolver,
+    BodySolverSettings as BodySolverSettings,
+    BodySpec as BodySpec,
+)
+
 # -- scenes and simulation --------------------------------------------------------------------
 from . import scene as scene
 from .scene import Scene as Scene, WaterBody as WaterBody, default_scene as default_scene
@@ -36,5 +45,6 @@ __all__ = [
     "FlatWater", "GerstnerWaves", "LayeredWaves", "SineWaves", "WaveModel", "WaveSet", "fbm_waves",
     "model_class", "wind_waves",
     "WaterSurface",
+    "bodies", "BodyBuilder", "BodySolver", "BodySolverSettings", "BodySpec",
     "Scene", "WaterBody", "default_scene", "load_scene", "simulate", "scene",
 ]

@@ -27,6 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--frames", type=int, default=48, help="number of frames (default: %(default)s)")
     p.add_argument("--fps", type=float, default=24.0, help="frames per second (default: %(default)s)")
     p.add_argument("--resolution", type=int, default=65, help="grid vertices per side (default: %(default)s)")
+    p.add_argument("--no-bodies", action="store_true", help="leave out the floating crates, buoy and log")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_device(p)
 
@@ -39,6 +40,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=float, default=None, help="frames per second (default: the scene's)")
     p.add_argument("--start", type=float, default=0.0, help="simulation time of frame 0 [s] (default: 0)")
     p.add_argument("--water", default=None, metavar="PRIM", help="simulate only this water prim path")
+    p.add_argument("--body", action="append", default=None, metavar="PRIM",
+                   help="simulate only these rigid-body prims (repeatable; default: every UsdPhysics body)")
     p.add_argument("--resolution", type=int, default=None, help="override grid vertices per side")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_device(p)
@@ -47,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Benchmark every technique of an area: time (median after warm-up, device-"
                                    "synchronised) beside a baseline measured in the same run, and the error "
                                    "against a float64 reference.")
-    p.add_argument("area", nargs="?", default="all", help="area to run: waves, all (default: all)")
+    p.add_argument("area", nargs="?", default="all", help="area to run: waves, ocean, bodies, render, all (default: all)")
     p.add_argument("--json", default=None, metavar="FILE", help="also write the results as JSON")
     p.add_argument("--repeats", type=int, default=10, help="timed repeats per case (default: %(default)s)")
     p.add_argument("--quick", action="store_true", help="small sizes only (for smoke tests)")
@@ -61,21 +64,21 @@ def cmd_demo(args) -> int:
     out_dir = args.out
     if os.path.exists(out_dir) and not os.path.isdir(out_dir):
         raise ww.WarpwaterError(f"--out {out_dir!r} exists and is not a folder")
-    scene = ww.default_scene(resolution=args.resolution)
+    scene = ww.default_scene(resolution=args.resolution, bodies=not args.no_bodies)
     path = ww.simulate(scene, os.path.join(out_dir, "demo.usda"), frames=args.frames, fps=args.fps,
                        device=args.device, progress=not args.quiet)
-    print(f"wrote {path} ({args.frames} frames at {args.fps:g} fps)")
+    print(f"wrote {path} ({args.frames} frames at {args.fps:g} fps, {len(scene.bodies)} floating bodies)")
     return 0
 
 
 def cmd_simulate(args) -> int:
     import warpwater as ww
 
-    scene = ww.load_scene(args.scene, water_prim=args.water)
+    scene = ww.load_scene(args.scene, water_prim=args.water, body_prims=args.body)
     scene = ww.scene.with_overrides(scene, resolution=args.resolution)
     path = ww.simulate(scene, args.out, frames=args.frames, fps=args.fps, start_time=args.start,
                        device=args.device, progress=not args.quiet)
-    print(f"wrote {path} ({args.frames} frames, {len(scene.water)} water prim(s))")
+    print(f"wrote {path} ({args.frames} frames, {len(scene.water)} water prim(s), {len(scene.bodies)} bodies)")
     return 0
 
 
