@@ -135,17 +135,22 @@ def default_bodies(z0: float = -58.0) -> list[BodySpec]:
     ]
 
 
-def default_scene(resolution: int = 65, size: float = 160.0, bodies: bool = True) -> Scene:
-    """The built-in lake: Gerstner swell from an 8 m/s wind plus sharpened, domain-warped fBm
-    detail, a camera on the shore looking across the water, a low afternoon sun, and (with
-    ``bodies``) three crates, a buoy and a log floating 14 m in front of the camera."""
+def default_scene(resolution: int = 65, size: float = 160.0, bodies: bool = True, ocean_resolution: int = 128) -> Scene:
+    """The built-in sea: a two-cascade FFT ocean (JONSWAP, 10 m/s wind over 100 km of fetch,
+    Hasselmann spreading, choppy, with foam) plus light sharpened fBm detail, a camera on a low
+    deck looking across the water, a low afternoon sun ahead (a glitter path) and, with
+    ``bodies``, three crates, a buoy and a log floating 14 m in front of the camera."""
     from .io import CameraSpec, SunSpec
+    from .waves import SpectralOcean, Spectrum
 
-    swell = GerstnerWaves.from_wind(wind_speed=8.0, direction=20.0, spread=35.0, count=10, seed=7, steepness=0.55)
-    detail = SineWaves(fbm_waves(octaves=12, wavelength=6.0, amplitude=0.06, amplitude_gain=0.8,
+    ocean = SpectralOcean(Spectrum("jonswap", wind_speed=10.0, fetch=100_000.0, direction=20.0,
+                                   spreading="hasselmann"),
+                          resolution=ocean_resolution, patch_sizes=(250.0, 37.0), choppiness=0.9, seed=7,
+                          foam_threshold=0.7)
+    detail = SineWaves(fbm_waves(octaves=8, wavelength=2.5, amplitude=0.015, amplitude_gain=0.8,
                                  frequency_gain=1.25, direction=20.0, spread=120.0, seed=11),
-                       sharpness=1.5, warp=0.4)
-    water = WaterBody(LayeredWaves([swell, detail]), size=(size, size), resolution=(resolution, resolution))
+                       sharpness=1.5, warp=0.2)
+    water = WaterBody(LayeredWaves([ocean, detail]), size=(size, size), resolution=(resolution, resolution))
     camera = CameraSpec(position=(0.0, 6.0, -size * 0.45), target=(0.0, 0.0, size * 0.1), focal_length=28.0)
     sun = SunSpec(direction=(-0.25, -0.35, -0.9), intensity=3.0)  # low sun ahead: a glitter path
     floating = default_bodies(z0=-size * 0.45 + 14.0) if bodies else []
@@ -306,7 +311,8 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
         t = start_time + f / fps
         for body, surf in zip(scene.water, surfaces):
             surf.update(t)
-            writer.write_water_frame(body.prim_path, float(f), surf.points.numpy(), surf.normals.numpy())
+            extra = None if surf.foam is None else {"foam": surf.foam.numpy()}
+            writer.write_water_frame(body.prim_path, float(f), surf.points.numpy(), surf.normals.numpy(), extra)
         if body_writer is not None:
             for g in groups:
                 poses[g.indices] = g.s0.body_q.numpy()

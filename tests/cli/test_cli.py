@@ -32,6 +32,8 @@ def test_demo_writes_valid_animated_stage(tmp_path, capsys):
     scene = read_scene(str(path))
     assert scene.camera is not None and scene.sun is not None and scene.fps == 24.0
     assert scene.water[0].model_name == "layered"
+    assert scene.water[0].attributes["layers"] == ["spectral", "sines"]  # the FFT ocean plus fBm detail
+    assert frames.primvars["foam"].shape == (4, 81)
     assert [f for f in os.listdir(tmp_path / "d") if f != "demo.usda"] == []  # no temp files left
 
 

@@ -56,3 +56,36 @@ def normals_from_tangents(tx, tz):
 
 def jacobian_from_tangents(tx, tz):
     return tx[:, 0] * tz[:, 2] - tz[:, 0] * tx[:, 2]
+
+
+def ocean_direct_sum(h0, omega, patch, xz, t, choppiness=1.0):
+    """Direct float64 sum over every mode of one cascade (Tessendorf; sign conventions of ocean.py).
+
+    h0: (N, N) complex (numpy frequency order), omega: (N, N), patch: L [m], xz: (P, 2) world
+    points. Returns a dict of (P,) arrays: height, dx, dz (choppy displacement), hx, hz (slopes),
+    dxx, dzz, dxz (displacement derivatives), ht (dh/dt).
+    """
+    n = h0.shape[0]
+    idx = np.fft.fftfreq(n, 1.0 / n)
+    i, j = np.meshgrid(idx, idx, indexing="ij")
+    kx, kz = 2 * np.pi * i / patch, 2 * np.pi * j / patch
+    k = np.hypot(kx, kz)
+    inv_k = np.divide(1.0, k, out=np.zeros_like(k), where=k > 0)
+    minus = (-np.arange(n)) % n
+    a = h0
+    b = np.conj(h0[minus][:, minus])
+    e = np.exp(-1j * omega * t)
+    h = a * e + b * np.conj(e)
+    ht = 1j * omega * (b * np.conj(e) - a * e)
+    phase = np.exp(1j * (np.multiply.outer(xz[:, 0], kx) + np.multiply.outer(xz[:, 1], kz)))  # (P, N, N)
+
+    def field(spec):
+        return np.real(np.einsum("pij,ij->p", phase, spec))
+
+    lam = choppiness
+    return {
+        "height": field(h), "hx": field(1j * kx * h), "hz": field(1j * kz * h),
+        "dx": lam * field(1j * kx * inv_k * h), "dz": lam * field(1j * kz * inv_k * h),
+        "dxx": lam * field(-kx * kx * inv_k * h), "dzz": lam * field(-kz * kz * inv_k * h),
+        "dxz": lam * field(-kx * kz * inv_k * h), "ht": field(ht),
+    }

@@ -39,6 +39,13 @@ def displace_surface_kernel(params_type, sample_func):
     return wp.kernel(displace_surface, module="unique")
 
 
+@wp.kernel
+def world_rest_xz(rest: wp.array(dtype=wp.vec3), local_to_world: wp.mat44, out: wp.array(dtype=wp.vec2)):
+    i = wp.tid()
+    p = wp.transform_point(local_to_world, rest[i])
+    out[i] = wp.vec2(p[0], p[2])
+
+
 class WaterSurface:
     """A water mesh whose vertices follow a wave model; ``update(t)`` displaces and refits.
 
@@ -48,7 +55,8 @@ class WaterSurface:
     With ``model=None`` the surface is static: the authored mesh as it is (``normals`` optional).
 
     Attributes (device arrays, length V unless noted): ``points`` [m], ``normals``, ``velocities``
-    [m/s], ``uvs``, ``indices`` (3F int32), ``mesh`` (``wp.Mesh`` over ``points``, refitted on update).
+    [m/s], ``uvs``, ``indices`` (3F int32), ``mesh`` (``wp.Mesh`` over ``points``, refitted on update),
+    ``foam`` (per-vertex foam for models that have it, else None).
     """
 
     def __init__(self, model: WaveModel | None, size=(100.0, 100.0), resolution=(129, 129), center=(0.0, 0.0),
@@ -113,6 +121,12 @@ class WaterSurface:
             self.normals = wp.array(nrm.astype(np.float32), dtype=wp.vec3, device=d)
         else:
             self.normals = wp.full(n, wp.vec3(0.0, 1.0, 0.0), dtype=wp.vec3, device=d)
+        self.foam: wp.array | None = None
+        """Per-vertex foam coverage in [0, 1] for models with foam (the spectral ocean), else None."""
+        if model is not None and model.has_foam:
+            self.foam = wp.zeros(n, dtype=float, device=d)
+            self._rest_xz = wp.empty(n, dtype=wp.vec2, device=d)
+            wp.launch(world_rest_xz, n, inputs=[self.rest, self.local_to_world], outputs=[self._rest_xz], device=d)
         self.mesh: wp.Mesh | None = None
         self.time: float | None = None
 
@@ -133,6 +147,8 @@ class WaterSurface:
             wp.launch(kernel, self.vertex_count, device=self.device,
                       inputs=[self.model.params(self.device), self.rest, self.local_to_world, self.world_to_local, t],
                       outputs=[self.points, self.normals, self.velocities])
+            if self.foam is not None:
+                self.model.foam_at(self._rest_xz, self.foam)
         if self.mesh is None:
             self.mesh = wp.Mesh(points=self.points, indices=self.indices, velocities=self.velocities)
         elif self.model is not None:

@@ -21,3 +21,5 @@ from .waveset import (
     pierson_moskowitz as pierson_moskowitz,
     wind_waves as wind_waves,
 )
+from .ocean import SpectralOcean as SpectralOcean
+from .spectrum import Spectrum as Spectrum, Swell as Swell

@@ -206,6 +206,13 @@ class WaveModel:
     def _make_params(self, device):
         raise NotImplementedError
 
+    has_foam: ClassVar[bool] = False
+    """True for models that carry a foam coverage map (the spectral ocean)."""
+
+    def foam_at(self, rest_xz, out=None):
+        """Foam coverage in [0, 1] at rest points (device array); only where ``has_foam``."""
+        raise WarpwaterError(f"{type(self).__name__} has no foam")
+
     def update(self, t: float, device=None) -> None:
         """Bring time-dependent device state to time ``t`` before sampling (a no-op for analytic
         models; a spectral ocean runs its inverse FFTs here). Surfaces, renderers and bodies call
@@ -313,6 +320,14 @@ class LayeredWaves(WaveModel):
     def update(self, t, device=None):
         for layer in self.layers:
             layer.update(t, device)
+
+    @property
+    def has_foam(self):
+        return any(layer.has_foam for layer in self.layers)
+
+    def foam_at(self, rest_xz, out=None):
+        """Foam of the first layer that has foam."""
+        return next(layer for layer in self.layers if layer.has_foam).foam_at(rest_xz, out)
 
     def _make_params(self, device):
         def build(layers):

@@ -1,0 +1,527 @@
+"""Spectral FFT ocean after Tessendorf, "Simulating Ocean Water" (2001); survey section III.C.
+
+Per cascade c (a periodic patch of side L_c sampled on N x N points) the height is
+
+    h(x, t) = sum_k h~(k, t) exp(i k . x),   k = 2 pi (i, j) / L_c,   i, j in [-N/2, N/2),
+    h~(k, t) = h0(k) exp(-i omega t) + conj(h0(-k)) exp(+i omega t),
+    h0(k) = (xi_r + i xi_i) / 2 * sqrt(S(k)) dk,   dk = 2 pi / L_c,   (E |h0|^2 = S dk^2 / 2)
+
+with xi ~ N(0, 1) hashed from (seed, cascade, i, j) (so the sea is the same on every device and
+at every resolution of the patch), S(k) the directional spectrum of :mod:`.spectrum` and
+omega(k) = sqrt(g k tanh(k h)). (Tessendorf writes exp(+i omega t) on h0(k), which sends the
+energy at k along -k; the sign here makes waves travel with the wind.) The variance of h is then
+sum_k S(k) dk^2 ~ m0. With a loop period T, omega is rounded down to a multiple of 2 pi / T so
+that h(t + T) = h(t).
+
+Spectral derivatives give every other output from the same h~: choppy displacement
+D = sum i k/|k| h~ exp(i k x) (scaled by the choppiness lambda; this is minus Tessendorf's D, so
+lambda > 0 sharpens crests as Gerstner's Q does), slopes grad h = sum i k h~ e^.., the Jacobian
+entries dD_a/dx_b = -sum k_a k_b / |k| h~ e^.., and velocities from
+dh~/dt = -i omega h0 e^{-i omega t} + i omega conj(h0(-k)) e^{i omega t}. Real fields are
+transformed two at a time (A + i B), so a cascade costs 6 complex inverse FFTs of size N^2
+(:class:`~warpwater.waves.fft.FFT2D`), all cascades in one batch.
+
+Cascades split the wave numbers into non-overlapping bands [b_c, b_{c+1}) (b_0 = 0,
+b_C = inf): cascade c keeps only its band, so no energy is counted twice; the band edge
+between c - 1 and c is the geometric mean of cascade c's fundamental 2 pi / L_c and cascade
+c - 1's Nyquist pi N / L_{c-1}. Foam: J = det(I + lambda dD/dx) < ``foam_threshold`` injects
+foam, which decays as exp(-dt / foam_decay).
+
+The model's ``sample(params, xz, t)`` reads the maps of the last :meth:`SpectralOcean.update`
+bilinearly (periodic), summed over cascades; ``t`` is not used by the sampler.
+"""
+
+import math
+
+import numpy as np
+import warp as wp
+
+from ..core import (WarpwaterError, atomic_output, check_finite, check_int, check_positive, check_power_of_two,
+                    check_range, resolve_device)
+from .base import WaveModel, WaveSample, register_model, wave_sample_zero
+from .fft import MAX_RESOLUTION, MIN_RESOLUTION, FFT2D
+from .spectrum import Spectrum, SpectrumParams, Swell, dispersion, spectrum_k
+
+SPECTRUM_FILE_VERSION = 1
+"""Version tag of :meth:`SpectralOcean.save_spectrum` files; other versions are refused."""
+
+CHANNELS = 6
+"""Complex transforms per cascade: (h, dh/dx), (dh/dz, Dx), (Dz, dDx/dx), (dDz/dz, dDx/dz),
+(dh/dt, dDx/dt), (dDz/dt, 0)."""
+
+
+@wp.struct
+class OceanParams:
+    displacement: wp.array3d(dtype=wp.vec3)  # (C, N, N): (lambda Dx, h, lambda Dz) [m]
+    ddx: wp.array3d(dtype=wp.vec3)  # d displacement / dx
+    ddz: wp.array3d(dtype=wp.vec3)  # d displacement / dz
+    velocity: wp.array3d(dtype=wp.vec3)  # d displacement / dt [m/s]
+    foam: wp.array3d(dtype=float)  # (C, N, N) in [0, 1]
+    inv_patch: wp.array(dtype=float)  # 1 / L_c [1/m]
+    cascades: int
+    n: int
+
+
+# --------------------------------------------------------------------------------------------
+# device functions
+
+
+@wp.func
+def mode_index(m: int, n: int) -> int:
+    """numpy frequency order: index m -> integer wavenumber (m < n/2 ? m : m - n)."""
+    if m < n / 2:
+        return m
+    return m - n
+
+
+@wp.func
+def complex_mul(a: wp.vec2, b: wp.vec2) -> wp.vec2:
+    return wp.vec2(a[0] * b[0] - a[1] * b[1], a[0] * b[1] + a[1] * b[0])
+
+
+@wp.func
+def conj(a: wp.vec2) -> wp.vec2:
+    return wp.vec2(a[0], -a[1])
+
+
+@wp.func
+def times_i(a: wp.vec2) -> wp.vec2:
+    return wp.vec2(-a[1], a[0])
+
+
+@wp.func
+def pack_pair(a: wp.vec2, b: wp.vec2) -> wp.vec2:
+    """Spectrum of the complex field a(x) + i b(x) from the spectra of two real fields."""
+    return a + times_i(b)
+
+
+@wp.func
+def periodic_lerp_coords(x: float, n: int):
+    """Texel pair (i0, i1) and weight for periodic bilinear lookup at texel coordinate x."""
+    fx = wp.floor(x)
+    w = x - fx
+    i0 = int(fx) % n
+    if i0 < 0:
+        i0 += n
+    i1 = (i0 + 1) % n
+    return i0, i1, w
+
+
+@wp.func
+def bilinear3(a: wp.array3d(dtype=wp.vec3), c: int, i0: int, i1: int, j0: int, j1: int, wi: float,
+              wj: float) -> wp.vec3:
+    return (a[c, i0, j0] * (1.0 - wi) + a[c, i1, j0] * wi) * (1.0 - wj) + (a[c, i0, j1] * (1.0 - wi) + a[c, i1, j1] * wi) * wj
+
+
+@wp.func
+def ocean_sample(p: OceanParams, xz: wp.vec2, t: float) -> WaveSample:
+    """Sum over cascades of the bilinear, periodic lookup of the current maps at rest point xz."""
+    s = wave_sample_zero()
+    for c in range(p.cascades):
+        scale = float(p.n) * p.inv_patch[c]
+        i0, i1, wi = periodic_lerp_coords(xz[0] * scale, p.n)
+        j0, j1, wj = periodic_lerp_coords(xz[1] * scale, p.n)
+        s.displacement += bilinear3(p.displacement, c, i0, i1, j0, j1, wi, wj)
+        s.ddx += bilinear3(p.ddx, c, i0, i1, j0, j1, wi, wj)
+        s.ddz += bilinear3(p.ddz, c, i0, i1, j0, j1, wi, wj)
+        s.velocity += bilinear3(p.velocity, c, i0, i1, j0, j1, wi, wj)
+    return s
+
+
+@wp.func
+def ocean_foam(p: OceanParams, xz: wp.vec2) -> float:
+    """Foam coverage in [0, 1] at rest point xz: the largest cascade value (bilinear)."""
+    f = float(0.0)
+    for c in range(p.cascades):
+        scale = float(p.n) * p.inv_patch[c]
+        i0, i1, wi = periodic_lerp_coords(xz[0] * scale, p.n)
+        j0, j1, wj = periodic_lerp_coords(xz[1] * scale, p.n)
+        v = (p.foam[c, i0, j0] * (1.0 - wi) + p.foam[c, i1, j0] * wi) * (1.0 - wj) + (
+            p.foam[c, i0, j1] * (1.0 - wi) + p.foam[c, i1, j1] * wi) * wj
+        f = wp.max(f, v)
+    return f
+
+
+# --------------------------------------------------------------------------------------------
+# kernels
+
+
+@wp.kernel
+def init_spectrum(
+    spec: SpectrumParams,
+    patch: wp.array(dtype=float),
+    band_lo: wp.array(dtype=float),
+    band_hi: wp.array(dtype=float),
+    n: int,
+    seed: int,
+    omega_quantum: float,
+    h0: wp.array3d(dtype=wp.vec2),
+    omega: wp.array3d(dtype=float),
+):
+    """h0(k) and omega(k) per cascade and mode; zero outside the cascade's band and at Nyquist."""
+    c, m, l = wp.tid()
+    i = mode_index(m, n)
+    j = mode_index(l, n)
+    dk = 2.0 * wp.pi / patch[c]
+    kv = wp.vec2(float(i) * dk, float(j) * dk)
+    k = wp.length(kv)
+    h0[c, m, l] = wp.vec2(0.0)
+    omega[c, m, l] = 0.0
+    if i == -n / 2 or j == -n / 2 or k < band_lo[c] or k >= band_hi[c] or k == 0.0:
+        return
+    # hash the wave vector, not the array index: the same (seed, cascade, i, j) at any N
+    state = wp.rand_init(seed, ((c * 4099 + (i + 2048)) * 4099) + (j + 2048))
+    xr = wp.randn(state)
+    xi = wp.randn(state)
+    amp = 0.5 * wp.sqrt(wp.max(spectrum_k(spec, kv), 0.0)) * dk
+    h0[c, m, l] = wp.vec2(xr, xi) * amp
+    w = dispersion(k, spec.depth, spec.g)
+    if omega_quantum > 0.0:
+        w = wp.floor(w / omega_quantum) * omega_quantum
+    omega[c, m, l] = w
+
+
+@wp.kernel
+def evolve_spectrum(
+    h0: wp.array3d(dtype=wp.vec2),
+    omega: wp.array3d(dtype=float),
+    patch: wp.array(dtype=float),
+    n: int,
+    t: float,
+    out: wp.array3d(dtype=wp.vec2),
+):
+    """h~(k, t) and its derivative spectra, packed two real fields per complex channel."""
+    c, m, l = wp.tid()
+    i = mode_index(m, n)
+    j = mode_index(l, n)
+    dk = 2.0 * wp.pi / patch[c]
+    kx = float(i) * dk
+    kz = float(j) * dk
+    k = wp.sqrt(kx * kx + kz * kz)
+    a = h0[c, m, l]
+    b = conj(h0[c, (n - m) % n, (n - l) % n])
+    w = omega[c, m, l]
+    ph = w * t
+    e_minus = wp.vec2(wp.cos(ph), -wp.sin(ph))
+    h = complex_mul(a, e_minus) + complex_mul(b, conj(e_minus))
+    ht = times_i(complex_mul(b, conj(e_minus)) - complex_mul(a, e_minus)) * w
+    inv_k = float(0.0)
+    if k > 0.0:
+        inv_k = 1.0 / k
+    hx = times_i(h) * kx
+    hz = times_i(h) * kz
+    dx = times_i(h) * (kx * inv_k)
+    dz = times_i(h) * (kz * inv_k)
+    dxx = h * (-kx * kx * inv_k)
+    dzz = h * (-kz * kz * inv_k)
+    dxz = h * (-kx * kz * inv_k)
+    dxt = times_i(ht) * (kx * inv_k)
+    dzt = times_i(ht) * (kz * inv_k)
+    base = c * 6
+    out[base + 0, m, l] = pack_pair(h, hx)
+    out[base + 1, m, l] = pack_pair(hz, dx)
+    out[base + 2, m, l] = pack_pair(dz, dxx)
+    out[base + 3, m, l] = pack_pair(dzz, dxz)
+    out[base + 4, m, l] = pack_pair(ht, dxt)
+    out[base + 5, m, l] = pack_pair(dzt, wp.vec2(0.0))
+
+
+@wp.kernel
+def pack_maps(
+    fields: wp.array3d(dtype=wp.vec2),
+    choppiness: float,
+    foam_threshold: float,
+    foam_gain: float,
+    foam_keep: float,
+    displacement: wp.array3d(dtype=wp.vec3),
+    ddx: wp.array3d(dtype=wp.vec3),
+    ddz: wp.array3d(dtype=wp.vec3),
+    velocity: wp.array3d(dtype=wp.vec3),
+    foam: wp.array3d(dtype=float),
+    folded: wp.array(dtype=int),
+):
+    """Spatial fields -> displacement, derivative and velocity maps; foam from the Jacobian."""
+    c, m, l = wp.tid()
+    base = c * 6
+    f0 = fields[base + 0, m, l]
+    f1 = fields[base + 1, m, l]
+    f2 = fields[base + 2, m, l]
+    f3 = fields[base + 3, m, l]
+    f4 = fields[base + 4, m, l]
+    f5 = fields[base + 5, m, l]
+    lam = choppiness
+    displacement[c, m, l] = wp.vec3(lam * f1[1], f0[0], lam * f2[0])
+    ddx[c, m, l] = wp.vec3(lam * f2[1], f0[1], lam * f3[1])
+    ddz[c, m, l] = wp.vec3(lam * f3[1], f1[0], lam * f3[0])
+    velocity[c, m, l] = wp.vec3(lam * f4[1], f4[0], lam * f5[0])
+    jac = (1.0 + lam * f2[1]) * (1.0 + lam * f3[0]) - lam * lam * f3[1] * f3[1]
+    if jac <= 0.0:
+        wp.atomic_add(folded, c, 1)
+    inject = wp.clamp((foam_threshold - jac) * foam_gain, 0.0, 1.0)
+    foam[c, m, l] = wp.max(foam[c, m, l] * foam_keep, inject)
+
+
+@wp.kernel
+def sample_foam_points(p: OceanParams, rest_xz: wp.array(dtype=wp.vec2), out: wp.array(dtype=float)):
+    i = wp.tid()
+    out[i] = ocean_foam(p, rest_xz[i])
+
+
+# --------------------------------------------------------------------------------------------
+# the model
+
+
+def cascade_bands(patch_sizes, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Non-overlapping wave-number bands [lo_c, hi_c) per cascade (patches sorted large to small)."""
+    sizes = np.asarray(patch_sizes, dtype=np.float64)
+    lo = np.zeros(len(sizes))
+    hi = np.full(len(sizes), np.inf)
+    for c in range(1, len(sizes)):
+        fundamental = 2.0 * np.pi / sizes[c]
+        nyquist_prev = np.pi * n / sizes[c - 1]
+        edge = math.sqrt(fundamental * nyquist_prev)
+        lo[c] = edge
+        hi[c - 1] = edge
+    return lo, hi
+
+
+@register_model("spectral")
+class SpectralOcean(WaveModel):
+    """FFT ocean: a :class:`~warpwater.waves.spectrum.Spectrum` synthesised on N x N grids per cascade.
+
+    Args:
+        spectrum: the directional spectrum (wind, fetch or Hs/Tp, depth, spreading, swell).
+        resolution: N, a power of two in [64, 1024] (the same for every cascade).
+        patch_sizes: cascade patch sides L_c [m], strictly decreasing; each ratio
+            L_{c-1} / L_c must be < N / 2 so the bands can be split.
+        choppiness: lambda >= 0 scaling the horizontal displacement (0 = height field).
+        seed: random seed of the sea (int >= 0).
+        loop_period: T [s] > 0 to make the sea periodic in time, or None.
+        foam_threshold: J below this injects foam; foam_decay: e-folding time [s] of foam;
+        foam_gain: foam per unit of (threshold - J).
+        max_folded_fraction: refuse a choppiness that folds (J <= 0) more than this fraction of
+            any cascade's texels at t = 0 (the error reports the measured fraction).
+        device: where the spectrum and maps live; sampling or updating on another device moves
+            them there (one device at a time).
+    """
+
+    Params = OceanParams
+    sample = ocean_sample
+    has_foam = True
+
+    def __init__(self, spectrum: Spectrum | None = None, resolution: int = 256, patch_sizes=(400.0,),
+                 choppiness: float = 1.0, seed: int = 0, loop_period: float | None = None,
+                 foam_threshold: float = 0.3, foam_decay: float = 2.0, foam_gain: float = 2.0,
+                 max_folded_fraction: float = 0.5, device=None):
+        super().__init__()
+        self.spectrum = spectrum if spectrum is not None else Spectrum()
+        if not isinstance(self.spectrum, Spectrum):
+            raise WarpwaterError(f"spectrum must be a warpwater Spectrum, got {type(spectrum).__name__}")
+        self.resolution = check_power_of_two("resolution", resolution, MIN_RESOLUTION, MAX_RESOLUTION)
+        sizes = np.atleast_1d(check_positive("patch_sizes", patch_sizes)).astype(np.float64)
+        if sizes.ndim != 1 or not 1 <= len(sizes) <= 8:
+            raise WarpwaterError(f"patch_sizes must hold 1 to 8 patch sides [m], got {patch_sizes!r}")
+        if np.any(np.diff(sizes) >= 0):
+            raise WarpwaterError(f"patch_sizes must be strictly decreasing (largest cascade first), got {sizes}")
+        ratios = sizes[:-1] / sizes[1:]
+        if np.any(ratios >= self.resolution / 2):
+            raise WarpwaterError(f"patch_sizes ratios L[c-1]/L[c] must be < resolution/2 = {self.resolution // 2} "
+                                 f"so the cascade bands can be split, got {ratios}")
+        self.patch_sizes = sizes
+        self.choppiness = float(check_range("choppiness", choppiness, 0.0, 4.0))
+        self.seed = check_int("seed", seed, 0, 2**31 - 1)
+        self.loop_period = None if loop_period is None else float(check_positive("loop_period", loop_period))
+        self.foam_threshold = float(check_range("foam_threshold", foam_threshold, -1.0, 2.0))
+        self.foam_decay = float(check_positive("foam_decay", foam_decay))
+        self.foam_gain = float(check_positive("foam_gain", foam_gain))
+        self.band_lo, self.band_hi = cascade_bands(sizes, self.resolution)
+        self._allocate(resolve_device(device))
+        limit = float(check_range("max_folded_fraction", max_folded_fraction, 0.0, 1.0))
+        folded = self.folded_fraction
+        if folded.max() > limit:
+            raise WarpwaterError(
+                f"choppiness = {self.choppiness:g} folds the surface over (Jacobian <= 0) on "
+                f"{100 * folded.max():.1f}% of cascade {int(folded.argmax())} (allowed: {100 * limit:.0f}%); "
+                f"lower choppiness or raise max_folded_fraction")
+
+    def _allocate(self, device):
+        """Allocate the spectrum, FFT channels and maps on ``device`` and synthesise h0 there (the
+        hashed h0 is identical on every device; a loaded spectrum is carried over)."""
+        carried = None
+        if getattr(self, "h0", None) is not None:
+            carried = (self.h0.numpy(), self.omega.numpy())
+        self.device = d = device
+        c, n = len(self.patch_sizes), self.resolution
+        sizes = self.patch_sizes
+        shape = (c, n, n)
+        self.h0 = wp.zeros(shape, dtype=wp.vec2, device=d)
+        self.omega = wp.zeros(shape, dtype=float, device=d)
+        self._spectral = wp.zeros((CHANNELS * c, n, n), dtype=wp.vec2, device=d)
+        self._fields = wp.zeros((CHANNELS * c, n, n), dtype=wp.vec2, device=d)
+        self._fft = FFT2D(n, batch=CHANNELS * c, device=d)
+        self._patch = wp.array(sizes.astype(np.float32), dtype=float, device=d)
+        self._maps = OceanParams()
+        self._maps.displacement = wp.zeros(shape, dtype=wp.vec3, device=d)
+        self._maps.ddx = wp.zeros(shape, dtype=wp.vec3, device=d)
+        self._maps.ddz = wp.zeros(shape, dtype=wp.vec3, device=d)
+        self._maps.velocity = wp.zeros(shape, dtype=wp.vec3, device=d)
+        self._maps.foam = wp.zeros(shape, dtype=float, device=d)
+        self._maps.inv_patch = wp.array((1.0 / sizes).astype(np.float32), dtype=float, device=d)
+        self._maps.cascades = c
+        self._maps.n = n
+        self._folded = wp.zeros(c, dtype=int, device=d)
+        self._params_cache.clear()
+        self.time = None
+        if carried is None:
+            self._init_spectrum()
+        else:
+            self.h0.assign(wp.array(carried[0], dtype=wp.vec2, device=d))
+            self.omega.assign(wp.array(carried[1], dtype=float, device=d))
+        self.update(0.0)
+
+    # -- spectrum ---------------------------------------------------------------------------------
+    def _init_spectrum(self):
+        c, n = len(self.patch_sizes), self.resolution
+        quantum = 0.0 if self.loop_period is None else 2.0 * math.pi / self.loop_period
+        lo = wp.array(self.band_lo.astype(np.float32), dtype=float, device=self.device)
+        hi = wp.array(np.minimum(self.band_hi, 3.0e38).astype(np.float32), dtype=float, device=self.device)
+        wp.launch(init_spectrum, (c, n, n), device=self.device,
+                  inputs=[self.spectrum.params(), self._patch, lo, hi, n, self.seed, quantum],
+                  outputs=[self.h0, self.omega])
+
+    def save_spectrum(self, path) -> str:
+        """Write h0 and omega with the model's settings to ``path`` (.npz), atomically."""
+        def write(tmp):
+            with open(tmp, "wb") as f:
+                np.savez(f, version=SPECTRUM_FILE_VERSION, h0=self.h0.numpy(), omega=self.omega.numpy(),
+                         patch_sizes=self.patch_sizes, resolution=self.resolution, seed=self.seed)
+
+        with atomic_output(path, "spectrum path") as tmp:
+            write(tmp)
+        return str(path)
+
+    def load_spectrum(self, path) -> None:
+        """Replace h0 and omega by those of a :meth:`save_spectrum` file (same resolution and cascades)."""
+        try:
+            data = np.load(path)
+        except (OSError, ValueError) as exc:
+            raise WarpwaterError(f"spectrum file {path!r} cannot be read: {exc}") from None
+        with data:
+            version = int(data["version"]) if "version" in data else -1
+            if version != SPECTRUM_FILE_VERSION:
+                raise WarpwaterError(f"spectrum file {path!r} has format version {version}; this warpwater reads "
+                                     f"version {SPECTRUM_FILE_VERSION}. Regenerate it with save_spectrum().")
+            if int(data["resolution"]) != self.resolution or not np.array_equal(data["patch_sizes"], self.patch_sizes):
+                raise WarpwaterError(f"spectrum file {path!r} is for resolution {int(data['resolution'])} and patches "
+                                     f"{data['patch_sizes']}, this ocean has {self.resolution} and {self.patch_sizes}")
+            self.h0.assign(wp.array(data["h0"].astype(np.float32), dtype=wp.vec2, device=self.device))
+            self.omega.assign(wp.array(data["omega"].astype(np.float32), dtype=float, device=self.device))
+        self.time = None
+
+    # -- time stepping ----------------------------------------------------------------------------
+    def update(self, t: float, device=None) -> None:
+        """Evolve the spectrum to time t, inverse-FFT every channel of every cascade, rebuild maps/foam."""
+        if device is not None and resolve_device(device) != self.device:
+            self._allocate(resolve_device(device))  # the ocean follows its consumer to another device
+        t = float(check_finite("t", t))
+        if self.time is not None and t == self.time:
+            return
+        c, n, d = len(self.patch_sizes), self.resolution, self.device
+        wp.launch(evolve_spectrum, (c, n, n), device=d, inputs=[self.h0, self.omega, self._patch, n, t],
+                  outputs=[self._spectral])
+        self._fft.inverse(self._spectral, self._fields, scale=1.0)
+        dt = 0.0 if self.time is None else abs(t - self.time)
+        keep = math.exp(-dt / self.foam_decay) if self.time is not None else 0.0
+        self._folded.zero_()
+        m = self._maps
+        wp.launch(pack_maps, (c, n, n), device=d,
+                  inputs=[self._fields, self.choppiness, self.foam_threshold, self.foam_gain, keep],
+                  outputs=[m.displacement, m.ddx, m.ddz, m.velocity, m.foam, self._folded])
+        self.time = t
+
+    def _make_params(self, device):
+        if device != self.device:
+            self._allocate(device)
+        if self.time is None:
+            self.update(0.0)
+        return self._maps
+
+    @property
+    def folded_fraction(self) -> np.ndarray:
+        """Fraction of texels per cascade where the choppy map folds (J <= 0) at the last update
+        (reads back to the host)."""
+        return self._folded.numpy() / float(self.resolution**2)
+
+    def foam_at(self, rest_xz, out=None) -> wp.array:
+        """Foam coverage in [0, 1] at rest points (device array), from the last update."""
+        if isinstance(rest_xz, wp.array) and rest_xz.device != self.device:
+            self._allocate(rest_xz.device)
+        if not isinstance(rest_xz, wp.array):
+            rest_xz = wp.array(np.asarray(rest_xz, dtype=np.float32), dtype=wp.vec2, device=self.device)
+        if out is None:
+            out = wp.empty(rest_xz.shape[0], dtype=float, device=self.device)
+        wp.launch(sample_foam_points, rest_xz.shape[0], inputs=[self.params(self.device), rest_xz], outputs=[out],
+                  device=self.device)
+        return out
+
+    def height_at(self, world_xz, t: float | None = None):
+        """Height, velocity and normal under world points, inverting the choppy displacement
+        (x0 + d_xz(x0) = x, Newton iterations of ``warpwater.bodies.water_query.height_at``).
+
+        Returns ``(result, residual)``: the :class:`~warpwater.bodies.water_query.WaterQueryResult`
+        and the max horizontal residual |x0 + d_xz(x0) - x| [m] (read back)."""
+        from ..bodies.water_query import query_water
+
+        t = self.time if t is None else t
+        self.update(0.0 if t is None else t)
+        res = query_water(self, world_xz, self.time, device=self.device)
+        x0 = res.rest_xz.numpy().astype(np.float64)
+        d = self.evaluate(res.rest_xz, self.time, device=self.device).displacement.numpy()
+        target = world_xz.numpy() if isinstance(world_xz, wp.array) else np.asarray(world_xz, dtype=np.float64)
+        residual = np.abs(x0 + d[:, [0, 2]] - target).max() if len(x0) else 0.0
+        return res, float(residual)
+
+    # -- bookkeeping ---------------------------------------------------------------------------------
+    def discrete_m0(self) -> np.ndarray:
+        """Time-averaged height variance per cascade of this realisation, 2 sum_k |h0(k)|^2 [m^2]
+        (its expectation over seeds is sum_k S(k) dk^2 over the cascade's band)."""
+        h0 = self.h0.numpy().astype(np.float64)
+        return np.sum(h0[..., 0] ** 2 + h0[..., 1] ** 2, axis=(1, 2)) * 2.0
+
+    def memory_bytes(self) -> int:
+        """Device bytes per cascade (spectrum, FFT channels and scratch, maps)."""
+        n2 = self.resolution**2
+        per_texel = 8 + 4 + CHANNELS * 8 * 3 + 4 * 12 + 4
+        return per_texel * n2
+
+    def to_attributes(self):
+        attrs = self.spectrum.to_attributes()
+        attrs.update(resolution=self.resolution, cascades=self.patch_sizes, choppiness=self.choppiness,
+                     seed=self.seed, foam_threshold=self.foam_threshold, foam_decay=self.foam_decay)
+        if self.loop_period is not None:
+            attrs["loop_period"] = self.loop_period
+        return attrs
+
+    @classmethod
+    def from_attributes(cls, attrs):
+        from .base import reject_unknown
+
+        attrs = dict(attrs)
+        spec_keys = {"spectrum": "kind", "wind_speed": "wind_speed", "direction": "direction", "fetch": "fetch",
+                     "hs": "hs", "tp": "tp", "gamma": "gamma", "depth": "depth", "spreading": "spreading",
+                     "spread_s": "spread_s", "amplitude": "amplitude", "cutoff": "cutoff"}
+        spec_kw = {v: attrs.pop(k) for k, v in spec_keys.items() if k in attrs}
+        if "hs" in spec_kw and "wind_speed" not in spec_kw:
+            spec_kw["wind_speed"] = None
+        swell_keys = ("swell_hs", "swell_tp", "swell_direction", "swell_spread_s")
+        if any(k in attrs for k in swell_keys):
+            sw = {k[len("swell_"):]: attrs.pop(k) for k in swell_keys if k in attrs}
+            if "hs" not in sw or "tp" not in sw:
+                raise WarpwaterError("a spectral ocean's swell needs warpwater:swell_hs and warpwater:swell_tp")
+            spec_kw["swell"] = Swell(**sw)
+        model_keys = ("resolution", "cascades", "choppiness", "seed", "loop_period", "foam_threshold", "foam_decay")
+        kw = {k: attrs.pop(k) for k in model_keys if k in attrs}
+        reject_unknown("spectral", attrs, tuple(spec_keys) + swell_keys + model_keys)
+        if "cascades" in kw:
+            kw["patch_sizes"] = kw.pop("cascades")
+        return cls(Spectrum(**spec_kw), **kw)
