@@ -496,7 +496,7 @@ class SpectralOcean(WaveModel):
 
     def to_attributes(self):
         attrs = self.spectrum.to_attributes()
-        attrs.update(resolution=self.resolution, cascades=self.patch_sizes, choppiness=self.choppiness,
+        attrs.update(fft_resolution=self.resolution, cascades=self.patch_sizes, choppiness=self.choppiness,
                      seed=self.seed, foam_threshold=self.foam_threshold, foam_decay=self.foam_decay)
         if self.loop_period is not None:
             attrs["loop_period"] = self.loop_period
@@ -519,9 +519,11 @@ class SpectralOcean(WaveModel):
             if "hs" not in sw or "tp" not in sw:
                 raise WarpwaterError("a spectral ocean's swell needs warpwater:swell_hs and warpwater:swell_tp")
             spec_kw["swell"] = Swell(**sw)
-        model_keys = ("resolution", "cascades", "choppiness", "seed", "loop_period", "foam_threshold", "foam_decay")
+        model_keys = ("fft_resolution", "cascades", "choppiness", "seed", "loop_period", "foam_threshold", "foam_decay")
         kw = {k: attrs.pop(k) for k in model_keys if k in attrs}
         reject_unknown("spectral", attrs, tuple(spec_keys) + swell_keys + model_keys)
         if "cascades" in kw:
             kw["patch_sizes"] = kw.pop("cascades")
+        if "fft_resolution" in kw:
+            kw["resolution"] = kw.pop("fft_resolution")
         return cls(Spectrum(**spec_kw), **kw)
