@@ -257,6 +257,32 @@ def _newton_rows(device, repeats, counts, per_axis):
     return rows
 
 
+def _ocean_rows(device, repeats, counts, per_axis):
+    """Bodies on a 4-cascade FFT ocean (256^2): ms per solver step (the ocean update is not
+    included; it is timed in `bench ocean`), beside the same step on still water in the same run
+    (the cost floor of integration and sampling without wave evaluation)."""
+    from ..waves import SpectralOcean, Spectrum
+
+    ocean = SpectralOcean(Spectrum("jonswap", wind_speed=12.0, fetch=2e5), resolution=64 if per_axis < 4 else 256,
+                          patch_sizes=(1000.0, 230.0, 53.0, 12.0), choppiness=1.0, device=device)
+    ocean.update(2.3)
+    rows = []
+    rng = np.random.default_rng(7)
+    for n in counts:
+        model, _ = _boxes(rng, n, per_axis, device)
+        solver = BodySolver(substeps=1)
+        s0, s1 = model.state(), model.state()
+        dt = 1.0 / 240.0
+        ms = time_ms(lambda: solver.step(model, ocean, s0, s1, dt, 2.3), device, repeats)
+        flat = FlatWater()
+        base = time_ms(lambda: solver.step(model, flat, s0, s1, dt, 2.3), device, repeats)
+        finite = bool(np.isfinite(s1.body_q.numpy()).all())
+        rows.append(_row("spectral_4_cascade", n, per_axis ** 3, device, ms, base, 0.0 if finite else float("inf"),
+                         "timing; error 0 = finite state (wrench accuracy is tested on analytic waves)")
+                    | {"baseline": "same step on still water (FlatWater)"})
+    return rows
+
+
 def run(device=None, repeats=10, quick=False):
     """Rows of the bodies benchmark (see the module docstring)."""
     device = resolve_device(device)
@@ -281,6 +307,7 @@ def run(device=None, repeats=10, quick=False):
                              force_error=fe, torque_error=te, substeps=substeps,
                              total_samples=model.sample_count))
     rows.append(_draft_row(device, repeats, per_axis))
+    rows.extend(_ocean_rows(device, repeats, counts, per_axis))
     rows.extend(_newton_rows(device, repeats, (1,) if quick else (1, 64), per_axis))
     return rows
 

@@ -13,6 +13,7 @@ from ..core import WarpwaterError, atomic_output, check_int, resolve_device
 AREAS = {
     "waves": "warpwater.bench.waves_bench",
     "ocean": "warpwater.bench.ocean_bench",
+    "bodies": "warpwater.bench.bodies_bench",
 }
 """Area name -> module with ``run(device=None, repeats=10, quick=False)``."""
 
