@@ -13,7 +13,7 @@ for area in $areas; do
     > "$out/bench_$area.txt" 2>&1 || echo "bench $area failed: $?" >> "$out/bench_$area.txt"
 done
 if python -c "import pytest" 2>/dev/null; then
-  timeout "${TEST_TIMEOUT:-200}" python -m pytest -q -x -k "cuda" -p no:cacheprovider --continue-on-collection-errors tests \
+  timeout "${TEST_TIMEOUT:-200}" python -m pytest -q -k "cuda" -p no:cacheprovider --continue-on-collection-errors tests \
     > "$out/pytest_cuda.txt" 2>&1
   echo "pytest exit $?" >> "$out/pytest_cuda.txt"
 else
