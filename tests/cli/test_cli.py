@@ -21,7 +21,8 @@ def run(*args):
 
 
 def test_demo_writes_valid_animated_stage(tmp_path, capsys):
-    assert run("demo", "--out", tmp_path / "d", "--frames", 4, "--resolution", 9, "--quiet") == 0
+    assert run("demo", "--out", tmp_path / "d", "--frames", 4, "--resolution", 9, "--quiet",
+               "--image-size", 48, 27) == 0
     path = tmp_path / "d" / "demo.usda"
     assert path.is_file() and "wrote" in capsys.readouterr().out
     assert validate_stage(str(path)) == []
@@ -34,12 +35,14 @@ def test_demo_writes_valid_animated_stage(tmp_path, capsys):
     assert scene.water[0].model_name == "layered"
     assert scene.water[0].attributes["layers"] == ["spectral", "sines"]  # the FFT ocean plus fBm detail
     assert frames.primvars["foam"].shape == (4, 81)
-    assert [f for f in os.listdir(tmp_path / "d") if f != "demo.usda"] == []  # no temp files left
+    png = (tmp_path / "d" / "demo.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and int.from_bytes(png[16:20], "big") == 48  # IHDR width
+    assert sorted(os.listdir(tmp_path / "d")) == ["demo.png", "demo.usda"]  # no temp files left
 
 
 def test_simulate_round_trip_reproduces_demo(tmp_path):
     """Re-simulating the demo's own stage gives the same surface: parameters survive in USD."""
-    run("demo", "--out", tmp_path, "--frames", 2, "--resolution", 9, "--quiet")
+    run("demo", "--out", tmp_path, "--frames", 2, "--resolution", 9, "--quiet", "--no-image")
     again = tmp_path / "again.usda"
     assert run("simulate", tmp_path / "demo.usda", "--out", again, "--frames", 2, "--quiet") == 0
     a = read_water_frames(str(tmp_path / "demo.usda"))

@@ -1,7 +1,9 @@
+import logging
+
 import pytest
 import warp as wp
 
-wp.config.quiet = True
+wp.config.log_level = logging.WARNING  # (Warp 1.19 has no wp.config.quiet)
 
 
 def _devices():

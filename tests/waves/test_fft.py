@@ -154,6 +154,9 @@ def test_bad_arrays():
         ("dst", good, wp.zeros((2, n, n), dtype=wp.vec3f, device="cpu"), "dtype"),
         ("dst", good, wp.zeros((2, 32, 32), dtype=wp.vec2f, device="cpu"), "shape"),
     ]
+    for bad_scale in (float("nan"), float("inf"), "half"):
+        with pytest.raises(WarpwaterError, match="scale"):
+            plan.inverse(good, scale=bad_scale)
     for name, src, dst, what in cases:
         for call in (plan.inverse, plan.forward):
             with pytest.raises(WarpwaterError, match=rf"{name} .*{what}|{name} must be a {what}"):

@@ -14,6 +14,7 @@ AREAS = {
     "waves": "warpwater.bench.waves_bench",
     "ocean": "warpwater.bench.ocean_bench",
     "bodies": "warpwater.bench.bodies_bench",
+    "render": "warpwater.bench.render_bench",
 }
 """Area name -> module with ``run(device=None, repeats=10, quick=False)``."""
 

@@ -28,6 +28,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=float, default=24.0, help="frames per second (default: %(default)s)")
     p.add_argument("--resolution", type=int, default=65, help="grid vertices per side (default: %(default)s)")
     p.add_argument("--no-bodies", action="store_true", help="leave out the floating crates, buoy and log")
+    p.add_argument("--no-image", action="store_true", help="do not ray-trace DIR/demo.png of the first frame")
+    p.add_argument("--image-size", type=int, nargs=2, default=(480, 270), metavar=("W", "H"),
+                   help="size of demo.png (default: 480 270)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_device(p)
 
@@ -45,6 +48,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resolution", type=int, default=None, help="override grid vertices per side")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_device(p)
+
+    from warpwater.render.cli import add_render_parser
+
+    add_render_parser(sub)
 
     p = sub.add_parser("bench", help="time and error of each technique against its reference",
                        description="Benchmark every technique of an area: time (median after warm-up, device-"
@@ -68,6 +75,12 @@ def cmd_demo(args) -> int:
     path = ww.simulate(scene, os.path.join(out_dir, "demo.usda"), frames=args.frames, fps=args.fps,
                        device=args.device, progress=not args.quiet)
     print(f"wrote {path} ({args.frames} frames at {args.fps:g} fps, {len(scene.bodies)} floating bodies)")
+    if not args.no_image:
+        from warpwater.render.scene_adapter import render_png
+
+        png = render_png(scene, 0.0, os.path.join(out_dir, "demo.png"), width=args.image_size[0],
+                         height=args.image_size[1], device=args.device)
+        print(f"wrote {png} (ray-traced frame 0)")
     return 0
 
 
@@ -89,7 +102,13 @@ def cmd_bench(args) -> int:
     return 0
 
 
-COMMANDS = {"demo": cmd_demo, "simulate": cmd_simulate, "bench": cmd_bench}
+def cmd_render(args) -> int:
+    from warpwater.render.cli import cmd_render as run
+
+    return run(args)
+
+
+COMMANDS = {"demo": cmd_demo, "simulate": cmd_simulate, "render": cmd_render, "bench": cmd_bench}
 
 
 def main(argv: list[str] | None = None) -> int:

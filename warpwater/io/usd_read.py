@@ -76,6 +76,65 @@ class MeshData:
     """(4, 4) float64, world = [p, 1] @ local_to_world."""
     color: tuple[float, float, float]
     """Bound UsdPreviewSurface diffuseColor, else displayColor, else (0.5, 0.5, 0.5)."""
+    emissive_color: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Bound UsdPreviewSurface emissiveColor (its fallback is black)."""
+    diffuse_texture: "TextureSpec | None" = None
+    """The UsdUVTexture connected to diffuseColor, if any (then ``color`` is only a fallback)."""
+    emissive_texture: "TextureSpec | None" = None
+    """The UsdUVTexture connected to emissiveColor, if any."""
+    face_uv: np.ndarray | None = None
+    """(F, 3, 2) float32 texture coordinates of each triangle corner, from the primvar the
+    textures read (``primvars:st`` unless a UsdPrimvarReader_float2 names another); any
+    interpolation (constant, uniform, vertex, varying, faceVarying; indexed or not). None if
+    the mesh has no such primvar."""
+    point_time_codes: np.ndarray | None = None
+    """(T,) float64 time codes of ``points``' time samples when there are two or more, else None."""
+    point_samples: np.ndarray | None = None
+    """(T, V, 3) float32 points at those time codes (USD interpolates linearly between them and
+    holds the first / last value outside), else None."""
+
+
+@dataclass
+class TextureSpec:
+    """A ``UsdUVTexture`` shader feeding a UsdPreviewSurface colour input."""
+
+    file: str
+    """The resolved file path, or (when it does not resolve) the authored path anchored to the
+    stage's folder; the file may be missing: renderers report that."""
+    shader: str
+    """Prim path of the UsdUVTexture shader."""
+    authored: str = ""
+    """``inputs:file`` as authored."""
+    wrap_s: str = "useMetadata"
+    wrap_t: str = "useMetadata"
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    """rgb of ``inputs:scale`` (fallback (1, 1, 1, 1))."""
+    bias: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """rgb of ``inputs:bias`` (fallback (0, 0, 0, 0))."""
+    color_space: str = "auto"
+    """``inputs:sourceColorSpace``: "auto", "sRGB" or "raw"."""
+    channel: str = "rgb"
+    """The texture output connected: "rgb", or one of "r", "g", "b", "a" (broadcast to RGB)."""
+    varname: str = "st"
+    """The texture-coordinate primvar (UsdPrimvarReader_float2 ``inputs:varname``)."""
+
+
+@dataclass
+class DomeSpec:
+    """A ``UsdLux.DomeLight`` (environment light)."""
+
+    path: str
+    texture_file: str | None
+    """Resolved ``inputs:texture:file`` (anchored to the stage's folder if it does not resolve),
+    or None when no texture is authored (a uniform dome of ``color``)."""
+    texture_format: str = "automatic"
+    """``inputs:texture:format``; "automatic" and "latlong" read as OpenEXR lat-long maps."""
+    intensity: float = 1.0
+    exposure: float = 0.0
+    """Radiance = color * intensity * 2^exposure * texel."""
+    color: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    local_to_world: np.ndarray = field(default_factory=lambda: np.eye(4))
+    """(4, 4) float64, world = [d, 0] @ local_to_world for a dome direction d."""
 
 
 @dataclass
@@ -94,6 +153,8 @@ class SceneData:
     end_time_code: float
     meshes: list[MeshData] = field(default_factory=list)
     """Visible, non-guide Mesh prims that are neither water prims nor below one."""
+    dome: DomeSpec | None = None
+    """The first ``UsdLux.DomeLight`` (or DomeLight_1), or None."""
 
 
 @dataclass
@@ -250,6 +311,160 @@ def _bound_color(prim) -> tuple[float, float, float]:
     return (0.5, 0.5, 0.5)
 
 
+def _bound_preview_surface(prim):
+    """The bound material's UsdPreviewSurface shader, or None."""
+    from pxr import UsdShade
+
+    material, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
+    if not material:
+        return None
+    shader = material.ComputeSurfaceSource()[0]
+    if not shader or shader.GetIdAttr().Get() != "UsdPreviewSurface":
+        return None
+    return shader
+
+
+def _anchored_asset(asset, stage) -> str:
+    """The resolved path of an Sdf.AssetPath, else its authored path anchored to the stage's folder."""
+    if asset.resolvedPath:
+        return asset.resolvedPath
+    if os.path.isabs(asset.path):
+        return asset.path
+    root = stage.GetRootLayer().realPath
+    return os.path.normpath(os.path.join(os.path.dirname(root), asset.path)) if root else asset.path
+
+
+def _rgb_of(value, fallback):
+    if value is None:
+        return fallback
+    return tuple(float(c) for c in tuple(value)[:3])
+
+
+def _uv_texture(inp, stage, where) -> TextureSpec | None:
+    """The UsdUVTexture connected to a shader input, or None (not connected / another shader)."""
+    from pxr import UsdShade
+
+    if not inp or not inp.HasConnectedSource():
+        return None
+    info = inp.GetConnectedSources()[0][0]
+    shader = UsdShade.Shader(info.source.GetPrim())
+    if not shader or shader.GetIdAttr().Get() != "UsdUVTexture":
+        return None
+    spath = str(shader.GetPath())
+    file_inp = shader.GetInput("file")
+    asset = file_inp.Get() if file_inp else None
+    if asset is None or not asset.path:
+        raise WarpwaterError(f"{where}: UsdUVTexture {spath} has no inputs:file; author "
+                             "'asset inputs:file = @texture.png@'")
+
+    def token(name, default):
+        i = shader.GetInput(name)
+        v = i.Get() if i else None
+        return str(v) if v else default
+
+    varname = "st"
+    st_inp = shader.GetInput("st")
+    if st_inp and st_inp.HasConnectedSource():
+        reader = UsdShade.Shader(st_inp.GetConnectedSources()[0][0].source.GetPrim())
+        vn = reader.GetInput("varname") if reader else None
+        if vn and vn.Get():
+            varname = str(vn.Get())
+    scale_inp, bias_inp = shader.GetInput("scale"), shader.GetInput("bias")
+    return TextureSpec(file=_anchored_asset(asset, stage), shader=spath, authored=asset.path,
+                       wrap_s=token("wrapS", "useMetadata"), wrap_t=token("wrapT", "useMetadata"),
+                       scale=_rgb_of(scale_inp.Get() if scale_inp else None, (1.0, 1.0, 1.0)),
+                       bias=_rgb_of(bias_inp.Get() if bias_inp else None, (0.0, 0.0, 0.0)),
+                       color_space=token("sourceColorSpace", "auto"), channel=str(info.sourceName),
+                       varname=varname)
+
+
+def _corner_primvar(prim, name: str, width: int, time) -> np.ndarray | None:
+    """A primvar as (F, 3, width) float32 per triangle corner (triangulated as _mesh_geometry)."""
+    from pxr import UsdGeom
+
+    pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar(name)
+    if not pv or not pv.HasAuthoredValue():
+        return None
+    values = pv.ComputeFlattened(time)
+    if values is None:
+        return None
+    values = np.asarray(values, dtype=np.float32).reshape(-1, width)
+    mesh = UsdGeom.Mesh(prim)
+    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(time), dtype=np.int64)
+    indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(time), dtype=np.int64)
+    left = mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded
+    where = f"USD mesh {prim.GetPath()} primvars:{name}"
+    corners = triangulate(counts, np.arange(indices.size), where, left_handed=left)  # face-vertex ids
+    interp = pv.GetInterpolation()
+    if interp == UsdGeom.Tokens.faceVarying:
+        ids = corners
+    elif interp in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying):
+        ids = indices[corners]
+    elif interp == UsdGeom.Tokens.uniform:
+        ids = np.repeat(np.repeat(np.arange(counts.size), counts - 2), 3).reshape(-1, 3)
+    else:  # constant
+        ids = np.zeros_like(corners)
+    if ids.size and ids.max() >= values.shape[0]:
+        raise WarpwaterError(f"{where}: {interp} interpolation needs more than the {values.shape[0]} "
+                             "values authored")
+    return values[ids]
+
+
+def _point_samples(prim):
+    """(time codes, (T, V, 3) points) of a mesh whose points have >= 2 time samples, else (None, None)."""
+    from pxr import Usd, UsdGeom
+
+    attr = UsdGeom.Mesh(prim).GetPointsAttr()
+    times = attr.GetTimeSamples()
+    if len(times) < 2:
+        return None, None
+    frames = [np.asarray(attr.Get(Usd.TimeCode(t)), dtype=np.float32).reshape(-1, 3) for t in times]
+    if len({f.shape for f in frames}) != 1:
+        raise WarpwaterError(f"USD mesh {prim.GetPath()}: points change size between time samples "
+                             f"({sorted({f.shape[0] for f in frames})}); varying topology is not supported")
+    return np.asarray(times, dtype=np.float64), np.stack(frames)
+
+
+def _scenery_mesh(prim, stage) -> "MeshData | None":
+    from pxr import Usd
+
+    points, faces, normals, uv = _mesh_geometry(prim)
+    if points is None or faces is None:
+        return None
+    where = f"USD mesh {prim.GetPath()}"
+    data = MeshData(path=str(prim.GetPath()), points=points, face_indices=faces, normals=normals,
+                    uv=uv, local_to_world=_world_matrix(prim), color=_bound_color(prim))
+    shader = _bound_preview_surface(prim)
+    if shader is not None:
+        em = shader.GetInput("emissiveColor")
+        data.emissive_color = _rgb_of(em.Get() if em else None, (0.0, 0.0, 0.0))
+        data.diffuse_texture = _uv_texture(shader.GetInput("diffuseColor"), stage, where)
+        data.emissive_texture = _uv_texture(shader.GetInput("emissiveColor"), stage, where)
+    varname = "st"
+    for tex in (data.diffuse_texture, data.emissive_texture):
+        if tex is not None:
+            varname = tex.varname
+    data.face_uv = _corner_primvar(prim, varname, 2, Usd.TimeCode.EarliestTime())
+    data.point_time_codes, data.point_samples = _point_samples(prim)
+    return data
+
+
+def _dome_spec(prim, stage) -> DomeSpec:
+    from pxr import Usd, UsdLux
+
+    light = UsdLux.DomeLight(prim) if prim.IsA(UsdLux.DomeLight) else UsdLux.DomeLight_1(prim)
+    t = Usd.TimeCode.EarliestTime()
+    asset = light.GetTextureFileAttr().Get(t)
+    fmt = light.GetTextureFormatAttr().Get(t)
+    return DomeSpec(path=str(prim.GetPath()),
+                    texture_file=_anchored_asset(asset, stage) if asset is not None and asset.path else None,
+                    texture_format=str(fmt) if fmt else "automatic",
+                    intensity=float(light.GetIntensityAttr().Get(t)),
+                    exposure=float(light.GetExposureAttr().Get(t)),
+                    color=_rgb_of(light.GetColorAttr().Get(t), (1.0, 1.0, 1.0)),
+                    local_to_world=_world_matrix(prim))
+
+
 # --------------------------------------------------------------------------------------------
 # water, camera, sun
 
@@ -337,7 +552,8 @@ def _find_water_prims(stage, path: str, water_prim: str | None):
 
 
 def read_scene(path: str | os.PathLike, water_prim: str | None = None) -> SceneData:
-    """Read a warpwater scene: water prims, first camera, first distant light, scenery meshes, timing.
+    """Read a warpwater scene: water prims, first camera, first distant light, first dome light,
+    scenery meshes (with their UsdPreviewSurface colours, textures and time-sampled points), timing.
 
     Args:
         path: a .usda/.usdc/.usd file.
@@ -353,26 +569,26 @@ def read_scene(path: str | os.PathLike, water_prim: str | None = None) -> SceneD
     stage = open_stage(path)
     water = [_water_prim_data(p) for p in _find_water_prims(stage, path, water_prim)]
     water_paths = [p.GetPath() for p in stage.Traverse() if p.HasAttribute(MODEL_ATTRIBUTE)]
-    camera = sun = None
+    camera = sun = dome = None
     meshes = []
     for prim in stage.Traverse():
         if camera is None and prim.IsA(UsdGeom.Camera):
             camera = _camera_spec(prim)
         elif sun is None and prim.IsA(UsdLux.DistantLight):
             sun = _sun_spec(prim)
+        elif dome is None and (prim.IsA(UsdLux.DomeLight) or prim.IsA(UsdLux.DomeLight_1)):
+            dome = _dome_spec(prim, stage)
         elif prim.IsA(UsdGeom.Mesh) and not any(prim.GetPath().HasPrefix(w) for w in water_paths):
             img = UsdGeom.Imageable(prim)
             if img.ComputeVisibility() == UsdGeom.Tokens.invisible or \
                     img.ComputePurpose() in (UsdGeom.Tokens.guide, UsdGeom.Tokens.proxy):
                 continue
-            points, faces, normals, uv = _mesh_geometry(prim)
-            if points is None or faces is None:
-                continue
-            meshes.append(MeshData(path=str(prim.GetPath()), points=points, face_indices=faces, normals=normals,
-                                   uv=uv, local_to_world=_world_matrix(prim), color=_bound_color(prim)))
+            mesh = _scenery_mesh(prim, stage)
+            if mesh is not None:
+                meshes.append(mesh)
     return SceneData(path=path, water=water, camera=camera, sun=sun, fps=float(stage.GetTimeCodesPerSecond()),
                      start_time_code=float(stage.GetStartTimeCode()), end_time_code=float(stage.GetEndTimeCode()),
-                     meshes=meshes)
+                     meshes=meshes, dome=dome)
 
 
 def read_water_frames(path: str | os.PathLike, water_prim: str | None = None,

@@ -2,8 +2,9 @@
 
 ``optics`` (Fresnel, Snell, specular lobes, Beer-Lambert as @wp.func) -> ``camera`` (USD-style
 pinhole) -> ``environment`` (sun, daylight sky cubemap, lat-long maps) -> ``raytrace``
-(buffers and water shading) -> ``image`` (tone mapping, PNG/NPY). Buffer layout:
-docs/rendering.md.
+(buffers and water shading) -> ``image`` (tone mapping, PNG/EXR/NPY); ``texture`` (image files,
+UsdUVTexture sampling), ``scene_adapter`` (a :class:`warpwater.scene.Scene` or USD stage ->
+frames) and ``cli`` (``warpwater render``). Buffer layout: docs/rendering.md.
 """
 
 from .camera import (
@@ -21,7 +22,14 @@ from .environment import (
     environment_irradiance as environment_irradiance,
     environment_lookup as environment_lookup,
 )
-from .image import save_image as save_image, save_npy as save_npy, save_png as save_png, to_srgb8 as to_srgb8
+from .image import (
+    save_exr as save_exr,
+    save_image as save_image,
+    save_npy as save_npy,
+    save_output as save_output,
+    save_png as save_png,
+    to_srgb8 as to_srgb8,
+)
 from .raytrace import (
     BUFFER_NAMES as BUFFER_NAMES,
     Material as Material,
@@ -30,11 +38,20 @@ from .raytrace import (
     SceneMesh as SceneMesh,
     RenderWater as RenderWater,
     compute_vertex_normals as compute_vertex_normals,
+    render_kernels as render_kernels,
 )
+from .scene_adapter import (
+    SceneRenderer as SceneRenderer,
+    load_render_scene as load_render_scene,
+    render_png as render_png,
+    render_scene as render_scene,
+)
+from .texture import Texture as Texture, load_image as load_image
 
 __all__ = [
     "BUFFER_NAMES", "Camera", "Environment", "EnvironmentMap", "Material", "RenderScene", "Renderer",
-    "SceneMesh", "Sun", "RenderWater", "camera_project", "camera_ray", "compute_vertex_normals",
-    "environment_irradiance", "environment_lookup", "field_of_view", "make_camera",
-    "make_camera_from_transform", "save_image", "save_npy", "save_png", "to_srgb8",
+    "SceneMesh", "SceneRenderer", "Sun", "RenderWater", "Texture", "camera_project", "camera_ray",
+    "compute_vertex_normals", "environment_irradiance", "environment_lookup", "field_of_view", "load_image",
+    "load_render_scene", "make_camera", "make_camera_from_transform", "render_kernels", "render_png",
+    "render_scene", "save_exr", "save_image", "save_npy", "save_output", "save_png", "to_srgb8",
 ]

@@ -128,6 +128,8 @@ class RippleWater:
         self.normals = wp.zeros(points.shape[0], dtype=wp.vec3, device=self.device)
         self.mesh = wp.Mesh(points=pts, indices=wp.array(tris.ravel().astype(np.int32), dtype=wp.int32,
                                                           device=self.device))
+        if wave_model is not None:  # per-pixel shading normals from the model
+            water_kwargs = dict(water_kwargs, model=wave_model, rest=self.rest)
         self.body = RenderWater(self.mesh, self.normals, **water_kwargs)
         self.update(0.0)
 
@@ -138,6 +140,7 @@ class RippleWater:
             wp.launch(displace_by_model, dim=self.rest.shape[0], inputs=[self.rest, ev.displacement],
                       outputs=[self.mesh.points], device=self.device)
             wp.copy(self.normals, ev.normal)
+            self.body.time = float(t)
         else:
             wp.launch(displace_ripples, dim=self.rest.shape[0],
                       inputs=[self.rest, self.level, self.waves, float(t)],

@@ -361,6 +361,44 @@ def bake_sky_cube(p: SkyParams, cube: wp.array3d(dtype=wp.vec3)):
     cube[f, r, c] = daylight_sky_radiance(p, cube_texel_direction(f, s, t))
 
 
+@wp.func
+def dome_latlong_lookup(img: wp.array2d(dtype=wp.vec3), d: wp.vec3) -> wp.vec3:
+    """Bilinear lookup of an OpenEXR / UsdLux lat-long map along unit dome-frame direction ``d``.
+
+    OpenEXR convention (UsdLux DomeLight): longitude lon = atan2(d_x, d_z) (0 along +Z, pi/2
+    along +X), latitude asin(d_y); column u = (pi - lon) / (2 pi) (u = 0 is lon = +pi, i.e. -Z;
+    the image centre looks along +Z), row v = (pi/2 - lat) / pi (row 0 = +Y).
+    """
+    h = img.shape[0]
+    w = img.shape[1]
+    u = 0.5 - wp.atan2(d[0], d[2]) / (2.0 * wp.pi)
+    v = wp.acos(wp.clamp(d[1], -1.0, 1.0)) / wp.pi
+    x = u * float(w) - 0.5
+    y = wp.clamp(v * float(h) - 0.5, 0.0, float(h - 1))
+    xf = wp.floor(x)
+    fx = x - xf
+    c0 = ((int(xf) % w) + w) % w
+    c1 = (c0 + 1) % w
+    r0 = int(wp.floor(y))
+    r1 = wp.min(r0 + 1, h - 1)
+    fy = y - float(r0)
+    top = (1.0 - fx) * img[r0, c0] + fx * img[r0, c1]
+    bottom = (1.0 - fx) * img[r1, c0] + fx * img[r1, c1]
+    return (1.0 - fy) * top + fy * bottom
+
+
+@wp.kernel
+def bake_dome_cube(img: wp.array2d(dtype=wp.vec3), world_to_dome: wp.mat33, tint: wp.vec3,
+                   cube: wp.array3d(dtype=wp.vec3)):
+    """cube[f, r, c] = tint * latlong(R d): a dome lat-long map seen through its rotation R."""
+    f, r, c = wp.tid()
+    n = cube.shape[1]
+    s = 2.0 * (float(c) + 0.5) / float(n) - 1.0
+    t = 2.0 * (float(r) + 0.5) / float(n) - 1.0
+    d = wp.normalize(world_to_dome * wp.normalize(cube_texel_direction(f, s, t)))
+    cube[f, r, c] = wp.cw_mul(tint, dome_latlong_lookup(img, d))
+
+
 @wp.kernel
 def project_sh_cube(cube: wp.array3d(dtype=wp.vec3), scale: float, sh: wp.array(dtype=wp.vec3)):
     """sh[k] += A_l L(w) Y_k(w) dw over texels, dw = (4 / N^2) / (1 + s^2 + t^2)^(3/2)."""
@@ -515,6 +553,40 @@ class EnvironmentMap:
                 raise WarpwaterError(f"image must have shape (H, W, 3), got {arr.shape}")
             tex = wp.array(arr.astype(np.float32), dtype=wp.vec3, device=device)
         return cls(int(ENV_LATLONG), tex, intensity, sun, device)
+
+    @classmethod
+    def from_dome(cls, image, *, rotation=None, color=(1.0, 1.0, 1.0), intensity: float = 1.0,
+                  sun: "Sun | None" = None, resolution: int | None = None, device=None) -> "EnvironmentMap":
+        """Bake a UsdLux DomeLight lat-long texture (OpenEXR convention, see
+        :func:`dome_latlong_lookup`) into a (6, N, N) cubemap.
+
+        Args:
+            image: (H, W, 3) linear-RGB radiance (numpy), row 0 = +Y.
+            rotation: 3x3 dome-to-world rotation (column convention, world = R d), e.g. the
+                upper 3x3 of the transposed USD local-to-world matrix; None = identity.
+            color: RGB tint (DomeLight ``inputs:color``).
+            intensity: scale (``inputs:intensity`` * 2^``inputs:exposure``).
+            sun: an optional analytic sun disc (a DistantLight beside the dome).
+            resolution: face size N; default max(16, min(512, W / 4)).
+            device: Warp device.
+        """
+        device = resolve_device(device)
+        arr = check_positive("image", image, allow_zero=True)
+        if arr.ndim != 3 or arr.shape[2] != 3 or arr.shape[0] < 1 or arr.shape[1] < 1:
+            raise WarpwaterError(f"image must have shape (H, W, 3), got {arr.shape}")
+        n = max(16, min(512, arr.shape[1] // 4)) if resolution is None else check_int("resolution", resolution, 2, 4096)
+        r = np.eye(3) if rotation is None else check_finite("rotation", rotation)
+        if r.shape != (3, 3):
+            raise WarpwaterError(f"rotation must be 3x3, got shape {r.shape}")
+        # orthonormalise (a scaled dome transform must not scale radiance); world -> dome = R^-1
+        u, _, vt = np.linalg.svd(r)
+        world_to_dome = (u @ vt).T
+        img = wp.array(arr.astype(np.float32), dtype=wp.vec3, device=device)
+        cube = wp.empty((6, n, n), dtype=wp.vec3, device=device)
+        wp.launch(bake_dome_cube, dim=(6, n, n), device=device,
+                  inputs=[img, wp.mat33(*world_to_dome.astype(np.float32).ravel()),
+                          wp.vec3(*_vec3("color", color, nonneg=True)), cube])
+        return cls(int(ENV_CUBE), cube, intensity, sun, device)
 
     @classmethod
     def constant(cls, color=(0.0, 0.0, 0.0), *, sun: "Sun | None" = None, device=None) -> "EnvironmentMap":

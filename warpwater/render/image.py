@@ -11,8 +11,10 @@ Tone mapping operators, applied per channel to x = exposure * L (linear radiance
 Then the sRGB transfer function (IEC 61966-2-1): c' = 12.92 c for c <= 0.0031308, else
 1.055 c^(1/2.4) - 0.055, quantised to 8 bits as floor(255 c' + 0.5).
 
-PNG files are written with numpy and zlib only (8-bit RGB/RGBA/grey, filter type 0), through
-:func:`warpwater.core.atomic_output`: the target is either the complete new file or untouched.
+PNG files are written with numpy and zlib only (8-bit RGB/RGBA/grey, filter type 0), linear
+float images as .npy (numpy) or .exr (32-bit float RGB through the optional ``OpenEXR``
+package), all through :func:`warpwater.core.atomic_output`: the target is either the complete
+new file or untouched.
 """
 
 import os
@@ -145,3 +147,53 @@ def save_npy(path: str | os.PathLike, linear) -> str:
 def save_image(path: str | os.PathLike, linear: wp.array, exposure: float = 1.0, tonemap: str = "aces") -> str:
     """Tone-map (:func:`to_srgb8`) and write a PNG; the only host readback is the 8-bit image."""
     return save_png(path, to_srgb8(linear, exposure, tonemap))
+
+
+OUTPUT_EXTENSIONS = (".png", ".exr", ".npy")
+"""Image files :func:`save_output` writes: tone-mapped sRGB PNG, linear float EXR / NPY."""
+
+
+def exr_module():
+    """The ``OpenEXR`` module, or a WarpwaterError naming the package to install."""
+    try:
+        import OpenEXR
+    except ImportError:
+        raise WarpwaterError("writing .exr images needs the OpenEXR package (pip install OpenEXR); "
+                             "write .npy for linear float output without it") from None
+    return OpenEXR
+
+
+def check_output_extension(path: str | os.PathLike, name: str = "output image") -> str:
+    """The lower-case extension of ``path`` if :func:`save_output` can write it (and, for .exr,
+    the library is importable); else a WarpwaterError."""
+    ext = os.path.splitext(os.fspath(path))[1].lower()
+    if ext not in OUTPUT_EXTENSIONS:
+        raise WarpwaterError(f"{name} {os.fspath(path)!r} has unsupported extension {ext or '(none)'!r}; "
+                             f"supported: {', '.join(OUTPUT_EXTENSIONS)}")
+    if ext == ".exr":
+        exr_module()
+    return ext
+
+
+def save_exr(path: str | os.PathLike, linear) -> str:
+    """Write linear radiance as a 32-bit float RGB OpenEXR file (ZIP compression), atomically."""
+    openexr = exr_module()
+    arr = linear.numpy() if isinstance(linear, wp.array) else np.asarray(linear)
+    arr = np.ascontiguousarray(np.asarray(arr, dtype=np.float32))
+    if arr.ndim != 3 or arr.shape[2] != 3:
+        raise WarpwaterError(f"linear must have shape (H, W, 3), got {arr.shape}")
+    header = {"compression": openexr.ZIP_COMPRESSION, "type": openexr.scanlineimage}
+    with atomic_output(path, "exr path") as tmp:
+        with openexr.File(header, {"RGB": arr}) as f:
+            f.write(tmp)
+    return os.fspath(path)
+
+
+def save_output(path: str | os.PathLike, linear: wp.array, exposure: float = 1.0, tonemap: str = "aces") -> str:
+    """Write ``linear`` by extension: .png (tone-mapped sRGB), .exr or .npy (linear float32)."""
+    ext = check_output_extension(path)
+    if ext == ".png":
+        return save_image(path, linear, exposure, tonemap)
+    if ext == ".exr":
+        return save_exr(path, linear)
+    return save_npy(path, linear)

@@ -32,17 +32,34 @@ E_sun (1 - F(cos i)) cos i / cos t times exp(-sigma_a s) along the s metres to t
 with shadow rays under and above the surface; its ambient is scaled by exp(-sigma_a h).
 Caustics are not modelled.
 
-Limitations: scene meshes are static world-space triangles with flat (face) normals and
-two-sided shading; reflection rays are mirror rays (roughness only widens the sun lobe);
-shadow rays ignore the water surface above the water; no anti-aliasing (one ray per pixel).
+Water shading normals: with a wave model (``RenderWater.model``) the model's own normal at each
+hit's rest point (:func:`render_kernels`, per pixel, optionally Newton-refined onto the model
+surface), else the interpolated vertex normals.
+
+Limitations: scene meshes are world-space triangles with flat (face) normals and two-sided
+shading (albedo and emission constant, per face, or textured through per-corner uvs);
+reflection rays are mirror rays (roughness only widens the sun lobe); shadow rays ignore the
+water surface above the water; one ray per pixel (supersample in
+:class:`~warpwater.render.scene_adapter.SceneRenderer`).
 """
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
 import warp as wp
 
-from ..core import WATER_IOR, WarpwaterError, check_choice, check_int, check_positive, check_range, resolve_device
+from ..core import (
+    WATER_IOR,
+    WarpwaterError,
+    check_choice,
+    check_finite,
+    check_int,
+    check_positive,
+    check_range,
+    resolve_device,
+)
+from ..waves.base import WaveModel, wave_normal
 from .camera import Camera, camera_ray
 from .environment import Environment, EnvironmentMap, Sun, _vec3, environment_irradiance, environment_lookup
 from .optics import (
@@ -55,12 +72,16 @@ from .optics import (
     reflect,
     refract,
 )
+from .texture import Texture, sample_texture
 
 FRESNEL_MODES = {"exact": 0, "schlick": 1}
 SPECULAR_MODES = {"ggx": 0, "blinn_phong": 1, "none": 2}
 FRESNEL_SCHLICK = wp.constant(1)
 SPECULAR_GGX = wp.constant(0)
 SPECULAR_BLINN_PHONG = wp.constant(1)
+
+SHADING_MIN_COS = wp.constant(1.0e-3)
+"""Smallest cosine between a ray and the shading normal / the triangle plane after adaptation."""
 
 STACK_SIZE = 8
 """Ray stack slots per pixel; a depth-first split tree needs max_bounces + 1 of them."""
@@ -89,6 +110,17 @@ class SceneArgs:
     mesh_emissive: wp.array(dtype=wp.vec3)
     mesh_face_offset: wp.array(dtype=wp.int32)
     face_diffuse: wp.array(dtype=wp.vec3)
+    mesh_uv_offset: wp.array(dtype=wp.int32)
+    """Per mesh: index of its first corner uv in ``corner_uv`` (-1: none); corner k of face f at off + 3 f + k."""
+    corner_uv: wp.array(dtype=wp.vec2)
+    mesh_diffuse_tex: wp.array(dtype=wp.int32)
+    """Per mesh: texture index of the albedo (-1: constant / per-face albedo)."""
+    mesh_emissive_tex: wp.array(dtype=wp.int32)
+    tex_info: wp.array(dtype=wp.vec4i)
+    """Per texture: (texel offset, width, height, wrap_s + 4 wrap_t)."""
+    tex_scale: wp.array(dtype=wp.vec3)
+    tex_bias: wp.array(dtype=wp.vec3)
+    texels: wp.array(dtype=wp.vec3)
     mesh_count: int
     has_water: int
     water_id: wp.uint64
@@ -104,6 +136,24 @@ class SceneArgs:
 
 
 @wp.struct
+class WaterWaveArgs:
+    """What the per-pixel wave normal needs besides the model's Params: the water mesh's rest
+    points (one per vertex, in the frame of ``local_to_world``) and the time."""
+
+    rest: wp.array(dtype=wp.vec3)
+    local_to_world: wp.mat44
+    """Column-vector convention (Warp's transform_point)."""
+    t: float
+
+
+@wp.struct
+class NoWaveParams:
+    """Placeholder Params of the static-water kernels (vertex normals, no wave model)."""
+
+    unused: int
+
+
+@wp.struct
 class RenderOptions:
     fresnel: int
     specular: int
@@ -115,6 +165,7 @@ class RenderOptions:
     ambient: float
     ray_epsilon: float
     max_distance: float
+    wave_refine: int
 
 
 @wp.struct
@@ -245,15 +296,20 @@ def fresnel_mode(mode: int, cos_i: float, n1: float, n2: float) -> float:
 
 
 @wp.func
-def water_interface(scene: SceneArgs, opts: RenderOptions, o: wp.vec3, d: wp.vec3, hit: Hit) -> Interface:
+def water_interface(scene: SceneArgs, opts: RenderOptions, o: wp.vec3, d: wp.vec3, hit: Hit,
+                    ns: wp.vec3) -> Interface:
     """Fresnel, reflected and refracted directions where ray (o, d) meets the water at ``hit``.
 
-    The shading normal is used unless it faces away from the ray; directions that would cross
-    the geometric surface to the wrong side fall back to the geometric normal.
+    ``ns`` is the unit shading normal there, pointing out of the water (interpolated vertex
+    normals, or the wave model's normal at the hit's rest point). Where a shading normal and
+    the mesh disagree, the directions are adapted continuously (no per-triangle switch, which
+    shows the mesh's facets): a shading normal facing away from the ray is tilted towards it
+    until n . (-d) = SHADING_MIN_COS, a reflected ray that would dip under the triangle's plane
+    (or a refracted ray that would stay above it) is bent back until it leaves the plane at
+    SHADING_MIN_COS.
     """
     s = Interface()
     s.p = o + d * hit.t
-    ns = water_normal_at(scene, hit.face, hit.u, hit.v, hit.normal)
     ng = hit.normal
     if wp.dot(ng, ns) < 0.0:
         ng = -ng
@@ -269,20 +325,22 @@ def water_interface(scene: SceneArgs, opts: RenderOptions, o: wp.vec3, d: wp.vec
         n = -ns
         ng = -ng
     cos_i = -wp.dot(d, n)
-    if cos_i <= 1.0e-6:
-        n = ng
+    if cos_i < SHADING_MIN_COS:
+        n = wp.normalize(n - (SHADING_MIN_COS - cos_i) * d)
         cos_i = wp.max(-wp.dot(d, n), 0.0)
     s.n = n
     s.ng = ng
     s.cos_i = cos_i
     r = reflect(d, n)
-    if wp.dot(r, ng) <= 0.0:
-        r = reflect(d, ng)
+    rg = wp.dot(r, ng)
+    if rg < SHADING_MIN_COS:
+        r = wp.normalize(r + (SHADING_MIN_COS - rg) * ng)
     s.reflected = r
     eta = s.n1 / s.n2
     t, ok = refract(d, n, eta)
-    if ok and wp.dot(t, ng) >= 0.0:
-        t, ok = refract(d, ng, eta)
+    tg = wp.dot(t, ng)
+    if ok and tg > -SHADING_MIN_COS:
+        t = wp.normalize(t - (SHADING_MIN_COS + tg) * ng)
     s.refracted = t
     s.refract_ok = 0
     s.fresnel = 1.0
@@ -293,11 +351,40 @@ def water_interface(scene: SceneArgs, opts: RenderOptions, o: wp.vec3, d: wp.vec
 
 
 @wp.func
-def surface_albedo(scene: SceneArgs, mesh: int, face: int) -> wp.vec3:
+def surface_uv(scene: SceneArgs, mesh: int, face: int, u: float, v: float) -> wp.vec2:
+    """Texture coordinates at barycentrics (u, v): u st_0 + v st_1 + (1 - u - v) st_2."""
+    off = scene.mesh_uv_offset[mesh]
+    if off < 0:
+        return wp.vec2(0.0)
+    k = off + 3 * face
+    return u * scene.corner_uv[k] + v * scene.corner_uv[k + 1] + (1.0 - u - v) * scene.corner_uv[k + 2]
+
+
+@wp.func
+def texture_value(scene: SceneArgs, tex: int, st: wp.vec2) -> wp.vec3:
+    """Texture ``tex`` at ``st``, times its scale plus its bias, clamped to >= 0."""
+    c = wp.cw_mul(sample_texture(scene.texels, scene.tex_info[tex], st), scene.tex_scale[tex]) + scene.tex_bias[tex]
+    return wp.vec3(wp.max(c[0], 0.0), wp.max(c[1], 0.0), wp.max(c[2], 0.0))
+
+
+@wp.func
+def surface_albedo(scene: SceneArgs, mesh: int, face: int, u: float, v: float) -> wp.vec3:
+    """Albedo of an opaque hit: texture (via the corner uvs), else per-face, else constant."""
+    tex = scene.mesh_diffuse_tex[mesh]
+    if tex >= 0:
+        return texture_value(scene, tex, surface_uv(scene, mesh, face, u, v))
     off = scene.mesh_face_offset[mesh]
     if off >= 0:
         return scene.face_diffuse[off + face]
     return scene.mesh_diffuse[mesh]
+
+
+@wp.func
+def surface_emissive(scene: SceneArgs, mesh: int, face: int, u: float, v: float) -> wp.vec3:
+    tex = scene.mesh_emissive_tex[mesh]
+    if tex >= 0:
+        return texture_value(scene, tex, surface_uv(scene, mesh, face, u, v))
+    return scene.mesh_emissive[mesh]
 
 
 @wp.func
@@ -348,8 +435,9 @@ def sun_irradiance_at(scene: SceneArgs, opts: RenderOptions, p: wp.vec3, n: wp.v
 
 @wp.func
 def shade_surface(scene: SceneArgs, env: Environment, opts: RenderOptions, p: wp.vec3, n: wp.vec3,
-                  mesh: int, face: int) -> wp.vec3:
-    """Outgoing radiance of an opaque Lambertian point: emissive + albedo / pi (E_sun + E_ambient)."""
+                  mesh: int, face: int, u: float, v: float) -> wp.vec3:
+    """Outgoing radiance of an opaque Lambertian point: emissive + albedo / pi (E_sun + E_ambient);
+    (u, v) are the hit's barycentrics (for textures)."""
     up = wp.vec3(0.0, 1.0, 0.0)
     under = int(0)
     depth = float(0.0)
@@ -362,8 +450,8 @@ def shade_surface(scene: SceneArgs, env: Environment, opts: RenderOptions, p: wp
     amb = environment_irradiance(env, n) * opts.ambient
     if under != 0:
         amb = wp.cw_mul(amb, beer_lambert(scene.water_absorption, depth))
-    albedo = surface_albedo(scene, mesh, face)
-    return scene.mesh_emissive[mesh] + wp.cw_mul(albedo, e + amb) / wp.pi
+    albedo = surface_albedo(scene, mesh, face, u, v)
+    return surface_emissive(scene, mesh, face, u, v) + wp.cw_mul(albedo, e + amb) / wp.pi
 
 
 @wp.func
@@ -380,7 +468,7 @@ def sun_specular(scene: SceneArgs, opts: RenderOptions, p: wp.vec3, n: wp.vec3, 
     l = scene.sun_direction
     nl = wp.dot(n, l)
     nv = wp.dot(n, v)
-    if nl <= 0.0 or nv <= 0.0 or wp.dot(ng, l) <= 0.0:
+    if nl <= 0.0 or nv <= 0.0:
         return wp.vec3(0.0)
     h = wp.normalize(v + l)
     alpha = wp.max(scene.water_roughness * scene.water_roughness, GGX_MIN_ALPHA)
@@ -425,162 +513,241 @@ def classify_camera_medium(scene: SceneArgs, position: wp.vec3, max_distance: fl
     out[0] = res
 
 
-@wp.kernel
-def render_buffers(
-    cam: Camera,
-    scene: SceneArgs,
-    env: Environment,
-    opts: RenderOptions,
-    scene_color: wp.array2d(dtype=wp.vec3),
-    depth: wp.array2d(dtype=float),
-    position: wp.array2d(dtype=wp.vec3),
-    normal: wp.array2d(dtype=wp.vec3),
-    material_id: wp.array2d(dtype=wp.int32),
-    water_mask: wp.array2d(dtype=wp.int32),
-    water_depth: wp.array2d(dtype=float),
-    water_position: wp.array2d(dtype=wp.vec3),
-    water_normal: wp.array2d(dtype=wp.vec3),
-    water_fresnel: wp.array2d(dtype=float),
-    water_refracted_position: wp.array2d(dtype=wp.vec3),
-    water_refracted_distance: wp.array2d(dtype=float),
-):
-    """Per-pixel G-buffer of the primary ray: scene without water, and the water surface."""
-    i, j = wp.tid()
-    o, d = camera_ray(cam, i, j)
-    hs = trace_scene(scene, o, d, opts.max_distance)
-    if hs.mesh >= 0:
-        p = o + d * hs.t
-        n = hs.normal
-        if wp.dot(n, d) > 0.0:
-            n = -n
-        scene_color[i, j] = shade_surface(scene, env, opts, p, n, hs.mesh, hs.face)
-        depth[i, j] = hs.t
-        position[i, j] = p
-        normal[i, j] = n
-        material_id[i, j] = hs.mesh
+@functools.cache
+def render_kernels(params_type=None, sample_func=None):
+    """The (buffers, colour) kernels for water shaded by ``sample_func`` (cached per pair).
+
+    With a wave model (its ``Params`` struct and ``sample`` @wp.func), the shading normal at a
+    water hit is the model's exact normal, N = wave_normal(sample(params, x0, t)), at the hit's
+    rest point x0: the rest points of the hit triangle interpolated with the hit's
+    barycentrics, x0 = (M (u r_0 + v r_1 + (1 - u - v) r_2))_xz with M the local-to-world
+    matrix. Meshing, buoyancy and rendering thus evaluate the same @wp.func. Without one
+    (``None, None``: static water) it is the interpolated vertex normal.
+
+    The mesh is a chord of the model surface, so on coarse meshes (and at grazing angles) the
+    interpolated x0 is not quite the rest point of the surface point the ray meets; high
+    frequency waves then show the triangles as kinks. ``RenderOptions.wave_refine`` Newton
+    steps correct it: with P(x0) = (x0, y0) + d(x0) and N its normal, the ray is cut with the
+    tangent plane at P (q = o + d_ray N.(P - o) / N.d_ray), and x0 moves by
+    J^-1 (q - P)_xz with J = I + [dd/dx, dd/dz]_xz the horizontal Jacobian (each step at most
+    the hit triangle's longest edge). The normal is then the model's normal at the rest point
+    of the ray's intersection with the model surface (to Newton accuracy).
+    """
+    if sample_func is None:
+        params_type = NoWaveParams
+
+        def shading_normal(scene: SceneArgs, wave: WaterWaveArgs, params: NoWaveParams, opts: RenderOptions,
+                           hit: Hit, o: wp.vec3, d: wp.vec3) -> wp.vec3:
+            return water_normal_at(scene, hit.face, hit.u, hit.v, hit.normal)
+
+        key = "static"
     else:
-        scene_color[i, j] = environment_lookup(env, d)
-        depth[i, j] = wp.inf
-        position[i, j] = wp.vec3(0.0)
-        normal[i, j] = wp.vec3(0.0)
-        material_id[i, j] = -1
 
-    water_mask[i, j] = 0
-    water_depth[i, j] = wp.inf
-    water_position[i, j] = wp.vec3(0.0)
-    water_normal[i, j] = wp.vec3(0.0)
-    water_fresnel[i, j] = 0.0
-    water_refracted_position[i, j] = wp.vec3(0.0)
-    water_refracted_distance[i, j] = wp.inf
-    hw = trace_water(scene, o, d, opts.max_distance)
-    if hw.mesh >= 0:
-        s = water_interface(scene, opts, o, d, hw)
-        if hs.mesh < 0 or hw.t < hs.t:
-            water_mask[i, j] = 1
-        water_depth[i, j] = hw.t
-        water_position[i, j] = s.p
-        water_normal[i, j] = s.n_water
-        water_fresnel[i, j] = s.fresnel
-        if s.refract_ok != 0:
-            hr = trace_scene(scene, offset_origin(s.p, -s.ng, opts.ray_epsilon), s.refracted, opts.max_distance)
-            if hr.mesh >= 0:
-                water_refracted_position[i, j] = s.p + s.refracted * hr.t
-                water_refracted_distance[i, j] = hr.t
+        def shading_normal(scene: SceneArgs, wave: WaterWaveArgs, params: params_type, opts: RenderOptions,
+                           hit: Hit, o: wp.vec3, d: wp.vec3) -> wp.vec3:
+            i0 = scene.water_indices[3 * hit.face + 0]
+            i1 = scene.water_indices[3 * hit.face + 1]
+            i2 = scene.water_indices[3 * hit.face + 2]
+            r0 = wp.transform_point(wave.local_to_world, wave.rest[i0])
+            r1 = wp.transform_point(wave.local_to_world, wave.rest[i1])
+            r2 = wp.transform_point(wave.local_to_world, wave.rest[i2])
+            rw = hit.u * r0 + hit.v * r1 + (1.0 - hit.u - hit.v) * r2
+            x0 = wp.vec2(rw[0], rw[2])
+            s = sample_func(params, x0, wave.t)
+            if opts.wave_refine > 0:
+                # Newton steps towards the ray's intersection with the model surface itself:
+                # intersect the ray with the tangent plane at P(x0), then solve J dx = (q - P)_xz
+                reach = wp.max(wp.max(wp.length(r1 - r0), wp.length(r2 - r1)), wp.length(r0 - r2))
+                going = int(1)
+                for _it in range(opts.wave_refine):
+                    if going != 0:
+                        pnt = wp.vec3(x0[0], rw[1], x0[1]) + s.displacement
+                        nrm = wave_normal(s)
+                        den = wp.dot(nrm, d)
+                        a = 1.0 + s.ddx[0]
+                        b = s.ddz[0]
+                        c = s.ddx[2]
+                        e = 1.0 + s.ddz[2]
+                        det = a * e - b * c
+                        if wp.abs(den) < 1.0e-6 or wp.abs(det) < 1.0e-6:
+                            going = 0
+                        else:
+                            q = o + d * (wp.dot(nrm, pnt - o) / den)
+                            rx = q[0] - pnt[0]
+                            rz = q[2] - pnt[2]
+                            step = wp.vec2((e * rx - b * rz) / det, (a * rz - c * rx) / det)
+                            length = wp.length(step)
+                            if length > reach:  # stay near the hit triangle
+                                step = step * (reach / length)
+                            x0 = x0 + step
+                            s = sample_func(params, x0, wave.t)
+            return wave_normal(s)
 
+        # a name stable across processes (Warp's kernel cache hashes it) and unique per model
+        key = "".join(c if c.isalnum() else "_" for c in f"{sample_func.module.name}_{sample_func.key}")
+    shading_normal.__name__ = f"water_shading_normal_{key}"
+    shading_normal.__qualname__ = shading_normal.__name__
+    shading_normal = wp.func(shading_normal)
 
-@wp.kernel
-def render_color(
-    cam: Camera,
-    scene: SceneArgs,
-    env: Environment,
-    env_reflected: Environment,
-    opts: RenderOptions,
-    camera_medium: wp.array(dtype=wp.int32),
-    color: wp.array2d(dtype=wp.vec3),
-):
-    """Linear radiance per pixel: depth-first split tree of reflection/refraction rays."""
-    i, j = wp.tid()
-    o0, d0 = camera_ray(cam, i, j)
-    st_o = stack_vec3()
-    st_d = stack_vec3()
-    st_w = stack_vec3()
-    st_f = stack_int()
-    st_o[0] = o0
-    st_d[0] = d0
-    st_w[0] = wp.vec3(1.0)
-    st_f[0] = pack_flags(camera_medium[0], 1, opts.max_bounces)
-    sp = int(1)
-    radiance = wp.vec3(0.0)
-    sigma = scene.water_absorption
-    scatter = scene.water_scatter
-    while sp > 0:
-        sp -= 1
-        o = st_o[sp]
-        d = st_d[sp]
-        w = st_w[sp]
-        flags = st_f[sp]
-        medium = flags & 1
-        disc = (flags >> 1) & 1
-        bounces = flags >> 2
-
+    def render_buffers(
+        cam: Camera,
+        scene: SceneArgs,
+        wave: WaterWaveArgs,
+        params: params_type,
+        env: Environment,
+        opts: RenderOptions,
+        scene_color: wp.array2d(dtype=wp.vec3),
+        depth: wp.array2d(dtype=float),
+        position: wp.array2d(dtype=wp.vec3),
+        normal: wp.array2d(dtype=wp.vec3),
+        material_id: wp.array2d(dtype=wp.int32),
+        water_mask: wp.array2d(dtype=wp.int32),
+        water_depth: wp.array2d(dtype=float),
+        water_position: wp.array2d(dtype=wp.vec3),
+        water_normal: wp.array2d(dtype=wp.vec3),
+        water_fresnel: wp.array2d(dtype=float),
+        water_refracted_position: wp.array2d(dtype=wp.vec3),
+        water_refracted_distance: wp.array2d(dtype=float),
+    ):
+        """Per-pixel G-buffer of the primary ray: scene without water, and the water surface."""
+        i, j = wp.tid()
+        o, d = camera_ray(cam, i, j)
         hs = trace_scene(scene, o, d, opts.max_distance)
-        hw = trace_water(scene, o, d, hs.t)
-        seg = hs.t
-        if hw.mesh >= 0:
-            seg = hw.t
-        if medium != 0:
-            if hs.mesh < 0 and hw.mesh < 0:
-                radiance = radiance + wp.cw_mul(w, scatter)  # endless water: T = 0
-                continue
-            tr = beer_lambert(sigma, seg)
-            radiance = radiance + wp.cw_mul(w, wp.cw_mul(scatter, wp.vec3(1.0) - tr))
-            w = wp.cw_mul(w, tr)
-
-        if hw.mesh >= 0:
-            s = water_interface(scene, opts, o, d, hw)
-            f = s.fresnel
-            scale = (s.n1 / s.n2) * (s.n1 / s.n2)
-            if s.entering != 0 and opts.reflection != 0:
-                radiance = radiance + wp.cw_mul(w, sun_specular(scene, opts, s.p, s.n, s.ng, -d))
-            if bounces <= 0:
-                # leaf: distant estimate of both branches
-                lr = scatter
-                lt = scatter
-                if s.entering != 0:
-                    lr = environment_lookup(env_reflected, s.reflected)
-                else:
-                    lt = environment_lookup(env, s.refracted)
-                est = wp.vec3(0.0)
-                if opts.reflection != 0:
-                    est = est + f * lr
-                if opts.refraction != 0 and s.refract_ok != 0:
-                    est = est + ((1.0 - f) * scale) * lt
-                radiance = radiance + wp.cw_mul(w, est)
-            else:
-                if opts.refraction != 0 and s.refract_ok != 0 and f < 1.0 and sp < STACK_SIZE:
-                    st_o[sp] = offset_origin(s.p, -s.ng, opts.ray_epsilon)
-                    st_d[sp] = s.refracted
-                    st_w[sp] = w * ((1.0 - f) * scale)
-                    st_f[sp] = pack_flags(s.entering, 1, bounces - 1)
-                    sp += 1
-                if opts.reflection != 0 and f > 0.0 and sp < STACK_SIZE:
-                    st_o[sp] = offset_origin(s.p, s.ng, opts.ray_epsilon)
-                    st_d[sp] = s.reflected
-                    st_w[sp] = w * f
-                    st_f[sp] = pack_flags(1 - s.entering, 1 - s.entering, bounces - 1)
-                    sp += 1
-        elif hs.mesh >= 0:
+        if hs.mesh >= 0:
             p = o + d * hs.t
             n = hs.normal
             if wp.dot(n, d) > 0.0:
                 n = -n
-            radiance = radiance + wp.cw_mul(w, shade_surface(scene, env, opts, p, n, hs.mesh, hs.face))
+            scene_color[i, j] = shade_surface(scene, env, opts, p, n, hs.mesh, hs.face, hs.u, hs.v)
+            depth[i, j] = hs.t
+            position[i, j] = p
+            normal[i, j] = n
+            material_id[i, j] = hs.mesh
         else:
-            if disc != 0:
-                radiance = radiance + wp.cw_mul(w, environment_lookup(env, d))
+            scene_color[i, j] = environment_lookup(env, d)
+            depth[i, j] = wp.inf
+            position[i, j] = wp.vec3(0.0)
+            normal[i, j] = wp.vec3(0.0)
+            material_id[i, j] = -1
+
+        water_mask[i, j] = 0
+        water_depth[i, j] = wp.inf
+        water_position[i, j] = wp.vec3(0.0)
+        water_normal[i, j] = wp.vec3(0.0)
+        water_fresnel[i, j] = 0.0
+        water_refracted_position[i, j] = wp.vec3(0.0)
+        water_refracted_distance[i, j] = wp.inf
+        hw = trace_water(scene, o, d, opts.max_distance)
+        if hw.mesh >= 0:
+            s = water_interface(scene, opts, o, d, hw, shading_normal(scene, wave, params, opts, hw, o, d))
+            if hs.mesh < 0 or hw.t < hs.t:
+                water_mask[i, j] = 1
+            water_depth[i, j] = hw.t
+            water_position[i, j] = s.p
+            water_normal[i, j] = s.n_water
+            water_fresnel[i, j] = s.fresnel
+            if s.refract_ok != 0:
+                hr = trace_scene(scene, offset_origin(s.p, -s.ng, opts.ray_epsilon), s.refracted, opts.max_distance)
+                if hr.mesh >= 0:
+                    water_refracted_position[i, j] = s.p + s.refracted * hr.t
+                    water_refracted_distance[i, j] = hr.t
+
+    def render_color(
+        cam: Camera,
+        scene: SceneArgs,
+        wave: WaterWaveArgs,
+        params: params_type,
+        env: Environment,
+        env_reflected: Environment,
+        opts: RenderOptions,
+        camera_medium: wp.array(dtype=wp.int32),
+        color: wp.array2d(dtype=wp.vec3),
+    ):
+        """Linear radiance per pixel: depth-first split tree of reflection/refraction rays."""
+        i, j = wp.tid()
+        o0, d0 = camera_ray(cam, i, j)
+        st_o = stack_vec3()
+        st_d = stack_vec3()
+        st_w = stack_vec3()
+        st_f = stack_int()
+        st_o[0] = o0
+        st_d[0] = d0
+        st_w[0] = wp.vec3(1.0)
+        st_f[0] = pack_flags(camera_medium[0], 1, opts.max_bounces)
+        sp = int(1)
+        radiance = wp.vec3(0.0)
+        sigma = scene.water_absorption
+        scatter = scene.water_scatter
+        while sp > 0:
+            sp -= 1
+            o = st_o[sp]
+            d = st_d[sp]
+            w = st_w[sp]
+            flags = st_f[sp]
+            medium = flags & 1
+            disc = (flags >> 1) & 1
+            bounces = flags >> 2
+
+            hs = trace_scene(scene, o, d, opts.max_distance)
+            hw = trace_water(scene, o, d, hs.t)
+            seg = hs.t
+            if hw.mesh >= 0:
+                seg = hw.t
+            if medium != 0:
+                if hs.mesh < 0 and hw.mesh < 0:
+                    radiance = radiance + wp.cw_mul(w, scatter)  # endless water: T = 0
+                    continue
+                tr = beer_lambert(sigma, seg)
+                radiance = radiance + wp.cw_mul(w, wp.cw_mul(scatter, wp.vec3(1.0) - tr))
+                w = wp.cw_mul(w, tr)
+
+            if hw.mesh >= 0:
+                s = water_interface(scene, opts, o, d, hw, shading_normal(scene, wave, params, opts, hw, o, d))
+                f = s.fresnel
+                scale = (s.n1 / s.n2) * (s.n1 / s.n2)
+                if s.entering != 0 and opts.reflection != 0:
+                    radiance = radiance + wp.cw_mul(w, sun_specular(scene, opts, s.p, s.n, s.ng, -d))
+                if bounces <= 0:
+                    # leaf: distant estimate of both branches
+                    lr = scatter
+                    lt = scatter
+                    if s.entering != 0:
+                        lr = environment_lookup(env_reflected, s.reflected)
+                    else:
+                        lt = environment_lookup(env, s.refracted)
+                    est = wp.vec3(0.0)
+                    if opts.reflection != 0:
+                        est = est + f * lr
+                    if opts.refraction != 0 and s.refract_ok != 0:
+                        est = est + ((1.0 - f) * scale) * lt
+                    radiance = radiance + wp.cw_mul(w, est)
+                else:
+                    if opts.refraction != 0 and s.refract_ok != 0 and f < 1.0 and sp < STACK_SIZE:
+                        st_o[sp] = offset_origin(s.p, -s.ng, opts.ray_epsilon)
+                        st_d[sp] = s.refracted
+                        st_w[sp] = w * ((1.0 - f) * scale)
+                        st_f[sp] = pack_flags(s.entering, 1, bounces - 1)
+                        sp += 1
+                    if opts.reflection != 0 and f > 0.0 and sp < STACK_SIZE:
+                        st_o[sp] = offset_origin(s.p, s.ng, opts.ray_epsilon)
+                        st_d[sp] = s.reflected
+                        st_w[sp] = w * f
+                        st_f[sp] = pack_flags(1 - s.entering, 1 - s.entering, bounces - 1)
+                        sp += 1
+            elif hs.mesh >= 0:
+                p = o + d * hs.t
+                n = hs.normal
+                if wp.dot(n, d) > 0.0:
+                    n = -n
+                radiance = radiance + wp.cw_mul(w, shade_surface(scene, env, opts, p, n, hs.mesh, hs.face, hs.u, hs.v))
             else:
-                radiance = radiance + wp.cw_mul(w, environment_lookup(env_reflected, d))
-    color[i, j] = radiance
+                if disc != 0:
+                    radiance = radiance + wp.cw_mul(w, environment_lookup(env, d))
+                else:
+                    radiance = radiance + wp.cw_mul(w, environment_lookup(env_reflected, d))
+        color[i, j] = radiance
+
+    return (wp.kernel(render_buffers, module="unique"), wp.kernel(render_color, module="unique"))
 
 
 @wp.kernel
@@ -632,12 +799,18 @@ class Material:
     """Lambertian material: linear-RGB ``diffuse`` albedo, ``emissive`` radiance [relative units].
 
     ``face_diffuse`` (optional, (F, 3)) overrides the albedo per triangle (e.g. a checkerboard,
-    or USD ``displayColor`` with uniform interpolation).
+    or USD ``displayColor`` with uniform interpolation). ``diffuse_texture`` /
+    ``emissive_texture`` (:class:`~warpwater.render.texture.Texture`) override the albedo /
+    emission, looked up at texture coordinates interpolated from ``face_uv`` ((F, 3, 2): the
+    (s, t) of each triangle corner, USD convention, (0, 0) = bottom-left of the image).
     """
 
     diffuse: tuple = (0.8, 0.8, 0.8)
     emissive: tuple = (0.0, 0.0, 0.0)
     face_diffuse: np.ndarray | None = None
+    diffuse_texture: Texture | None = None
+    emissive_texture: Texture | None = None
+    face_uv: np.ndarray | None = None
 
     def __post_init__(self):
         self.diffuse = _vec3("material diffuse", self.diffuse, nonneg=True)
@@ -647,6 +820,17 @@ class Material:
             if fd.ndim != 2 or fd.shape[1] != 3:
                 raise WarpwaterError(f"material face_diffuse must have shape (F, 3), got {fd.shape}")
             self.face_diffuse = fd
+        for name in ("diffuse_texture", "emissive_texture"):
+            tex = getattr(self, name)
+            if tex is not None and not isinstance(tex, Texture):
+                raise WarpwaterError(f"material {name} must be a Texture or None, got {type(tex).__name__}")
+        if self.face_uv is not None:
+            uv = check_finite("material face_uv", self.face_uv)
+            if uv.ndim != 3 or uv.shape[1:] != (3, 2):
+                raise WarpwaterError(f"material face_uv must have shape (F, 3, 2), got {uv.shape}")
+            self.face_uv = uv
+        elif self.diffuse_texture is not None or self.emissive_texture is not None:
+            raise WarpwaterError("a textured material needs face_uv (F, 3, 2) texture coordinates, got None")
 
 
 @dataclass
@@ -673,6 +857,15 @@ class RenderWater:
             water at 600/550/460 nm (Pope & Fry 1997).
         scatter_color: in-scattered radiance of an infinitely deep water column (linear RGB).
         roughness: perceptual roughness of the sun's specular lobe (alpha = roughness^2).
+        model: the :class:`~warpwater.waves.WaveModel` that displaced the mesh, or None. With a
+            model, shading normals are evaluated per hit from the model (see
+            :func:`render_kernels`) at ``time``, from ``rest`` (one rest point per mesh vertex, in
+            the frame of ``local_to_world``); ``normals`` are then used only to tell the two
+            sides apart. Update ``time`` with the mesh.
+        rest: wp.array of vec3 rest points (required with ``model``).
+        local_to_world: 4x4 matrix of ``rest``'s frame, USD/Gf row-vector convention
+            (p_world = [p, 1] M); None = identity.
+        time: wave time t [s] of the current mesh.
     """
 
     mesh: wp.Mesh
@@ -681,6 +874,10 @@ class RenderWater:
     absorption: tuple = (0.22, 0.057, 0.010)
     scatter_color: tuple = (0.002, 0.012, 0.022)
     roughness: float = 0.1
+    model: WaveModel | None = None
+    rest: wp.array | None = None
+    local_to_world: np.ndarray | None = None
+    time: float = 0.0
 
     def __post_init__(self):
         self.ior = float(check_range("water ior", self.ior, 1.0, 3.0, lo_open=True))
@@ -693,6 +890,18 @@ class RenderWater:
             if self.normals.shape[0] != self.mesh.points.shape[0]:
                 raise WarpwaterError(f"water normals must have one entry per mesh point "
                                      f"({self.mesh.points.shape[0]}), got {self.normals.shape[0]}")
+        if self.model is not None:
+            if not isinstance(self.model, WaveModel):
+                raise WarpwaterError(f"water model must be a WaveModel or None, got {type(self.model).__name__}")
+            if not isinstance(self.rest, wp.array) or self.rest.dtype != wp.vec3 or \
+                    self.rest.shape[0] != self.mesh.points.shape[0]:
+                raise WarpwaterError(f"water rest must be a wp.array of vec3 with one rest point per mesh point "
+                                     f"({self.mesh.points.shape[0]}) when a wave model is given, got {self.rest!r}")
+        m = np.eye(4) if self.local_to_world is None else check_finite("water local_to_world", self.local_to_world)
+        if m.shape != (4, 4):
+            raise WarpwaterError(f"water local_to_world must be 4x4, got shape {m.shape}")
+        self.local_to_world = m
+        self.time = float(check_finite("water time", self.time))
         self._auto_normals = None
 
 
@@ -724,6 +933,9 @@ class RenderScene:
             n_faces = items[-1].mesh.indices.shape[0] // 3
             if fd is not None and fd.shape[0] != n_faces:
                 raise WarpwaterError(f"meshes[{k}] face_diffuse has {fd.shape[0]} rows; the mesh has {n_faces} faces")
+            uv = items[-1].material.face_uv
+            if uv is not None and uv.shape[0] != n_faces:
+                raise WarpwaterError(f"meshes[{k}] face_uv has {uv.shape[0]} rows; the mesh has {n_faces} faces")
         self.meshes = items
         if not isinstance(self.sun, Sun):
             raise WarpwaterError(f"sun must be a Sun, got {type(self.sun).__name__}")
@@ -747,7 +959,53 @@ class RenderScene:
                     total += m.material.face_diffuse.shape[0]
             face_diffuse = np.concatenate(faces).astype(np.float32) if faces else np.zeros((1, 3), np.float32)
             ids = np.array([m.mesh.id for m in self.meshes] or [0], dtype=np.uint64)
+            # corner uvs and textures, concatenated
+            uv_offsets, uvs, n_uv = [], [], 0
+            tex_index, textures = {}, []
+            diffuse_tex, emissive_tex = [], []
+
+            def texture_id(tex):
+                if tex is None:
+                    return -1
+                if id(tex) not in tex_index:
+                    tex_index[id(tex)] = len(textures)
+                    textures.append(tex)
+                return tex_index[id(tex)]
+
+            for m in self.meshes:
+                mat = m.material
+                if mat.face_uv is None:
+                    uv_offsets.append(-1)
+                else:
+                    uv_offsets.append(n_uv)
+                    uvs.append(mat.face_uv.reshape(-1, 2))
+                    n_uv += uvs[-1].shape[0]
+                diffuse_tex.append(texture_id(mat.diffuse_texture))
+                emissive_tex.append(texture_id(mat.emissive_texture))
+            info, texels, n_texels = [], [], 0
+            for tex in textures:
+                h, w = tex.image.shape[:2]
+                info.append((n_texels, w, h, tex.wrap_code))
+                texels.append(tex.image.reshape(-1, 3))
+                n_texels += h * w
+            corner_uv = np.concatenate(uvs).astype(np.float32) if uvs else np.zeros((1, 2), np.float32)
+            texels = np.concatenate(texels).astype(np.float32) if texels else np.zeros((1, 3), np.float32)
+
+            def i32(values):
+                return wp.array(np.array(values or [-1], dtype=np.int32), dtype=wp.int32, device=device)
+
             self._cache[key] = {
+                "uv_offset": i32(uv_offsets),
+                "corner_uv": wp.array(corner_uv, dtype=wp.vec2, device=device),
+                "diffuse_tex": i32(diffuse_tex),
+                "emissive_tex": i32(emissive_tex),
+                "tex_info": wp.array(np.array(info or [(0, 1, 1, 0)], dtype=np.int32), dtype=wp.vec4i, device=device),
+                "tex_scale": wp.array(np.array([t.scale for t in textures] or [(1.0, 1.0, 1.0)], np.float32),
+                                      dtype=wp.vec3, device=device),
+                "tex_bias": wp.array(np.array([t.bias for t in textures] or [(0.0, 0.0, 0.0)], np.float32),
+                                     dtype=wp.vec3, device=device),
+                "texels": wp.array(texels, dtype=wp.vec3, device=device),
+                "dummy_rest": wp.zeros(1, dtype=wp.vec3, device=device),
                 "ids": wp.array(ids, dtype=wp.uint64, device=device),
                 "diffuse": wp.array(diffuse, dtype=wp.vec3, device=device),
                 "emissive": wp.array(emissive, dtype=wp.vec3, device=device),
@@ -771,6 +1029,14 @@ class RenderScene:
         a.mesh_emissive = arrays["emissive"]
         a.mesh_face_offset = arrays["offset"]
         a.face_diffuse = arrays["face_diffuse"]
+        a.mesh_uv_offset = arrays["uv_offset"]
+        a.corner_uv = arrays["corner_uv"]
+        a.mesh_diffuse_tex = arrays["diffuse_tex"]
+        a.mesh_emissive_tex = arrays["emissive_tex"]
+        a.tex_info = arrays["tex_info"]
+        a.tex_scale = arrays["tex_scale"]
+        a.tex_bias = arrays["tex_bias"]
+        a.texels = arrays["texels"]
         a.mesh_count = len(self.meshes)
         water = self.water
         if water is not None:
@@ -802,6 +1068,31 @@ class RenderScene:
         a.sun_angular_radius = self.sun.angular_radius
         return a
 
+    def wave_args(self, device, wave_normals: bool = True):
+        """(kernels, WaterWaveArgs, params) for the water's shading normals on ``device``.
+
+        Per-pixel wave normals when the water has a model and ``wave_normals``; else the
+        static (interpolated vertex normal) kernels.
+        """
+        arrays = self._material_arrays(device)
+        w = WaterWaveArgs()
+        w.rest = arrays["dummy_rest"]
+        w.local_to_world = wp.mat44(*np.eye(4, dtype=np.float32).ravel())
+        w.t = 0.0
+        water = self.water
+        if water is None or water.model is None or not wave_normals:
+            p = NoWaveParams()
+            p.unused = 0
+            return render_kernels(None, None), w, p
+        if water.rest.device != device:
+            raise WarpwaterError(f"the water rest points live on {water.rest.device}, the renderer on {device}")
+        w.rest = water.rest
+        # Gf matrices are row-vector (p M); Warp's transform_point is column-vector (M p)
+        w.local_to_world = wp.mat44(*np.asarray(water.local_to_world, np.float64).T.astype(np.float32).ravel())
+        w.t = float(water.time)
+        model = water.model
+        return render_kernels(model.Params, model.sample), w, model.params(device)
+
 
 # --------------------------------------------------------------------------------------------
 # renderer
@@ -826,12 +1117,17 @@ class Renderer:
         ambient: scale of the environment's irradiance on diffuse surfaces.
         ray_epsilon: relative origin offset of secondary rays, eps (1 + max |p_k|) [m].
         max_distance: ray length limit [m].
+        wave_normals: shade water that has a wave model with the model's normal at each hit's
+            rest point (per pixel); False uses the interpolated vertex normals.
+        wave_refine: Newton steps (0..8) that move that rest point from the mesh hit towards
+            the ray's intersection with the model's own surface (see :func:`render_kernels`);
+            0 evaluates the normal at the rest point interpolated on the hit triangle.
     """
 
     def __init__(self, width: int, height: int, device=None, *, fresnel: str = "exact", specular: str = "ggx",
                  max_bounces: int = 2, reflection: bool = True, refraction: bool = True, shadows: bool = True,
                  shininess: float | None = None, ambient: float = 1.0, ray_epsilon: float = 2.0e-5,
-                 max_distance: float = 1.0e6):
+                 max_distance: float = 1.0e6, wave_normals: bool = True, wave_refine: int = 2):
         self.device = resolve_device(device)
         self.width = check_int("width", width, 1, 1 << 15)
         self.height = check_int("height", height, 1, 1 << 15)
@@ -846,7 +1142,9 @@ class Renderer:
         opts.ambient = float(check_positive("ambient", ambient, allow_zero=True))
         opts.ray_epsilon = float(check_range("ray_epsilon", ray_epsilon, 0.0, 1.0e-2, lo_open=True))
         opts.max_distance = float(check_range("max_distance", max_distance, 0.0, 1.0e30, lo_open=True))
+        opts.wave_refine = check_int("wave_refine", wave_refine, 0, 8)
         self.options = opts
+        self.wave_normals = bool(wave_normals)
         shape = (self.height, self.width)
         dev = self.device
         self.buffers: dict[str, wp.array] = {
@@ -887,6 +1185,7 @@ class Renderer:
             raise WarpwaterError(f"scene.environment lives on {scene.environment.device}, the renderer on {self.device}")
         dev = self.device
         args = scene.device_args(dev)
+        (k_buffers, k_color), wave, params = scene.wave_args(dev, self.wave_normals)
         env = scene.environment.struct(True)
         env_reflected = scene.environment.struct(False)
         b = self.buffers
@@ -896,11 +1195,11 @@ class Renderer:
                       inputs=[args, camera.position, self.options.max_distance], outputs=[self._camera_medium])
         else:
             self._camera_medium.fill_(int(bool(camera_in_water)))
-        wp.launch(render_buffers, dim=shape, device=dev, inputs=[camera, args, env, self.options],
+        wp.launch(k_buffers, dim=shape, device=dev, inputs=[camera, args, wave, params, env, self.options],
                   outputs=[b["scene_color"], b["depth"], b["position"], b["normal"], b["material_id"],
                            b["water_mask"], b["water_depth"], b["water_position"], b["water_normal"],
                            b["water_fresnel"], b["water_refracted_position"], b["water_refracted_distance"]])
-        wp.launch(render_color, dim=shape, device=dev,
-                  inputs=[camera, args, env, env_reflected, self.options, self._camera_medium],
+        wp.launch(k_color, dim=shape, device=dev,
+                  inputs=[camera, args, wave, params, env, env_reflected, self.options, self._camera_medium],
                   outputs=[b["color"]])
         return b

@@ -45,6 +45,7 @@ N = 1024.
 """
 
 import functools
+import math
 
 import numpy as np
 import warp as wp
@@ -360,6 +361,12 @@ class FFT2D:
                              f"(n={self.n}, batch={self.batch}), got {arr.shape}")
 
     def _run(self, direction: str, src, dst, scale: float) -> wp.array:
+        try:
+            scale = float(scale)
+        except (TypeError, ValueError):
+            raise WarpwaterError(f"scale must be a finite number, got {scale!r}") from None
+        if not math.isfinite(scale):
+            raise WarpwaterError(f"scale must be a finite number, got {scale!r}")
         src3 = self._as_batched("src", src)
         if dst is None:
             dst3 = self.output
@@ -368,7 +375,7 @@ class FFT2D:
             dst3 = self._as_batched("dst", dst)
             out = dst
         self._launch(direction, 0, src3, self._scratch, 1.0)
-        self._launch(direction, 1, self._scratch, dst3, float(scale))
+        self._launch(direction, 1, self._scratch, dst3, scale)
         return out
 
     def _launch(self, direction: str, stage: int, src: wp.array, dst: wp.array, scale: float):

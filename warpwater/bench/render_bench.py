@@ -1,0 +1,246 @@
+"""`warpwater bench render`: ms per ray-traced frame vs a float64 numpy reference of the same scene.
+
+Scene ("flat"): a checkerboard floor 1.5 m under a flat water plane (one quad), a constant
+sky and a sun behind the camera (its GGX lobe, shadow rays and the refracted sun on the floor
+are all traced). The camera looks down 32 deg so every pixel sees the water. Each row renders
+it at one size and bounce limit on the device:
+
+* ``ms``: median time of one frame (buffers pass + colour pass), device-synchronised;
+* ``baseline`` / ``baseline_ms``: the **numpy float64 analytic image** of the same scene in
+  the same run (ray-plane intersections, exact Fresnel, Snell, GGX sun lobe, Beer-Lambert
+  along the refracted path, refracted sun and ambient on the floor; no BVH, so it computes
+  less than the renderer: the speed-up is conservative);
+* ``error``: max |L - L_ref| / mean(L_ref) over the pixels (all channels), leaving out pixels
+  whose refracted floor point lies within 1 mm of a checker edge (float32 rays can land on
+  either side). With ``max_bounces >= 1`` the renderer traces exactly the paths of the
+  reference, so the error is float32 rounding; ``max_bounces = 0`` estimates the refracted
+  branch by the in-scatter colour and shows the cost of cutting the path tree;
+* ``floor_ms``: a bare ``wp.mesh_query_ray`` primary-ray pass over the same rays (water and
+  floor), the lower bound for any ray-traced frame; ``mpix_per_s``: pixels per second / 1e6.
+
+Rows with case "ocean" render a sum-of-sines sea (``SineWaves``, 4 waves) whose mesh is
+displaced and refit **every frame** (the time includes ``WaterSurface.update`` + copy +
+BVH refit), shaded with per-pixel wave normals; their error is against the same frame at
+``max_bounces = 7`` (the renderer's maximum), i.e. the bounce-truncation error, and their
+baseline is the flat scene's numpy reference at the same size.
+"""
+
+import math
+
+import numpy as np
+import warp as wp
+
+from ..core import WATER_IOR, resolve_device
+from ..render import EnvironmentMap, Renderer, RenderScene, RenderWater, Sun, make_camera
+from ..render.camera import Camera, camera_ray
+from ..render.demo import checkerboard_floor
+from ..render.optics import GGX_MIN_ALPHA
+from .timing import time_host_ms, time_ms
+
+DEPTH = 1.5
+SQUARE = 1.5
+FLOOR_HALF = 60.0
+SKY = (0.08, 0.12, 0.2)
+SIGMA = (0.22, 0.057, 0.010)
+SCATTER = (0.002, 0.012, 0.022)
+ROUGHNESS = 0.1
+CAMERA = dict(position=(0.0, 2.0, 0.0), target=(0.0, -0.5, 4.0), focal_length=24.0, horizontal_aperture=36.0)
+COLORS = ((0.75, 0.75, 0.72), (0.12, 0.12, 0.14))
+
+
+def _sun() -> Sun:
+    return Sun.from_angles(40.0, -115.0, irradiance=3.0)  # behind the camera, to the left
+
+
+def flat_scene(device):
+    """The benchmark's flat scene (RenderScene)."""
+    n_sq = int(2 * FLOOR_HALF / SQUARE)
+    floor = checkerboard_floor((2 * FLOOR_HALF, 2 * FLOOR_HALF), (n_sq, n_sq), -DEPTH, COLORS, device=device)
+    h = FLOOR_HALF
+    pts = np.array([(-h, 0, -h), (-h, 0, h), (h, 0, h), (h, 0, -h)], np.float32)
+    mesh = wp.Mesh(points=wp.array(pts, dtype=wp.vec3, device=device),
+                   indices=wp.array(np.array([0, 1, 2, 0, 2, 3], np.int32), dtype=wp.int32, device=device))
+    normals = wp.array(np.tile([0.0, 1.0, 0.0], (4, 1)).astype(np.float32), dtype=wp.vec3, device=device)
+    water = RenderWater(mesh, normals, absorption=SIGMA, scatter_color=SCATTER, roughness=ROUGHNESS)
+    sun = _sun()
+    scene = RenderScene([floor], water, sun, EnvironmentMap.constant(SKY, sun=sun, device=device))
+    return scene
+
+
+# --------------------------------------------------------------------------------------------
+# float64 reference
+
+
+def _fresnel(cos_i, n1, n2):
+    cos_i = np.clip(cos_i, 0.0, 1.0)
+    sin2_t = (n1 / n2) ** 2 * (1.0 - cos_i**2)
+    cos_t = np.sqrt(np.maximum(1.0 - sin2_t, 0.0))
+    rs = (n1 * cos_i - n2 * cos_t) / (n1 * cos_i + n2 * cos_t)
+    rp = (n2 * cos_i - n1 * cos_t) / (n2 * cos_i + n1 * cos_t)
+    return np.where(sin2_t >= 1.0, 1.0, 0.5 * (rs * rs + rp * rp))
+
+
+def camera_rays_np(width, height):
+    """Unit primary-ray directions (H, W, 3) and the origin, float64, as camera_ray defines them."""
+    o = np.asarray(CAMERA["position"], np.float64)
+    f = np.asarray(CAMERA["target"], np.float64) - o
+    f /= np.linalg.norm(f)
+    r = np.cross(f, [0.0, 1.0, 0.0])
+    r /= np.linalg.norm(r)
+    u = np.cross(r, f)
+    tx = CAMERA["horizontal_aperture"] / (2.0 * CAMERA["focal_length"])
+    ty = tx * height / width
+    x = 2.0 * (np.arange(width) + 0.5) / width - 1.0
+    y = 1.0 - 2.0 * (np.arange(height) + 0.5) / height
+    d = f + (x[None, :, None] * tx) * r + (y[:, None, None] * ty) * u
+    return o, d / np.linalg.norm(d, axis=2, keepdims=True)
+
+
+def reference_image(width, height):
+    """(radiance (H, W, 3) float64, mask of pixels >= 1 mm from a checker edge)."""
+    n = WATER_IOR
+    sun = _sun()
+    l = np.asarray(sun.direction)
+    e_sun = np.asarray(sun.irradiance)
+    sky = np.asarray(SKY)
+    sigma = np.asarray(SIGMA)
+    scatter = np.asarray(SCATTER)
+    o, d = camera_rays_np(width, height)
+    # water hit, Fresnel, mirror reflection of the constant sky (no disc for reflected rays)
+    cos_i = -d[..., 1]
+    f = _fresnel(cos_i, 1.0, n)
+    radiance = f[..., None] * sky
+    # GGX sun lobe: L = E D G1(v) G1(l) F(v.h) / (4 (n.v)) with alpha_eff^2 = alpha^2 + tan^2(r/2)
+    v = -d
+    h = v + l
+    h /= np.linalg.norm(h, axis=2, keepdims=True)
+    alpha = max(ROUGHNESS**2, GGX_MIN_ALPHA)
+    a = math.sqrt(alpha**2 + math.tan(0.5 * sun.angular_radius) ** 2)
+    a = max(a, GGX_MIN_ALPHA)  # ggx_specular(roughness = sqrt(a)) -> alpha = a
+    nh, nv, nl = h[..., 1], v[..., 1], l[1]
+    dist = a * a / (np.pi * (nh * nh * (a * a - 1.0) + 1.0) ** 2)
+
+    def g1(c):
+        return 2.0 * c / (c + np.sqrt(a * a + (1.0 - a * a) * c * c))
+
+    fvh = _fresnel(np.sum(v * h, axis=2), 1.0, n)
+    spec = dist * g1(nv) * g1(nl) * fvh / (4.0 * nl * nv) * nl
+    radiance += spec[..., None] * e_sun
+    # refraction to the floor
+    p = o + d * (-o[1] / d[..., 1])[..., None]
+    eta = 1.0 / n
+    k = 1.0 - eta * eta * (1.0 - cos_i**2)
+    t = eta * d + (eta * cos_i - np.sqrt(k))[..., None] * np.array([0.0, 1.0, 0.0])
+    s = -DEPTH / t[..., 1]
+    q = p + t * s[..., None]
+    cx = (q[..., 0] + FLOOR_HALF) / SQUARE
+    cz = (q[..., 2] + FLOOR_HALF) / SQUARE
+    parity = (np.floor(cx).astype(np.int64) + np.floor(cz).astype(np.int64)) % 2
+    albedo = np.asarray(COLORS, np.float64)[parity]
+    edge = np.minimum(np.abs(cx - np.round(cx)), np.abs(cz - np.round(cz))) * SQUARE
+    mask = edge > 1e-3
+    # floor lighting under water: refracted sun through the flat surface, attenuated ambient
+    cos_ts = math.sqrt(1.0 - eta * eta * (1.0 - l[1] ** 2))
+    e_floor = e_sun * (1.0 - float(_fresnel(np.array(l[1]), 1.0, n))) * l[1] * np.exp(-sigma * DEPTH / cos_ts)
+    e_floor = e_floor + np.pi * sky * np.exp(-sigma * DEPTH)
+    l_floor = albedo * e_floor / np.pi
+    tr = np.exp(-sigma[None, None, :] * s[..., None])
+    radiance += ((1.0 - f) / (n * n))[..., None] * (tr * l_floor + (1.0 - tr) * scatter)
+    return radiance, mask
+
+
+# --------------------------------------------------------------------------------------------
+# floor: bare primary rays
+
+
+@wp.kernel
+def primary_rays(cam: Camera, water: wp.uint64, floor: wp.uint64, out: wp.array2d(dtype=float)):
+    """Closest of the water and floor hits along each primary ray (the raw mesh_query_ray cost)."""
+    i, j = wp.tid()
+    o, d = camera_ray(cam, i, j)
+    t = float(1.0e6)
+    q = wp.mesh_query_ray(water, o, d, t)
+    if q.result:
+        t = q.t
+    q2 = wp.mesh_query_ray(floor, o, d, t)
+    if q2.result:
+        t = q2.t
+    out[i, j] = t
+
+
+def _camera(width, height):
+    return make_camera(CAMERA["position"], CAMERA["target"], focal_length=CAMERA["focal_length"],
+                       horizontal_aperture=CAMERA["horizontal_aperture"], width=width, height=height)
+
+
+def _ocean(device, resolution):
+    from ..surface import WaterSurface
+    from ..waves import SineWaves, WaveSet
+
+    waves = WaveSet(wavelength=[9.0, 5.3, 3.1, 1.7], amplitude=[0.12, 0.06, 0.03, 0.012],
+                    direction=[10.0, 50.0, -35.0, 80.0])
+    model = SineWaves(waves)
+    surf = WaterSurface(model, size=(60.0, 60.0), resolution=(resolution, resolution), center=(0.0, 25.0),
+                        device=device)
+    surf.update(0.0)
+    return surf
+
+
+def run(device=None, repeats=10, quick=False):
+    device = resolve_device(device)
+    if quick:
+        sizes, bounces, ocean_res = [(32, 18)], (0, 1, 2), 17
+    elif device.is_cuda:
+        sizes, bounces, ocean_res = [(320, 180), (1920, 1080)], (0, 1, 2, 4), 513
+    else:
+        sizes, bounces, ocean_res = [(160, 90), (320, 180)], (0, 1, 2, 4), 129
+    scene = flat_scene(device)
+    floor_mesh = scene.meshes[0].mesh
+    rows = []
+    for w, h in sizes:
+        cam = _camera(w, h)
+        ref, mask = reference_image(w, h)
+        base_ms = time_host_ms(lambda: reference_image(w, h), max(1, repeats // 3))
+        ref_scale = float(ref.mean())
+        depth = wp.zeros((h, w), dtype=float, device=device)
+        floor_ms = time_ms(lambda: wp.launch(primary_rays, dim=(h, w), inputs=[cam, scene.water.mesh.id,
+                                                                                floor_mesh.id, depth],
+                                             device=device), device, repeats)
+        for b in bounces:
+            renderer = Renderer(w, h, device, max_bounces=b)
+            ms = time_ms(lambda: renderer.render(scene, cam), device, repeats)
+            img = renderer.buffers["color"].numpy().astype(np.float64)
+            err = float(np.abs(img - ref)[mask].max() / ref_scale)
+            rows.append({"area": "render", "case": "flat", "quality": b, "quality_name": "max_bounces",
+                         "size": w * h, "width": w, "height": h, "device": str(device), "ms": ms,
+                         "baseline": "numpy float64 analytic flat-water image", "baseline_ms": base_ms,
+                         "speedup": base_ms / ms, "error": err,
+                         "error_metric": "max |L - L_ref| / mean(L_ref) (pixels >= 1 mm from a checker edge)",
+                         "floor_ms": floor_ms, "mpix_per_s": w * h / ms * 1e-3})
+        # ocean: displaced and refit every frame, per-pixel wave normals
+        surf = _ocean(device, ocean_res)
+        water = RenderWater(surf.mesh, surf.normals, model=surf.model, rest=surf.rest)
+        ocean = RenderScene([scene.meshes[0]], water, scene.sun, scene.environment)
+        ref_r = Renderer(w, h, device, max_bounces=7)
+        for b in bounces[1:]:
+            renderer = Renderer(w, h, device, max_bounces=b)
+            clock = {"t": 0.0}
+
+            def frame():
+                clock["t"] += 1.0 / 30.0
+                surf.update(clock["t"])
+                water.time = clock["t"]
+                renderer.render(ocean, cam)
+
+            ms = time_ms(frame, device, repeats)
+            img = renderer.buffers["color"].numpy().astype(np.float64)
+            ref_img = ref_r.render(ocean, cam)["color"].numpy().astype(np.float64)
+            err = float(np.abs(img - ref_img).max() / max(ref_img.mean(), 1e-12))
+            rows.append({"area": "render", "case": "ocean_refit", "quality": b, "quality_name": "max_bounces",
+                         "size": w * h, "width": w, "height": h, "device": str(device), "ms": ms,
+                         "baseline": "numpy float64 analytic flat-water image", "baseline_ms": base_ms,
+                         "speedup": base_ms / ms, "error": err,
+                         "error_metric": "max |L - L(max_bounces=7)| / mean(L(max_bounces=7))",
+                         "floor_ms": floor_ms, "mpix_per_s": w * h / ms * 1e-3,
+                         "triangles": surf.face_count})
+    return rows
