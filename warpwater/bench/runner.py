@@ -12,6 +12,7 @@ from ..core import WarpwaterError, atomic_output, check_int, resolve_device
 
 AREAS = {
     "waves": "warpwater.bench.waves_bench",
+    "fft": "warpwater.bench.fft_bench",
     "ocean": "warpwater.bench.ocean_bench",
     "bodies": "warpwater.bench.bodies_bench",
     "render": "warpwater.bench.render_bench",
