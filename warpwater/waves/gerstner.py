@@ -131,15 +131,8 @@ class GerstnerWaves(WaveModel):
 
     def _make_params(self, device):
         w = self.waves
-        rows = np.zeros(len(w), dtype=GerstnerWave.numpy_dtype())
-        rows["wavenumber"] = w.wavenumber
-        rows["angular_frequency"] = w.angular_frequency
-        rows["amplitude"] = w.amplitude
-        rows["phase"] = w.phase
-        rows["steepness"] = w.steepness
-        rows["direction"] = w.direction
         p = GerstnerParams()
-        p.waves = wp.array(rows, dtype=GerstnerWave, device=device)
+        p.waves = w.device_rows(GerstnerWave, device)
         p.count = len(w)
         return p
 

@@ -120,14 +120,8 @@ class SineWaves(WaveModel):
 
     def _make_params(self, device):
         w = self.waves
-        rows = np.zeros(len(w), dtype=SineWave.numpy_dtype())
-        rows["wavenumber"] = w.wavenumber
-        rows["angular_frequency"] = w.angular_frequency
-        rows["amplitude"] = w.amplitude
-        rows["phase"] = w.phase
-        rows["direction"] = w.direction
         p = SinesParams()
-        p.waves = wp.array(rows, dtype=SineWave, device=device)
+        p.waves = w.device_rows(SineWave, device)
         p.count = len(w)
         p.sharpness = self.sharpness
         p.mean = sharpened_mean(self.sharpness)

@@ -61,6 +61,16 @@ class WaveSet:
     def __len__(self):
         return self.wavelength.shape[0]
 
+    def device_rows(self, struct_type, device):
+        """The waves as a ``wp.array`` of ``struct_type`` (a per-wave @wp.struct), filling the
+        fields it declares among wavenumber, angular_frequency, amplitude, phase, steepness, direction."""
+        import warp as wp
+
+        rows = np.zeros(len(self), dtype=struct_type.numpy_dtype())
+        for name in rows.dtype.names:
+            rows[name] = getattr(self, name)
+        return wp.array(rows, dtype=struct_type, device=device)
+
     @property
     def wavenumber(self) -> np.ndarray:
         """k_i = 2 pi / L_i [rad/m] (the survey's omega_i)."""
