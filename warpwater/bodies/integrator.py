@@ -146,7 +146,10 @@ class BodySolver:
         """Advance ``state_in`` at time ``t`` [s] by ``dt`` [s] into ``state_out``.
 
         ``state_in`` is left unchanged unless it is ``state_out``. ``state_out.body_f`` and
-        ``state_out.body_submerged_volume`` hold the values of the last substep.
+        ``state_out.body_submerged_volume`` hold the values of the last substep. The water model is
+        brought to time ``t`` first (``water_model.update(t)``: a no-op for analytic waves; the
+        FFT ocean transforms its spectrum once per step, unless it is already at ``t``) and its
+        maps are held over the substeps.
         """
         if not isinstance(model, BodyModel):
             raise WarpwaterError(f"model must be a BodyModel (from BodyBuilder.finalize()), got {type(model).__name__}")
@@ -162,6 +165,7 @@ class BodySolver:
             wp.copy(state_out.body_qd, state_in.body_qd)
         if model.body_count == 0:
             return
+        water_model.update(t, model.device)
         h = dt / n
         g = wp.vec3(0.0, -self.gravity, 0.0)
         for k in range(n):

@@ -300,6 +300,7 @@ class NewtonBuoyancy:
                   inputs=[state.body_q, state.body_qd, self.model.body_com, self.proxy_body, self.proxy_local,
                           self.frame],
                   outputs=[ps.body_q, ps.body_qd, self._arm])
+        self.water.update(t, self.device)  # the FFT ocean transforms here; a no-op for analytic waves
         eval_water_wrench(self.proxy_model, self.water, ps, t, self.water_density, self.gravity, dt)
         wp.launch(proxy_to_newton, dim=n, device=self.device,
                   inputs=[ps.body_f, self.proxy_body, self._arm, self.frame], outputs=[target])
