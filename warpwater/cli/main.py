@@ -20,9 +20,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="store_true", help="print the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    p = sub.add_parser("demo", help="simulate the built-in lake scene into DIR/demo.usda",
-                       description="Simulate the built-in default scene (a lake with Gerstner swell and fBm "
-                                   "detail, a camera and a sun) and write DIR/demo.usda.")
+    p = sub.add_parser("demo", help="simulate the built-in sea scene into DIR/demo.usda (and render DIR/demo.png)",
+                       description="Simulate the built-in default scene (an FFT ocean with fBm detail and floating "
+                                   "bodies, a camera and a sun), write DIR/demo.usda and ray-trace DIR/demo.png.")
     p.add_argument("--out", default="warpwater_demo", metavar="DIR", help="output folder (default: %(default)s)")
     p.add_argument("--frames", type=int, default=48, help="number of frames (default: %(default)s)")
     p.add_argument("--fps", type=float, default=24.0, help="frames per second (default: %(default)s)")
