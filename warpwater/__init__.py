@@ -40,6 +40,9 @@ from . import scene as scene
 from .scene import Scene as Scene, WaterBody as WaterBody, default_scene as default_scene
 from .scene import load_scene as load_scene, simulate as simulate
 
+# -- planning ---------------------------------------------------------------------------------
+from .plan import Plan as Plan, SceneNeeds as SceneNeeds, plan as plan, plan_scene as plan_scene  # noqa: E402
+
 __all__ = [
     "GRAVITY", "WATER_DENSITY", "WarpwaterError",
     "FlatWater", "GerstnerWaves", "LayeredWaves", "SineWaves", "WaveModel", "WaveSet", "fbm_waves",
@@ -47,4 +50,5 @@ __all__ = [
     "WaterSurface",
     "bodies", "BodyBuilder", "BodySolver", "BodySolverSettings", "BodySpec",
     "Scene", "WaterBody", "default_scene", "load_scene", "simulate", "scene",
+    "Plan", "SceneNeeds", "plan", "plan_scene",
 ]

@@ -3,12 +3,15 @@
     python -m warpwater.bench.report cpu.json gpu.json --out docs/performance.md
 
 Each JSON file is the list of rows written by :func:`warpwater.bench.runner.run_bench`, with an
-optional ``meta`` row (``{"meta": {...}}``) naming the device and date. Charts (time vs error per
-area on log axes) are drawn with matplotlib when it is installed.
+optional ``meta`` row (``{"meta": {...}}``) naming the device and date. Charts are drawn with
+matplotlib when it is installed: time vs error per area on log axes (Pareto front dashed), and
+cost vs problem size per area with the fitted growth exponent p of ms ~ size^p per case (the
+size is the row's ``size`` where it varies within a case, else its ``quality``).
 """
 
 import argparse
 import json
+import math
 import os
 from collections import defaultdict
 
@@ -29,6 +32,33 @@ def load_rows(paths):
             else:
                 rows.append(r)
     return rows, metas
+
+
+def growth(rows):
+    """{(case, device): (x name, [(x, ms)], p)} for every case whose size (else quality) varies;
+    p = log-log least-squares slope of ms vs x (the fitted growth exponent, ms ~ x^p)."""
+    groups = defaultdict(list)
+    for r in rows:
+        groups[(r["case"], r["device"])].append(r)
+    out = {}
+    for key, g in groups.items():
+        by_size = len({r["size"] for r in g}) > 1
+        xkey = "size" if by_size else "quality"
+        xname = "size" if by_size else g[0].get("quality_name", "quality")
+        pts = {}
+        for r in g:
+            x = r.get(xkey)
+            if isinstance(x, (int, float)) and x > 0 and r["ms"] > 0:
+                pts.setdefault(x, r["ms"])  # the first row at each x
+        pts = sorted(pts.items())
+        if len(pts) < 2:
+            continue
+        lx = [math.log(x) for x, _ in pts]
+        ly = [math.log(m) for _, m in pts]
+        mx, my = sum(lx) / len(lx), sum(ly) / len(ly)
+        den = sum((a - mx) ** 2 for a in lx)
+        out[key] = (xname, pts, sum((a - mx) * (b - my) for a, b in zip(lx, ly)) / den)
+    return out
 
 
 def markdown(rows, metas, chart_names=(), notes=()) -> str:
@@ -62,6 +92,16 @@ def markdown(rows, metas, chart_names=(), notes=()) -> str:
         lines.append("")
         if chart in chart_names:
             lines += [f"![{area}: time vs error]({chart})", ""]
+        g = growth(area_rows)
+        if g:
+            lines += ["Cost growth (ms ~ x^p, log-log fit):", "", "| case | device | x | range | p |",
+                      "| --- | --- | --- | --- | ---: |"]
+            for (case, device), (xname, pts, p) in g.items():
+                lines.append(f"| {case} | {device} | {xname} | {pts[0][0]:g}..{pts[-1][0]:g} | {p:.2f} |")
+            lines.append("")
+        chart = f"performance_{area}_growth.png"
+        if chart in chart_names:
+            lines += [f"![{area}: cost vs size]({chart})", ""]
     return "\n".join(lines) + "\n"
 
 
@@ -105,6 +145,23 @@ def charts(rows, out_dir):
             fig.savefig(tmp, format="png", dpi=110)
         plt.close(fig)
         written.append(path)
+        g = growth(area_rows)
+        if g:
+            fig, ax = plt.subplots(figsize=(6, 4))
+            for (case, device), (xname, pts, p) in g.items():
+                ax.plot([x for x, _ in pts], [m for _, m in pts], "o-", label=f"{case} ({device}) vs {xname}: p = {p:.2f}")
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_xlabel("problem size (per case)")
+            ax.set_ylabel("time [ms]")
+            ax.set_title(f"{area}: cost vs size, fitted growth exponent")
+            ax.legend(fontsize=7)
+            fig.tight_layout()
+            path = os.path.join(out_dir, f"performance_{area}_growth.png")
+            with atomic_output(path, "chart") as tmp:
+                fig.savefig(tmp, format="png", dpi=110)
+            plt.close(fig)
+            written.append(path)
     return written
 
 

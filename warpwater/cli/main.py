@@ -53,6 +53,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_render_parser(sub)
 
+    from warpwater.plan import add_plan_parser
+
+    add_plan_parser(sub)
+
     p = sub.add_parser("bench", help="time and error of each technique against its reference",
                        description="Benchmark every technique of an area: time (median after warm-up, device-"
                                    "synchronised) beside a baseline measured in the same run, and the error "
@@ -108,7 +112,14 @@ def cmd_render(args) -> int:
     return run(args)
 
 
-COMMANDS = {"demo": cmd_demo, "simulate": cmd_simulate, "render": cmd_render, "bench": cmd_bench}
+def cmd_plan(args) -> int:
+    from warpwater.plan import cmd_plan as run
+
+    return run(args)
+
+
+COMMANDS = {"demo": cmd_demo, "simulate": cmd_simulate, "render": cmd_render, "bench": cmd_bench,
+            "plan": cmd_plan}
 
 
 def main(argv: list[str] | None = None) -> int:
