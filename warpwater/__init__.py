@@ -23,6 +23,10 @@ from .waves import (
     wind_waves as wind_waves,
 )
 
+# -- rivers (importing registers the "flow" wave model) ----------------------------------------
+from . import flow as flow
+from .flow import FlowMap as FlowMap, FlowWater as FlowWater, generate_flow as generate_flow
+
 # -- surface ----------------------------------------------------------------------------------
 from .surface import WaterSurface as WaterSurface
 
@@ -47,6 +51,7 @@ __all__ = [
     "GRAVITY", "WATER_DENSITY", "WarpwaterError",
     "FlatWater", "GerstnerWaves", "LayeredWaves", "SineWaves", "WaveModel", "WaveSet", "fbm_waves",
     "model_class", "wind_waves",
+    "flow", "FlowMap", "FlowWater", "generate_flow",
     "WaterSurface",
     "bodies", "BodyBuilder", "BodySolver", "BodySolverSettings", "BodySpec",
     "Scene", "WaterBody", "default_scene", "load_scene", "simulate", "scene",

@@ -161,9 +161,23 @@ def default_scene(resolution: int = 65, size: float = 160.0, bodies: bool = True
 # USD <-> Scene
 
 
-def water_body_from_data(data) -> WaterBody:
-    """A :class:`WaterBody` from a :class:`warpwater.io.WaterPrimData` read off a stage."""
-    attrs = dict(data.attributes)
+FILE_ATTRIBUTES = ("flow_map",)
+"""``warpwater:`` attributes holding file paths; relative ones are relative to the stage's folder."""
+
+
+def _anchor_paths(attrs: dict, stage_dir: str | None) -> dict:
+    for key in list(attrs):
+        if key.rsplit(":", 1)[-1] in FILE_ATTRIBUTES and stage_dir is not None:
+            value = os.fspath(attrs[key])
+            if value and not os.path.isabs(value):
+                attrs[key] = os.path.join(stage_dir, value)
+    return attrs
+
+
+def water_body_from_data(data, stage_dir: str | None = None) -> WaterBody:
+    """A :class:`WaterBody` from a :class:`warpwater.io.WaterPrimData` read off a stage
+    (``stage_dir``: the stage's folder, against which relative file attributes resolve)."""
+    attrs = _anchor_paths(dict(data.attributes), stage_dir)
     surface = {k: attrs.pop(k) for k in SURFACE_ATTRIBUTES if k in attrs}
     where = f"water prim {data.path}"
     if data.model_name == "static":
@@ -202,7 +216,8 @@ def load_scene(path: str | os.PathLike, water_prim: str | None = None, body_prim
     from .io.usd_physics import read_bodies, read_body_solver
 
     data = read_scene(path, water_prim=water_prim)
-    water = [water_body_from_data(w) for w in data.water]
+    stage_dir = os.path.dirname(os.path.abspath(os.fspath(path)))
+    water = [water_body_from_data(w, stage_dir) for w in data.water]
     bodies = read_bodies(path, body_prims=body_prims)
     solver = read_body_solver(path) or BodySolverSettings()
     body_paths = [b.prim_path for b in bodies if b.prim_path]

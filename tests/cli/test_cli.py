@@ -126,3 +126,23 @@ def test_console_script_help():
     cmd = [exe] if os.path.exists(exe) else [sys.executable, "-m", "warpwater"]
     out = subprocess.run(cmd + ["demo", "--help"], capture_output=True, text=True)
     assert out.returncode == 0 and "--frames" in out.stdout
+
+
+def test_flow_map_path_is_relative_to_the_stage(tmp_path, monkeypatch):
+    """warpwater:flow_map = "current.npy" resolves beside the stage, whatever the working folder."""
+    from warpwater.flow import FlowMap
+
+    scenes = tmp_path / "scenes"
+    scenes.mkdir()
+    FlowMap.uniform((0.7, -0.2), size=(20.0, 20.0)).save_npy(scenes / "current.npy")
+    body = ('        custom token warpwater:model = "flow"\n        custom string warpwater:flow_map = "current.npy"\n'
+            '        custom double2 warpwater:flow_size = (20, 20)\n        custom double2 warpwater:size = (20, 20)\n'
+            '        custom int2 warpwater:resolution = (5, 5)')
+    stage = _scene_with(scenes, body)
+    monkeypatch.chdir(tmp_path)
+    assert run("simulate", stage, "--out", tmp_path / "river.usda", "--frames", 2, "--quiet") == 0
+    import warpwater as ww
+
+    model = ww.load_scene(str(stage)).water[0].model
+    v = model.evaluate([[1.0, 2.0]], 0.0).numpy()["velocity"][0]
+    np.testing.assert_allclose(v[[0, 2]], [0.7, -0.2], atol=1e-6)

@@ -15,6 +15,7 @@ AREAS = {
     "fft": "warpwater.bench.fft_bench",
     "ocean": "warpwater.bench.ocean_bench",
     "bodies": "warpwater.bench.bodies_bench",
+    "flow": "warpwater.bench.flow_bench",
     "render": "warpwater.bench.render_bench",
 }
 """Area name -> module with ``run(device=None, repeats=10, quick=False)``."""
