@@ -243,4 +243,106 @@ def run(device=None, repeats=10, quick=False):
                          "error_metric": "max |L - L(max_bounces=7)| / mean(L(max_bounces=7))",
                          "floor_ms": floor_ms, "mpix_per_s": w * h / ms * 1e-3,
                          "triangles": surf.face_count})
+        rows += reflection_rows(device, w, h, repeats)
     return rows
+
+
+REFLECTION_BOX = ((0.0, 0.5, 12.0), (2.5, 2.0, 1.0))
+REFLECTION_CAMERA = dict(position=(0.0, 1.5, 0.0), target=(0.0, 0.0, 10.0), focal_length=24.0,
+                         horizontal_aperture=36.0)
+
+
+def reflection_rows(device, width, height, repeats):
+    """Rows ``refl_<technique>``: each reflection technique (SSR, planar at half resolution,
+    sky cubemap, hybrid SSR + planar) swapped into the ray-traced frame of the flat scene plus a
+    box standing in the water ahead (so there is something to reflect), seen by a camera 1.5 m
+up looking 8.5 deg down (``REFLECTION_CAMERA``). ``ms`` is the
+    technique's pass alone (planar: texture + lookup), ``baseline_ms`` the ray-traced frame
+    (max_bounces = 2) at the same size; ``error`` = mean |L - L_rt| over the image (linear
+    radiance), ``psnr`` [dB] (peak = max L_rt), ``fallback_fraction`` = share of reflective
+    pixels not served by the technique itself (SSR: misses / off screen / toward the camera;
+    planar: outside the texture; cubemap: 0)."""
+    from ..render import Material
+    from ..render.demo import box_mesh
+    from ..render.hybrid import REFLECTION_TECHNIQUES, ReflectionPass
+    from ..render.ssr import fallback_fraction, image_errors
+
+    base = flat_scene(device)
+    box = box_mesh(REFLECTION_BOX[0], REFLECTION_BOX[1], Material(diffuse=(0.7, 0.3, 0.15)), device=device)
+    scene = RenderScene([base.meshes[0], box], base.water, base.sun, base.environment)
+    cam = make_camera(REFLECTION_CAMERA["position"], REFLECTION_CAMERA["target"],
+                      focal_length=REFLECTION_CAMERA["focal_length"],
+                      horizontal_aperture=REFLECTION_CAMERA["horizontal_aperture"], width=width, height=height)
+    renderer = Renderer(width, height, device, max_bounces=2)
+    rt_ms = time_ms(lambda: renderer.render(scene, cam), device, repeats)
+    b = renderer.render(scene, cam)
+    ref = b["color"].numpy()
+    rows = []
+    for tech in REFLECTION_TECHNIQUES[1:]:
+        rp = ReflectionPass(tech)
+        out = rp(renderer, scene, cam, b)  # builds caches (sky cubemap, planar texture)
+        refl_only = _technique_fn(rp, tech, renderer, scene, cam, b)
+        ms = time_ms(refl_only, device, repeats)
+        e = image_errors(out["color"], ref)
+        frac = 0.0 if out["status"] is None else fallback_fraction(out["status"], b["water_mask"])
+        rows.append({"area": "render", "case": f"refl_{tech}", "quality": width, "quality_name": "width",
+                     "size": width * height, "width": width, "height": height, "device": str(device), "ms": ms,
+                     "baseline": "ray-traced frame (max_bounces=2), same scene and run", "baseline_ms": rt_ms,
+                     "speedup": rt_ms / ms, "error": e["mae"], "psnr": e["psnr"], "fallback_fraction": frac,
+                     "error_metric": "mean |L - L_raytraced| (linear radiance, all pixels)",
+                     "floor_ms": float("nan"), "mpix_per_s": width * height / ms * 1e-3})
+    # screen-space refraction: the flat scene's floor seen through the water (no box in the way)
+    from ..render.refraction_ss import ScreenSpaceRefraction
+
+    cam0 = _camera(width, height)
+    r0 = Renderer(width, height, device, max_bounces=2)
+    rt0_ms = time_ms(lambda: r0.render(base, cam0), device, repeats)
+    b0 = r0.render(base, cam0)
+    ref0 = b0["color"].numpy()
+    ssr_pass = ScreenSpaceRefraction()
+    out = ssr_pass.apply(r0, base, cam0, b0, b0["color"])
+    e = image_errors(out, ref0)
+    st = ssr_pass.last["status"].numpy()
+    m = b0["water_mask"].numpy() != 0
+    ms = time_ms(lambda: ssr_pass.refraction(b0, cam0, base.water, device), device, repeats)
+    rows.append({"area": "render", "case": "refr_screen", "quality": width, "quality_name": "width",
+                 "size": width * height, "width": width, "height": height, "device": str(device), "ms": ms,
+                 "baseline": "ray-traced frame (max_bounces=2), same scene and run", "baseline_ms": rt0_ms,
+                 "speedup": rt0_ms / ms, "error": e["mae"], "psnr": e["psnr"],
+                 "fallback_fraction": float(np.mean(st[m] == 2)) if m.any() else 0.0,
+                 "error_metric": "mean |L - L_raytraced| (linear radiance, all pixels)",
+                 "floor_ms": float("nan"), "mpix_per_s": width * height / ms * 1e-3})
+    # ray-traced caustics map: flux through the flat surface vs what reaches the floor
+    from ..render.caustics import CausticsMap
+
+    rays = 128 if width < 100 else 512
+    cm = CausticsMap((-10.0, -2.0), (20.0, 20.0), resolution=128, rays=rays, floor_depth=DEPTH, device=device)
+    ms = time_ms(lambda: cm.update(r0, base), device, repeats)
+    l = np.asarray(base.sun.direction)
+    cos_t = math.sqrt(1.0 - (1.0 - l[1] ** 2) / WATER_IOR ** 2)
+    expect = (np.asarray(base.sun.irradiance) * l[1] * (1.0 - _fresnel(l[1], 1.0, WATER_IOR))
+              * np.exp(-np.asarray(SIGMA) * DEPTH / cos_t) * 400.0)
+    err = float(np.abs(cm.flux_in / expect - 1.0).max())
+    rows.append({"area": "render", "case": "caustics_raytrace", "quality": rays, "quality_name": "rays per side",
+                 "size": rays * rays, "width": width, "height": height, "device": str(device), "ms": ms,
+                 "baseline": "ray-traced frame (max_bounces=2), same scene and run", "baseline_ms": rt0_ms,
+                 "speedup": rt0_ms / ms, "error": err,
+                 "error_metric": "max |flux on floor / (E l_y (1 - F) exp(-sigma h / cos_t) A) - 1| (flat water)",
+                 "floor_ms": float("nan"), "mpix_per_s": float("nan")})
+    return rows
+
+
+def _technique_fn(rp, tech, renderer, scene, cam, b):
+    """The technique's own pass (no ray-traced reference, no compositing), for timing."""
+    from ..render.ssr import probe_reflection, screen_space_reflections
+
+    dev = renderer.device
+    if tech == "ssr":
+        probe = rp._probe(scene)
+        return lambda: screen_space_reflections(b, cam, probe, rp.ssr, dev)
+    if tech == "planar":
+        return lambda: rp.planar(renderer, scene, cam, b)
+    if tech == "cubemap":
+        probe = rp._probe(scene)
+        return lambda: probe_reflection(b, cam, probe, 0.0, dev)
+    return lambda: screen_space_reflections(b, cam, rp.planar(renderer, scene, cam, b)["reflection"], rp.ssr, dev)

@@ -4,7 +4,9 @@
 pinhole) -> ``environment`` (sun, daylight sky cubemap, lat-long maps) -> ``raytrace``
 (buffers and water shading) -> ``image`` (tone mapping, PNG/EXR/NPY); ``texture`` (image files,
 UsdUVTexture sampling), ``scene_adapter`` (a :class:`warpwater.scene.Scene` or USD stage ->
-frames) and ``cli`` (``warpwater render``). Buffer layout: docs/rendering.md.
+frames) and ``cli`` (``warpwater render``); approximate passes over the buffers: ``ssr`` (screen-space
+reflections), ``planar``, ``probes`` (cubemaps / reflection probes), ``hybrid``,
+``refraction_ss``, ``caustics``. Buffer layout: docs/rendering.md.
 """
 
 from .camera import (
@@ -47,6 +49,19 @@ from .scene_adapter import (
     render_scene as render_scene,
 )
 from .texture import Texture as Texture, load_image as load_image
+from .probes import ReflectionProbe as ReflectionProbe, probe_lookup as probe_lookup
+from .ssr import (
+    SSRSettings as SSRSettings,
+    composite_reflection as composite_reflection,
+    image_errors as image_errors,
+    probe_reflection as probe_reflection,
+    screen_space_reflections as screen_space_reflections,
+    traced_reflection as traced_reflection,
+)
+from .planar import PlanarReflection as PlanarReflection, mirror_camera as mirror_camera
+from .hybrid import REFLECTION_TECHNIQUES as REFLECTION_TECHNIQUES, ReflectionPass as ReflectionPass
+from .refraction_ss import ScreenSpaceRefraction as ScreenSpaceRefraction, traced_refraction as traced_refraction
+from .caustics import CausticsMap as CausticsMap, CausticsTexture as CausticsTexture
 
 __all__ = [
     "BUFFER_NAMES", "Camera", "Environment", "EnvironmentMap", "Material", "RenderScene", "Renderer",
@@ -54,4 +69,7 @@ __all__ = [
     "compute_vertex_normals", "environment_irradiance", "environment_lookup", "field_of_view", "load_image",
     "load_render_scene", "make_camera", "make_camera_from_transform", "render_kernels", "render_png",
     "render_scene", "save_exr", "save_image", "save_npy", "save_output", "save_png", "to_srgb8",
+    "CausticsMap", "CausticsTexture", "PlanarReflection", "REFLECTION_TECHNIQUES", "ReflectionPass", "ReflectionProbe",
+    "SSRSettings", "ScreenSpaceRefraction", "composite_reflection", "image_errors", "mirror_camera", "probe_lookup",
+    "probe_reflection", "screen_space_reflections", "traced_reflection", "traced_refraction",
 ]

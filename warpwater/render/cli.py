@@ -17,6 +17,46 @@ import warnings
 FRESNEL_CHOICES = ("exact", "schlick")
 SPECULAR_CHOICES = ("ggx", "blinn_phong", "none")
 TONEMAP_CHOICES = ("aces", "reinhard", "clamp")
+REFLECTION_CHOICES = ("raytrace", "ssr", "planar", "cubemap", "hybrid")
+REFRACTION_CHOICES = ("raytrace", "screen")
+CAUSTICS_CHOICES = ("none", "texture", "raytrace")
+
+
+def frame_passes(renderer, reflections: str = "raytrace", refraction: str = "raytrace", caustics: str = "none"):
+    """The post-passes of a :class:`~warpwater.render.scene_adapter.SceneRenderer` for the CLI
+    choices (caustics first, so the screen-space passes see the caustic floor)."""
+    from ..core import check_choice
+
+    check_choice("--reflections", reflections, REFLECTION_CHOICES)
+    check_choice("--refraction", refraction, REFRACTION_CHOICES)
+    check_choice("--caustics", caustics, CAUSTICS_CHOICES)
+    passes = []
+    if caustics != "none":
+        from .caustics import CausticsMap, CausticsTexture
+
+        if caustics == "texture":
+            passes.append(CausticsTexture(device=renderer.device))
+        else:
+            import numpy as np
+
+            lo, hi = renderer._bounds()  # the water's extent, at most 40 m around its centre
+            centre = 0.5 * (lo + hi)
+            half = np.minimum(0.5 * (hi - lo), 20.0).clip(0.5)
+            ys = [m.mesh.points.numpy()[:, 1].min() for m in renderer.render_scene.meshes]
+            level = float(centre[1])
+            depth = level - min(ys) if ys and min(ys) < level else 1.0
+            passes.append(CausticsMap((float(centre[0] - half[0]), float(centre[2] - half[2])),
+                                      (float(2 * half[0]), float(2 * half[2])), resolution=256, rays=512,
+                                      floor_depth=depth, emit_height=level + 2.0, device=renderer.device))
+    if refraction == "screen":
+        from .refraction_ss import ScreenSpaceRefraction
+
+        passes.append(ScreenSpaceRefraction())
+    if reflections != "raytrace":
+        from .hybrid import ReflectionPass
+
+        passes.append(ReflectionPass(reflections))
+    return passes
 
 
 def add_render_parser(subparsers) -> argparse.ArgumentParser:
@@ -47,6 +87,14 @@ def add_render_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--tonemap", choices=TONEMAP_CHOICES, default="aces", help="tone curve for .png (default: aces)")
     p.add_argument("--supersample", type=int, default=1, metavar="K",
                    help="K x K rays per pixel, box-filtered (anti-aliasing; default: 1)")
+    p.add_argument("--reflections", choices=REFLECTION_CHOICES, default="raytrace",
+                   help="primary water reflection: ray traced, screen-space (SSR, sky cubemap on a miss), planar "
+                        "(mirror camera at half resolution), sky cubemap, or hybrid SSR + planar (default: raytrace)")
+    p.add_argument("--refraction", choices=REFRACTION_CHOICES, default="raytrace",
+                   help="primary water refraction: ray traced or screen-space (default: raytrace)")
+    p.add_argument("--caustics", choices=CAUSTICS_CHOICES, default="none",
+                   help="caustics on the floor under the water: none, a projected procedural texture, or ray-traced "
+                        "sun rays splatted into a caustics map blended over frames (default: none)")
     p.add_argument("--water", default=None, metavar="PRIM", help="render only this water prim path")
     p.add_argument("--quiet", action="store_true", help="no progress bar or notes")
     return p
@@ -94,6 +142,8 @@ def cmd_render(args) -> int:
         renderer = SceneRenderer.from_usd(args.scene, width, height, device=args.device, water_prim=args.water,
                                           fresnel=args.fresnel, specular=args.specular, max_bounces=max_bounces,
                                           supersample=supersample)
+    renderer.passes = frame_passes(renderer, getattr(args, "reflections", "raytrace"),
+                                   getattr(args, "refraction", "raytrace"), getattr(args, "caustics", "none"))
     if not args.quiet:
         for note in renderer.notes or [str(w.message) for w in caught]:
             print(f"warpwater render: note: {note}", file=sys.stderr)

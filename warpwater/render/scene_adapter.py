@@ -440,6 +440,10 @@ class SceneRenderer:
             raise WarpwaterError(f"scene must be a warpwater.scene.Scene, got {type(scene).__name__}")
         self.scene = scene
         self.notes: list[str] = []
+        self.passes: list = []
+        """Frame passes applied in order after the ray tracer, each with
+        ``apply(renderer, render_scene, camera, buffers, color) -> color`` (e.g.
+        :class:`~warpwater.render.hybrid.ReflectionPass`)."""
         dev = self.device
         self.width, self.height = width, height
         self.supersample = check_int("supersample", supersample, 1, 16)
@@ -537,10 +541,13 @@ class SceneRenderer:
         """
         self.update(t)
         buffers = self.renderer.render(self.render_scene, self.camera, camera_in_water=camera_in_water)
+        color = buffers["color"]
+        for p in self.passes:  # screen-space / approximate techniques (render.hybrid, refraction_ss, caustics)
+            color = p.apply(self.renderer, self.render_scene, self.camera, buffers, color)
         if self._color is None:
-            return buffers["color"], buffers
+            return color, buffers
         wp.launch(box_downsample, dim=(self.height, self.width), device=self.device,
-                  inputs=[buffers["color"], self.supersample], outputs=[self._color])
+                  inputs=[color, self.supersample], outputs=[self._color])
         return self._color, buffers
 
     @classmethod

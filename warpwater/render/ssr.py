@@ -1,0 +1,484 @@
+"""Screen-space reflections (survey II.A, Algorithm 1) and the shared reflection-pass plumbing.
+
+**Buffers** (all ``(H, W)``, row 0 at the top, the layout of ``Renderer.buffers``, see
+docs/rendering.md); numpy arrays (``(H, W, 3)`` float for vec3, ``(H, W)`` float / int) or Warp
+arrays on the pass's device are accepted:
+
+| name | dtype | meaning |
+| --- | --- | --- |
+| ``color`` | vec3 | colour to reflect: the scene **without** water (``scene_color``) |
+| ``depth`` | float32 | distance [m] along the unit primary ray to that colour's surface, ``+inf`` = sky |
+| ``position`` | vec3 | world point of the reflective surface (``water_position``) |
+| ``normal`` | vec3 | its unit normal (``water_normal``; flipped to face the camera) |
+| ``mask`` | int32 | 1 where the pixel is reflective (``water_mask``) |
+
+and optionally ``water_depth`` (float32, distance to the water surface along the primary ray,
+``+inf`` where none): a ray whose distance passes it at a pixel has gone under the water
+there and misses (the depth buffer behind the water is the floor, not a reflector). Plus the
+:class:`~warpwater.render.camera.Camera` of the frame (its basis and field of view
+are the view and projection matrices).
+
+**March** (per reflective pixel): v = normalize(p - c), r = v - 2 (v . n) n. A ray with
+r . forward <= 0 turns toward the camera: fallback. Otherwise the world segment
+p .. p + r D (D = ``max_distance``) is projected to pixels q0 .. q1 and walked in screen space
+``stride`` pixels per step for at most ``max_steps`` steps; at screen parameter s the ray point
+is perspective-correct, X(s) = lerp(p / z0, (p + r D) / z1, s) / lerp(1 / z0, 1 / z1, s) (z the
+view depth), and its distance |X(s) - c| is compared with the depth buffer at that pixel. A
+**hit** is depth <= |X - c| <= depth + ``thickness`` + (the distance the ray's |X - c| grew in
+that step, so a coarse stride cannot step over a surface); then ``refine_steps`` bisections between
+the last two samples (above / below the depth buffer) locate it, and the colour buffer is read
+there (nearest pixel). Leaving the screen or reaching s = 1 / ``max_steps`` without a hit is a
+miss. **Confidence** w = smoothstep(0, 1, e / (``edge_fade`` min(W, H))) with e the hit's
+distance to the nearest screen edge [pixels] (w = 1 with ``edge_fade`` = 0), 0 on a miss; the
+reflection is w L_ssr + (1 - w) L_fallback, the fallback being a probe / sky cubemap lookup along
+r (:mod:`warpwater.render.probes`) or any ``(H, W)`` fallback buffer (planar reflection:
+the hybrid).
+
+``status`` per pixel: 0 not reflective, 1 SSR hit, 2 miss, 3 left the screen, 4 toward camera.
+
+Compositing: :func:`composite_reflection` replaces the primary mirror reflection of a frame,
+out = color + mask F (L_new - L_old); with ``L_old`` from :func:`traced_reflection` (the
+ray-traced single-bounce reflection) this swaps the ray-traced reflection for the pass's, the
+rest of the frame (refraction, sun lobe, absorption) unchanged, so the error against the
+ray-traced frame is the technique's alone. Pixels whose mirror ray meets the water again
+(grazing ripples: the ray tracer followed an inter-reflection no screen-space technique
+models) keep the ray tracer's value (``single`` mask of :func:`traced_reflection`).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from ..core import WarpwaterError, check_int, check_positive, check_range, resolve_device
+from .camera import Camera, camera_project
+from .environment import Environment, environment_lookup
+from .optics import reflect
+from .probes import ProbeArgs, ReflectionProbe, probe_lookup
+from .raytrace import RenderOptions, SceneArgs, offset_origin, shade_surface, trace_scene, trace_water
+
+STATUS_NONE = 0
+STATUS_HIT = 1
+STATUS_MISS = 2
+STATUS_OFFSCREEN = 3
+STATUS_TOWARD_CAMERA = 4
+
+
+@wp.struct
+class SSROptions:
+    max_steps: int
+    stride: float
+    thickness: float
+    refine_steps: int
+    max_distance: float
+    edge_fade: float
+
+
+@dataclass
+class SSRSettings:
+    """SSR parameters: ``max_steps`` linear steps of ``stride`` pixels, a hit when the ray is
+    behind the depth buffer by at most ``thickness`` [m], ``refine_steps`` bisections, world
+    ray length ``max_distance`` [m], edge fade over ``edge_fade`` x min(W, H) pixels."""
+
+    max_steps: int = 96
+    stride: float = 2.0
+    thickness: float = 0.5
+    refine_steps: int = 6
+    max_distance: float = 100.0
+    edge_fade: float = 0.05
+
+    def struct(self) -> SSROptions:
+        o = SSROptions()
+        o.max_steps = check_int("max_steps", self.max_steps, 1, 1 << 16)
+        o.stride = float(check_range("stride", self.stride, 0.0, 1.0e4, lo_open=True))
+        o.thickness = float(check_positive("thickness", self.thickness))
+        o.refine_steps = check_int("refine_steps", self.refine_steps, 0, 32)
+        o.max_distance = float(check_positive("max_distance", self.max_distance))
+        o.edge_fade = float(check_range("edge_fade", self.edge_fade, 0.0, 0.5))
+        return o
+
+
+# --------------------------------------------------------------------------------------------
+# buffer input
+
+
+_KINDS = {"vec3": (wp.vec3, np.float32, 3), "float": (wp.float32, np.float32, 0), "int": (wp.int32, np.int32, 0)}
+
+
+def as_buffer(name: str, value, kind: str, shape: tuple[int, int], device) -> wp.array:
+    """``value`` (numpy or wp.array) as an ``(H, W)`` Warp array of ``kind`` on ``device``; clear
+    errors for wrong shapes, dtypes or devices (no silent conversion of Warp arrays)."""
+    dtype, np_dtype, comps = _KINDS[kind]
+    want = f"({shape[0]}, {shape[1]}{', 3' if comps else ''})"
+    if isinstance(value, wp.array):
+        if value.dtype != dtype or value.ndim != 2:
+            raise WarpwaterError(f"buffer {name} must be a 2-D wp.array of {dtype.__name__}, got ndim={value.ndim}, "
+                                 f"dtype={getattr(value.dtype, '__name__', value.dtype)}")
+        if tuple(value.shape) != tuple(shape):
+            raise WarpwaterError(f"buffer {name} has shape {tuple(value.shape)}, expected {tuple(shape)}")
+        if value.device != device:
+            raise WarpwaterError(f"buffer {name} lives on {value.device}, the pass on {device}")
+        return value
+    arr = np.asarray(value)
+    if arr.dtype.kind not in ("f", "i", "u", "b"):
+        raise WarpwaterError(f"buffer {name} must be numeric, got dtype {arr.dtype}")
+    if kind == "int" and arr.dtype.kind == "f":
+        raise WarpwaterError(f"buffer {name} must be an integer (0/1) array, got dtype {arr.dtype}")
+    expect = shape + ((3,) if comps else ())
+    if arr.shape != expect:
+        raise WarpwaterError(f"buffer {name} has shape {arr.shape}, expected {want}")
+    if kind != "int":
+        bad = np.isnan(arr) if kind == "float" else ~np.isfinite(arr)
+        if np.any(bad):
+            raise WarpwaterError(f"buffer {name} contains {'NaN' if kind == 'float' else 'non-finite'} values")
+    return wp.array(np.ascontiguousarray(arr, np_dtype), dtype=dtype, device=device)
+
+
+def frame_buffers(buffers: dict, camera: Camera, device, names=("color", "depth", "position", "normal", "mask")):
+    """Validate an external buffer dict (keys above, or a ``Renderer.buffers`` dict) for ``camera``."""
+    aliases = {"color": "scene_color", "position": "water_position", "normal": "water_normal", "mask": "water_mask"}
+    kinds = {"color": "vec3", "depth": "float", "position": "vec3", "normal": "vec3", "mask": "int",
+             "fresnel": "float"}
+    shape = (camera.height, camera.width)
+    out = {}
+    for n in names:
+        # a Renderer.buffers dict: its "color" is the final frame, reflect "scene_color"
+        key = aliases[n] if n in aliases and aliases[n] in buffers else n
+        if n == "fresnel" and key not in buffers:
+            key = "water_fresnel"
+        if key not in buffers:
+            raise WarpwaterError(f"buffers must contain {n!r} (or {aliases.get(n, 'water_' + n)!r}); got {sorted(buffers)}")
+        out[n] = as_buffer(n, buffers[key], kinds[n], shape, device)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# device functions / kernels
+
+
+@wp.func
+def view_reflection(cam: Camera, p: wp.vec3, n: wp.vec3) -> wp.vec3:
+    """Mirror direction r = v - 2 (v . n) n of the view ray v = normalize(p - c) (n faced to v)."""
+    v = wp.normalize(p - cam.position)
+    nn = n
+    if wp.dot(nn, v) > 0.0:
+        nn = -nn
+    return reflect(v, nn)
+
+
+@wp.func
+def march_point(cam: Camera, p0: wp.vec3, p1: wp.vec3, iz0: float, iz1: float, s: float) -> float:
+    """Camera distance of the perspective-correct ray point at screen parameter s."""
+    iz = (1.0 - s) * iz0 + s * iz1
+    x = ((1.0 - s) * iz0) * p0 + (s * iz1) * p1
+    return wp.length(x / iz - cam.position)
+
+
+@wp.func
+def edge_weight(row: float, col: float, h: int, w: int, fade: float) -> float:
+    if fade <= 0.0:
+        return 1.0
+    e = wp.min(wp.min(row, float(h) - row), wp.min(col, float(w) - col))
+    x = wp.clamp(e / (fade * float(wp.min(h, w))), 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+@wp.kernel
+def ssr_kernel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(dtype=float),
+               position: wp.array2d(dtype=wp.vec3), normal: wp.array2d(dtype=wp.vec3),
+               mask: wp.array2d(dtype=wp.int32), water_depth: wp.array2d(dtype=float), opts: SSROptions,
+               ssr_color: wp.array2d(dtype=wp.vec3), confidence: wp.array2d(dtype=float),
+               status: wp.array2d(dtype=wp.int32)):
+    """Algorithm 1 per pixel (module docstring): SSR colour, confidence and status."""
+    i, j = wp.tid()
+    ssr_color[i, j] = wp.vec3(0.0)
+    confidence[i, j] = 0.0
+    status[i, j] = STATUS_NONE
+    if mask[i, j] == 0:
+        return
+    p0 = position[i, j]
+    r = view_reflection(cam, p0, normal[i, j])
+    if wp.dot(r, cam.forward) <= 1.0e-4:
+        status[i, j] = STATUS_TOWARD_CAMERA
+        return
+    p1 = p0 + r * opts.max_distance
+    q0 = camera_project(cam, p0)
+    q1 = camera_project(cam, p1)
+    if q0[2] <= 0.0:
+        status[i, j] = STATUS_OFFSCREEN
+        return
+    iz0 = 1.0 / q0[2]
+    iz1 = 1.0 / q1[2]
+    dr = q1[0] - q0[0]
+    dc = q1[1] - q0[1]
+    npix = wp.max(wp.abs(dr), wp.abs(dc))
+    st = STATUS_MISS
+    if npix < 1.0e-3:
+        status[i, j] = st
+        return
+    ds = opts.stride / npix
+    h = cam.height
+    w = cam.width
+    s_prev = float(0.0)
+    s_hit = float(-1.0)
+    done = int(0)
+    rd_prev = wp.length(p0 - cam.position)
+    slack = float(0.0)
+    for k in range(opts.max_steps):
+        if done == 0:
+            s = wp.min(float(k + 1) * ds, 1.0)
+            row = q0[0] + s * dr
+            col = q0[1] + s * dc
+            if row < 0.0 or col < 0.0 or row >= float(h) or col >= float(w):
+                st = STATUS_OFFSCREEN
+                done = 1
+            else:
+                sd = depth[int(row), int(col)]
+                rd = march_point(cam, p0, p1, iz0, iz1, s)
+                if rd > water_depth[int(row), int(col)] and s > 0.0:
+                    done = 1  # the ray went under the water surface seen there: a miss
+                # thickness test, widened by the depth the ray advanced in this step
+                slack = opts.thickness + (rd - rd_prev)
+                if done != 0:
+                    s_hit = -1.0
+                elif rd >= sd and rd <= sd + slack:
+                    s_hit = s
+                    done = 1
+                elif s >= 1.0:
+                    done = 1
+                else:
+                    s_prev = s
+                    rd_prev = rd
+    if s_hit < 0.0:
+        status[i, j] = st
+        return
+    lo = s_prev
+    hi = s_hit
+    for _k in range(opts.refine_steps):
+        mid = 0.5 * (lo + hi)
+        row = q0[0] + mid * dr
+        col = q0[1] + mid * dc
+        sd = depth[int(row), int(col)]
+        if march_point(cam, p0, p1, iz0, iz1, mid) >= sd:
+            hi = mid
+        else:
+            lo = mid
+    row = q0[0] + hi * dr
+    col = q0[1] + hi * dc
+    ri = wp.clamp(int(row), 0, h - 1)
+    ci = wp.clamp(int(col), 0, w - 1)
+    # the bisection may end on a nearer surface's edge: accept only within the thickness
+    rd = march_point(cam, p0, p1, iz0, iz1, hi)
+    sd = depth[ri, ci]
+    if rd < sd - slack or rd > sd + slack:
+        ri = wp.clamp(int(q0[0] + s_hit * dr), 0, h - 1)
+        ci = wp.clamp(int(q0[1] + s_hit * dc), 0, w - 1)
+        row = q0[0] + s_hit * dr
+        col = q0[1] + s_hit * dc
+    ssr_color[i, j] = color[ri, ci]
+    confidence[i, j] = edge_weight(row, col, h, w, opts.edge_fade)
+    status[i, j] = STATUS_HIT
+
+
+@wp.kernel
+def probe_reflection_kernel(cam: Camera, position: wp.array2d(dtype=wp.vec3), normal: wp.array2d(dtype=wp.vec3),
+                            mask: wp.array2d(dtype=wp.int32), probe: ProbeArgs, roughness: float,
+                            out: wp.array2d(dtype=wp.vec3)):
+    """Cubemap / probe reflection: probe_lookup(p, r, roughness) at each reflective pixel."""
+    i, j = wp.tid()
+    if mask[i, j] == 0:
+        out[i, j] = wp.vec3(0.0)
+        return
+    p = position[i, j]
+    out[i, j] = probe_lookup(probe, p, view_reflection(cam, p, normal[i, j]), roughness)
+
+
+@wp.kernel
+def blend_kernel(ssr_color: wp.array2d(dtype=wp.vec3), confidence: wp.array2d(dtype=float),
+                 fallback: wp.array2d(dtype=wp.vec3), out: wp.array2d(dtype=wp.vec3)):
+    """out = w L_ssr + (1 - w) L_fallback."""
+    i, j = wp.tid()
+    c = confidence[i, j]
+    out[i, j] = c * ssr_color[i, j] + (1.0 - c) * fallback[i, j]
+
+
+@wp.kernel
+def traced_reflection_kernel(cam: Camera, scene: SceneArgs, env_reflected: Environment, opts: RenderOptions,
+                             position: wp.array2d(dtype=wp.vec3), normal: wp.array2d(dtype=wp.vec3),
+                             mask: wp.array2d(dtype=wp.int32), out: wp.array2d(dtype=wp.vec3),
+                             single: wp.array2d(dtype=wp.int32)):
+    """Ray-traced single-bounce mirror reflection: shade the first opaque hit along r, else the sky;
+    ``single`` = 1 unless the mirror ray meets the water again first (grazing ripples)."""
+    i, j = wp.tid()
+    single[i, j] = 0
+    if mask[i, j] == 0:
+        out[i, j] = wp.vec3(0.0)
+        return
+    p = position[i, j]
+    v = wp.normalize(p - cam.position)
+    n = normal[i, j]
+    if wp.dot(n, v) > 0.0:
+        n = -n
+    r = reflect(v, n)
+    o = offset_origin(p, n, opts.ray_epsilon)
+    hs = trace_scene(scene, o, r, opts.max_distance)
+    if trace_water(scene, o, r, hs.t).mesh < 0:
+        single[i, j] = 1
+    if hs.mesh >= 0:
+        nn = hs.normal
+        if wp.dot(nn, r) > 0.0:
+            nn = -nn
+        out[i, j] = shade_surface(scene, env_reflected, opts, o + r * hs.t, nn, hs.mesh, hs.face, hs.u, hs.v)
+    else:
+        out[i, j] = environment_lookup(env_reflected, r)
+
+
+@wp.kernel
+def composite_kernel(color: wp.array2d(dtype=wp.vec3), mask: wp.array2d(dtype=wp.int32),
+                     fresnel: wp.array2d(dtype=float), new_refl: wp.array2d(dtype=wp.vec3),
+                     old_refl: wp.array2d(dtype=wp.vec3), out: wp.array2d(dtype=wp.vec3)):
+    """out = color + mask F (L_new - L_old)."""
+    i, j = wp.tid()
+    c = color[i, j]
+    if mask[i, j] != 0:
+        c = c + fresnel[i, j] * (new_refl[i, j] - old_refl[i, j])
+    out[i, j] = c
+
+
+# --------------------------------------------------------------------------------------------
+# host API
+
+
+def _zeros(shape, dtype, device):
+    return wp.zeros(shape, dtype=dtype, device=device)
+
+
+def screen_space_reflections(buffers: dict, camera: Camera, fallback=None, settings: SSRSettings | None = None,
+                             device=None, roughness: float = 0.0, **kwargs) -> dict[str, wp.array]:
+    """SSR post-process (Algorithm 1) over a frame's buffers.
+
+    Args:
+        buffers: dict with ``color``, ``depth``, ``position``, ``normal``, ``mask`` (module table;
+            a ``Renderer.buffers`` dict works as is), numpy or Warp arrays.
+        camera: the frame's :class:`~warpwater.render.camera.Camera`.
+        fallback: what a miss shows: a :class:`~warpwater.render.probes.ReflectionProbe` (sky
+            cubemap or captured probe, looked up along r at ``roughness``), an
+            :class:`~warpwater.render.environment.EnvironmentMap` (baked to a 32^2 sky cubemap),
+            or an ``(H, W)`` vec3 buffer (e.g. a planar reflection: the hybrid); None = black.
+        settings: :class:`SSRSettings` (or pass its fields as keyword arguments).
+        device: Warp device.
+
+    Returns:
+        dict of (H, W) device arrays: ``reflection`` (blended radiance), ``ssr`` (SSR colour at
+        hits), ``confidence`` (0..1), ``status`` (int32 codes, module docstring), ``fallback``.
+    """
+    from .environment import EnvironmentMap
+
+    device = resolve_device(device)
+    if settings is not None and kwargs:
+        raise WarpwaterError(f"pass settings or SSR keyword arguments, not both (got {sorted(kwargs)})")
+    if settings is None:
+        try:
+            settings = SSRSettings(**kwargs)
+        except TypeError as e:
+            raise WarpwaterError(f"unknown SSR setting: {e}; allowed: max_steps, stride, thickness, refine_steps, "
+                                 f"max_distance, edge_fade") from None
+    opts = settings.struct()
+    b = frame_buffers(buffers, camera, device)
+    shape = (camera.height, camera.width)
+    ssr = _zeros(shape, wp.vec3, device)
+    conf = _zeros(shape, float, device)
+    status = _zeros(shape, wp.int32, device)
+    if "water_depth" in buffers:
+        wdepth = as_buffer("water_depth", buffers["water_depth"], "float", shape, device)
+    else:
+        wdepth = wp.full(shape, float("inf"), dtype=float, device=device)
+    wp.launch(ssr_kernel, dim=shape, device=device,
+              inputs=[camera, b["color"], b["depth"], b["position"], b["normal"], b["mask"], wdepth, opts],
+              outputs=[ssr, conf, status])
+    if isinstance(fallback, EnvironmentMap):
+        fallback = ReflectionProbe.from_environment(fallback, resolution=64, levels=1)
+    if isinstance(fallback, ReflectionProbe):
+        fb = probe_reflection(b, camera, fallback, roughness=roughness, device=device)
+    elif fallback is None:
+        fb = _zeros(shape, wp.vec3, device)
+    else:
+        fb = as_buffer("fallback", fallback, "vec3", shape, device)
+    refl = _zeros(shape, wp.vec3, device)
+    wp.launch(blend_kernel, dim=shape, inputs=[ssr, conf, fb], outputs=[refl], device=device)
+    return {"reflection": refl, "ssr": ssr, "confidence": conf, "status": status, "fallback": fb}
+
+
+def probe_reflection(buffers: dict, camera: Camera, probe: ReflectionProbe, roughness: float = 0.0,
+                     device=None) -> wp.array:
+    """Cubemap / probe reflection at every reflective pixel (``position``, ``normal``, ``mask``)."""
+    if not isinstance(probe, ReflectionProbe):
+        raise WarpwaterError(f"probe must be a ReflectionProbe, got {type(probe).__name__}")
+    device = resolve_device(device)
+    if probe.device != device:
+        raise WarpwaterError(f"the probe lives on {probe.device}, the pass on {device}")
+    rough = float(check_range("roughness", roughness, 0.0, 1.0))
+    b = frame_buffers(buffers, camera, device, names=("position", "normal", "mask"))
+    shape = (camera.height, camera.width)
+    out = _zeros(shape, wp.vec3, device)
+    wp.launch(probe_reflection_kernel, dim=shape, device=device,
+              inputs=[camera, b["position"], b["normal"], b["mask"], probe.struct(), rough], outputs=[out])
+    return out
+
+
+def traced_reflection(renderer, scene, camera: Camera, buffers: dict | None = None, single=None) -> wp.array:
+    """Ray-traced single-bounce reflection radiance L_rt along each reflective pixel's mirror ray
+    (opaque hit shaded as the renderer does, else the sky without the sun disc). ``single``: an
+    optional (H, W) int32 array set to 1 where the mirror ray does not meet the water again
+    (there L_rt is exactly the ray tracer's primary reflection; elsewhere the ray tracer
+    followed a water-water inter-reflection)."""
+    dev = renderer.device
+    b = frame_buffers(buffers if buffers is not None else renderer.buffers, camera, dev,
+                      names=("position", "normal", "mask"))
+    shape = (camera.height, camera.width)
+    out = _zeros(shape, wp.vec3, dev)
+    single = _zeros(shape, wp.int32, dev) if single is None else single
+    wp.launch(traced_reflection_kernel, dim=shape, device=dev,
+              inputs=[camera, scene.device_args(dev), scene.environment.struct(False), renderer.options,
+                      b["position"], b["normal"], b["mask"]], outputs=[out, single])
+    return out
+
+
+def composite_reflection(color, mask, fresnel, reflection, replaced=None, device=None, out=None) -> wp.array:
+    """out = color + mask F (reflection - replaced): add a reflection pass to a frame rendered
+    without one (``replaced`` None = 0), or swap a frame's ray-traced reflection for it."""
+    device = resolve_device(device)
+    shape = tuple(getattr(color, "shape", np.shape(color)))[:2]
+    c = as_buffer("color", color, "vec3", shape, device)
+    m = as_buffer("mask", mask, "int", shape, device)
+    f = as_buffer("fresnel", fresnel, "float", shape, device)
+    r = as_buffer("reflection", reflection, "vec3", shape, device)
+    o = _zeros(shape, wp.vec3, device) if replaced is None else as_buffer("replaced", replaced, "vec3", shape, device)
+    out = _zeros(shape, wp.vec3, device) if out is None else out
+    wp.launch(composite_kernel, dim=shape, inputs=[c, m, f, r, o], outputs=[out], device=device)
+    return out
+
+
+def image_errors(image, reference, mask=None) -> dict[str, float]:
+    """Mean absolute error, PSNR (peak = max of the reference) [dB] of linear radiance; readback."""
+    a = image.numpy() if isinstance(image, wp.array) else np.asarray(image)
+    r = reference.numpy() if isinstance(reference, wp.array) else np.asarray(reference)
+    a = a.astype(np.float64)
+    r = r.astype(np.float64)
+    if mask is not None:
+        m = (mask.numpy() if isinstance(mask, wp.array) else np.asarray(mask)) != 0
+        a, r = a[m], r[m]
+    if a.size == 0:
+        return {"mae": 0.0, "psnr": float("inf")}
+    mse = float(np.mean((a - r) ** 2))
+    peak = float(np.max(r)) if r.size else 1.0
+    psnr = float("inf") if mse == 0.0 else 10.0 * np.log10(max(peak, 1e-30) ** 2 / mse)
+    return {"mae": float(np.mean(np.abs(a - r))), "psnr": psnr}
+
+
+def fallback_fraction(status, mask) -> float:
+    """Fraction of reflective pixels whose reflection is not an SSR hit (readback)."""
+    s = status.numpy() if isinstance(status, wp.array) else np.asarray(status)
+    m = (mask.numpy() if isinstance(mask, wp.array) else np.asarray(mask)) != 0
+    n = int(m.sum())
+    return 0.0 if n == 0 else float(np.mean(s[m] != STATUS_HIT))
