@@ -92,6 +92,35 @@ class BodySpec:
                "mesh": builder.add_mesh}[self.shape]
         return add(*sizes.values(), density=self.density, mass=self.mass, **options)
 
+    def triangle_mesh(self, segments: int = 16):
+        """A closed triangle mesh of the shape in its shape frame: (points (V, 3), faces (F, 3)),
+        counter-clockwise seen from outside (for drawing; capsules along local Y)."""
+        if self.shape == "mesh":
+            return np.asarray(self.vertices, np.float64), np.asarray(self.faces, np.int32)
+        if self.shape == "box":
+            h = np.asarray(self.half_extents, np.float64)
+            corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], np.float64) * h
+            quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+            faces = [f for a, b, c, d in quads for f in ((a, b, c), (a, c, d))]
+            return corners, np.asarray(faces, np.int32)
+        r = float(self.radius)
+        half = float(self.half_height or 0.0) if self.shape == "capsule" else 0.0
+        rings = segments // 2
+        pts = []
+        for i in range(rings + 1):  # latitude rings from +Y to -Y, split at the equator for capsules
+            phi = np.pi * i / rings
+            y = r * np.cos(phi) + (half if i <= rings // 2 else -half)
+            for j in range(segments):
+                th = 2 * np.pi * j / segments
+                pts.append((r * np.sin(phi) * np.cos(th), y, r * np.sin(phi) * np.sin(th)))
+        faces = []
+        for i in range(rings):
+            for j in range(segments):
+                a, b = i * segments + j, i * segments + (j + 1) % segments
+                c, d = a + segments, b + segments
+                faces += [(a, b, c), (b, d, c)]
+        return np.asarray(pts, np.float64), np.asarray(faces, np.int32)
+
     def validate(self) -> None:
         """Run every check ``add_to`` runs (including a mesh's watertightness) on a scratch builder."""
         self.add_to(BodyBuilder())

@@ -254,6 +254,20 @@ class _Water:
         return np.min(lo, axis=0), np.max(hi, axis=0)
 
 
+def body_mesh_at_rest(spec):
+    """(world points, faces, colour) of a :class:`warpwater.bodies.BodySpec` at its initial pose
+    (frame 0 of a simulation; later poses live in the simulated stage's transforms)."""
+    pts, faces = spec.triangle_mesh()
+    x, y, z, w = (float(c) for c in spec.orientation)
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / n, y / n, z / n, w / n
+    rot = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                    [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                    [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    world = pts @ rot.T + np.asarray(spec.position, np.float64)
+    return world, faces, tuple(spec.color)
+
+
 class _Scenery:
     """One scenery mesh on the device (static, or following time-sampled points)."""
 
@@ -457,6 +471,8 @@ class SceneRenderer:
             extend_to_horizon = len(scene.water) == 1 and scene.water[0].rest_points is None and not scene.meshes
         self.water = _Water(scene.water, dev, extend=extend_to_horizon) if scene.water else None
         self.scenery = [_Scenery(m, k, dev, fps) for k, m in enumerate(scene.meshes)]
+        for body in getattr(scene, "bodies", None) or []:
+            self.scenery.append(_Scenery(body_mesh_at_rest(body), len(self.scenery), dev, fps))
         dome = dome if dome is not None else getattr(scene, "dome", None)
         # sun
         if scene.sun is not None:
