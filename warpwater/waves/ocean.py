@@ -491,7 +491,9 @@ class SpectralOcean(WaveModel):
     def memory_bytes(self) -> int:
         """Device bytes per cascade (spectrum, FFT channels and scratch, maps)."""
         n2 = self.resolution**2
-        per_texel = 8 + 4 + CHANNELS * 8 * 3 + 4 * 12 + 4
+        # h0 (vec2) + omega + 6 complex channels in 4 arrays (spectrum, fields, FFT scratch and
+        # output) + 4 vec3 maps + foam
+        per_texel = 8 + 4 + CHANNELS * 8 * 4 + 4 * 12 + 4
         return per_texel * n2
 
     def to_attributes(self):
