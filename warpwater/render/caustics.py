@@ -35,6 +35,7 @@ from .raytrace import (
     RenderOptions,
     SceneArgs,
     offset_origin,
+    refracted_view_hit,
     sun_irradiance_at,
     surface_albedo,
     trace_scene,
@@ -144,17 +145,8 @@ def caustics_shade(cam: Camera, scene: SceneArgs, opts: RenderOptions, args: Cau
     out[i, j] = c
     if mask[i, j] == 0:
         return
-    p = position[i, j]
-    n = normal[i, j]
-    v = wp.normalize(p - cam.position)
-    if wp.dot(n, v) >= 0.0:
-        return
-    t, ok = refract(v, n, 1.0 / scene.water_ior)
-    if not ok:
-        return
-    o = offset_origin(p, -n, opts.ray_epsilon)
-    hs = trace_scene(scene, o, t, opts.max_distance)
-    if hs.mesh < 0:
+    status, o, t, hs = refracted_view_hit(scene, opts, cam.position, position[i, j], normal[i, j])
+    if status < 2:
         return
     hp = o + t * hs.t
     u = (hp[0] - args.origin[0]) / args.size[0]
@@ -314,17 +306,8 @@ def texture_caustics_shade(cam: Camera, scene: SceneArgs, opts: RenderOptions, w
     out[i, j] = c
     if mask[i, j] == 0:
         return
-    p = position[i, j]
-    n = normal[i, j]
-    v = wp.normalize(p - cam.position)
-    if wp.dot(n, v) >= 0.0:
-        return
-    tr, ok = refract(v, n, 1.0 / scene.water_ior)
-    if not ok:
-        return
-    o = offset_origin(p, -n, opts.ray_epsilon)
-    hs = trace_scene(scene, o, tr, opts.max_distance)
-    if hs.mesh < 0:
+    status, o, tr, hs = refracted_view_hit(scene, opts, cam.position, position[i, j], normal[i, j])
+    if status < 2:
         return
     hp = o + tr * hs.t
     fn = hs.normal

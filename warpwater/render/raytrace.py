@@ -235,6 +235,29 @@ def trace_scene(scene: SceneArgs, o: wp.vec3, d: wp.vec3, tmax: float) -> Hit:
 
 
 @wp.func
+def refracted_view_hit(scene: SceneArgs, opts: RenderOptions, eye: wp.vec3, p: wp.vec3, n: wp.vec3):
+    """Follow the view ray from ``eye`` through the water point ``p`` (normal ``n`` facing the eye)
+    into the water: Snell refraction with n = 1 / ior, then the first opaque hit.
+
+    Returns (status, origin, direction, hit): status 0 = not refracted (seen from below, or total
+    internal reflection), 1 = refracted, no opaque hit, 2 = hit at origin + direction * hit.t.
+    """
+    none = Hit()
+    none.mesh = -1
+    v = wp.normalize(p - eye)
+    if wp.dot(n, v) >= 0.0:
+        return 0, p, v, none
+    t, ok = refract(v, n, 1.0 / scene.water_ior)
+    if not ok:
+        return 0, p, v, none
+    o = offset_origin(p, -n, opts.ray_epsilon)
+    hs = trace_scene(scene, o, t, opts.max_distance)
+    if hs.mesh < 0:
+        return 1, o, t, hs
+    return 2, o, t, hs
+
+
+@wp.func
 def trace_water(scene: SceneArgs, o: wp.vec3, d: wp.vec3, tmax: float) -> Hit:
     """Closest hit of ray o + t d on the water mesh (mesh = 0 on a hit, -1 otherwise)."""
     h = Hit()

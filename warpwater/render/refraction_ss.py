@@ -27,7 +27,7 @@ import warp as wp
 from ..core import check_range, resolve_device
 from .camera import Camera, camera_project
 from .optics import beer_lambert, refract
-from .raytrace import RenderOptions, SceneArgs, offset_origin, shade_surface, trace_scene
+from .raytrace import RenderOptions, SceneArgs, refracted_view_hit, shade_surface
 from .environment import Environment
 from .ssr import as_buffer
 
@@ -86,17 +86,10 @@ def traced_refraction_kernel(cam: Camera, scene: SceneArgs, env: Environment, op
     out[i, j] = wp.vec3(0.0)
     if mask[i, j] == 0:
         return
-    p = position[i, j]
-    n = normal[i, j]
-    v = wp.normalize(p - cam.position)
-    if wp.dot(n, v) >= 0.0:
+    status, o, t, hs = refracted_view_hit(scene, opts, cam.position, position[i, j], normal[i, j])
+    if status == 0:
         return
-    t, ok = refract(v, n, 1.0 / scene.water_ior)
-    if not ok:
-        return
-    o = offset_origin(p, -n, opts.ray_epsilon)
-    hs = trace_scene(scene, o, t, opts.max_distance)
-    if hs.mesh < 0:
+    if status == 1:
         out[i, j] = scene.water_scatter
         return
     nn = hs.normal
