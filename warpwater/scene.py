@@ -19,7 +19,7 @@ import numpy as np
 
 from .bodies.spec import BodySolverSettings, BodySpec, build_bodies
 from .core import WarpwaterError, check_finite, check_int, check_positive, resolve_device
-from .waves import FlatWater, GerstnerWaves, LayeredWaves, SineWaves, WaveModel, model_class
+from .waves import FlatWater, LayeredWaves, SineWaves, WaveModel, model_class
 from .waves.waveset import fbm_waves
 
 SURFACE_ATTRIBUTES = ("size", "resolution", "center")
