@@ -82,12 +82,18 @@ def markdown(rows, metas, chart_names=(), notes=()) -> str:
     for r in rows:
         by_area[r["area"]].append(r)
     for area, area_rows in by_area.items():
-        lines += [f"## {area}", "", f"Baseline: {area_rows[0]['baseline']}. Error: {area_rows[0]['error_metric']}.", "",
-                  "| case | quality | size | device | ms | baseline ms | speedup | error |",
+        baselines = list(dict.fromkeys(r["baseline"] for r in area_rows))
+        metrics = list(dict.fromkeys(r["error_metric"] for r in area_rows))
+        lines += [f"## {area}", ""]
+        lines += [f"- baseline [b{k + 1}]: {b}" for k, b in enumerate(baselines)]
+        lines += [f"- error [e{k + 1}]: {m}" for k, m in enumerate(metrics)]
+        lines += ["", "| case | quality | size | device | ms | baseline ms | speedup | error |",
                   "| --- | ---: | ---: | --- | ---: | ---: | ---: | ---: |"]
         for r in area_rows:
+            b = baselines.index(r["baseline"]) + 1
+            e = metrics.index(r["error_metric"]) + 1
             lines.append(f"| {r['case']} | {r['quality']} | {r['size']} | {r['device']} | {r['ms']:.3f} | "
-                         f"{r['baseline_ms']:.3f} | {r['speedup']:.2f} | {r['error']:.2e} |")
+                         f"{r['baseline_ms']:.3f} [b{b}] | {r['speedup']:.2f} | {r['error']:.2e} [e{e}] |")
         chart = f"performance_{area}.png"
         lines.append("")
         if chart in chart_names:
