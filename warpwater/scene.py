@@ -105,6 +105,10 @@ class Scene:
     """Substeps, water density, gravity and default drags of the bodies' solver."""
     dome: object | None = None
     """A :class:`warpwater.io.usd_read.DomeSpec` read from the stage (for renderers; not written by simulate)."""
+    body_tracks: dict = field(default_factory=dict)
+    """Body prim path -> (time_codes (T,), positions (T, 3), orientations (T, 4) xyzw): the
+    time-sampled poses of an already simulated stage (read by :func:`load_scene`), which renderers
+    follow; empty for a scene that is yet to be simulated."""
 
 
 def _yaw_roll(yaw_deg: float, roll_deg: float = 0.0) -> tuple[float, float, float, float]:
@@ -154,6 +158,13 @@ def default_scene(resolution: int = 65, size: float = 160.0, bodies: bool = True
     camera = CameraSpec(position=(0.0, 6.0, -size * 0.45), target=(0.0, 0.0, size * 0.1), focal_length=28.0)
     sun = SunSpec(direction=(-0.25, -0.35, -0.9), intensity=3.0)  # low sun ahead: a glitter path
     floating = default_bodies(z0=-size * 0.45 + 14.0) if bodies else []
+    if floating:  # start each body at its still-water offset from the local sea surface at t = 0
+        from .bodies.water_query import query_water
+
+        xz = np.array([[b.position[0], b.position[2]] for b in floating])
+        heights = query_water(water.model, xz, 0.0).height.numpy()
+        for b, h in zip(floating, heights):
+            b.position = (b.position[0], b.position[1] + float(h), b.position[2])
     return Scene(water=[water], camera=camera, sun=sun, fps=24.0, bodies=floating)
 
 
@@ -213,7 +224,7 @@ def load_scene(path: str | os.PathLike, water_prim: str | None = None, body_prim
     first ``PhysicsScene``'s solver settings (see ``warpwater.io.usd_physics``). Meshes that
     are bodies' collision shapes are not carried as scenery."""
     from .io import read_scene
-    from .io.usd_physics import read_bodies, read_body_solver
+    from .io.usd_physics import read_bodies, read_body_frames, read_body_solver
 
     data = read_scene(path, water_prim=water_prim)
     stage_dir = os.path.dirname(os.path.abspath(os.fspath(path)))
@@ -223,8 +234,17 @@ def load_scene(path: str | os.PathLike, water_prim: str | None = None, body_prim
     body_paths = [b.prim_path for b in bodies if b.prim_path]
     meshes = [m for m in data.meshes
               if not any(m.path == p or m.path.startswith(p + "/") for p in body_paths)]
+    tracks = {}
+    for b in bodies:
+        if b.prim_path:
+            try:
+                times, pos, ori = read_body_frames(path, b.prim_path)
+            except WarpwaterError:
+                continue  # no time-sampled translate/orient: a body yet to be simulated
+            if len(times) > 0:
+                tracks[b.prim_path] = (times, pos, ori)
     return Scene(water=water, camera=data.camera, sun=data.sun, fps=data.fps, meshes=meshes, bodies=bodies,
-                 body_solver=solver, dome=getattr(data, "dome", None))
+                 body_solver=solver, dome=getattr(data, "dome", None), body_tracks=tracks)
 
 
 # --------------------------------------------------------------------------------------------

@@ -27,3 +27,25 @@ def test_bodies_are_drawn():
     # scenery hits (material id >= 0) only where the crates, buoy and log are
     assert (with_bodies["material_id"].numpy() >= 0).sum() > 0
     assert (without["material_id"].numpy() >= 0).sum() == 0
+
+
+def test_simulated_stage_bodies_follow_their_poses(tmp_path):
+    """Rendering a simulated stage places each body at its time-sampled pose of that time."""
+    from warpwater.render.scene_adapter import load_render_scene
+
+    scene = ww.default_scene(resolution=9, ocean_resolution=64)
+    path = ww.simulate(scene, tmp_path / "sim.usda", frames=6, progress=False)
+    loaded, _ = load_render_scene(path)
+    assert set(loaded.body_tracks) == {b.prim_path for b in loaded.bodies} and len(loaded.bodies) == 5
+    r = SceneRenderer(loaded, 32, 18, "cpu")
+    bodies = r.scenery[len(loaded.meshes):]
+    for frame in (0, 5):
+        r.update(frame / loaded.fps)
+        for body, s in zip(loaded.bodies, bodies):
+            times, pos, ori = loaded.body_tracks[body.prim_path]
+            centre = s.scene_mesh.mesh.points.numpy().astype(np.float64).mean(axis=0)
+            local_mean = body.triangle_mesh()[0].mean(axis=0)
+            from warpwater.render.scene_adapter import _quat_matrices
+
+            expected = _quat_matrices(ori[frame:frame + 1])[0] @ local_mean + pos[frame]
+            np.testing.assert_allclose(centre, expected, atol=1e-4)

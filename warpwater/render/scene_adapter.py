@@ -258,14 +258,32 @@ def body_mesh_at_rest(spec):
     """(world points, faces, colour) of a :class:`warpwater.bodies.BodySpec` at its initial pose
     (frame 0 of a simulation; later poses live in the simulated stage's transforms)."""
     pts, faces = spec.triangle_mesh()
-    x, y, z, w = (float(c) for c in spec.orientation)
-    n = math.sqrt(x * x + y * y + z * z + w * w)
-    x, y, z, w = x / n, y / n, z / n, w / n
-    rot = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                    [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                    [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    rot = _quat_matrices(np.asarray([spec.orientation], np.float64))[0]
     world = pts @ rot.T + np.asarray(spec.position, np.float64)
     return world, faces, tuple(spec.color)
+
+
+def _quat_matrices(q: np.ndarray) -> np.ndarray:
+    """(T, 3, 3) rotation matrices of unit quaternions (T, 4) x, y, z, w (column-vector convention)."""
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    x, y, z, w = q.T
+    return np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+                     np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+                     np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1)], 1)
+
+
+def body_mesh_track(spec, times, positions, orientations):
+    """A time-sampled scenery mesh (the ``MeshData`` fields the renderer reads) of a body that
+    follows its simulated poses: world points per time code, interpolated between samples at
+    render time like any time-sampled USD mesh."""
+    from ..io.usd_read import MeshData
+
+    pts, faces = spec.triangle_mesh()
+    rot = _quat_matrices(np.asarray(orientations, np.float64))
+    samples = np.einsum("tij,vj->tvi", rot, pts) + np.asarray(positions, np.float64)[:, None, :]
+    return MeshData(path=spec.prim_path or "", points=samples[0], face_indices=faces, normals=None, uv=None,
+                    local_to_world=np.eye(4), color=tuple(spec.color),
+                    point_time_codes=np.asarray(times, np.float64), point_samples=samples)
 
 
 class _Scenery:
@@ -471,8 +489,11 @@ class SceneRenderer:
             extend_to_horizon = len(scene.water) == 1 and scene.water[0].rest_points is None and not scene.meshes
         self.water = _Water(scene.water, dev, extend=extend_to_horizon) if scene.water else None
         self.scenery = [_Scenery(m, k, dev, fps) for k, m in enumerate(scene.meshes)]
+        tracks = getattr(scene, "body_tracks", None) or {}
         for body in getattr(scene, "bodies", None) or []:
-            self.scenery.append(_Scenery(body_mesh_at_rest(body), len(self.scenery), dev, fps))
+            track = tracks.get(body.prim_path)
+            item = body_mesh_at_rest(body) if track is None else body_mesh_track(body, *track)
+            self.scenery.append(_Scenery(item, len(self.scenery), dev, fps))
         dome = dome if dome is not None else getattr(scene, "dome", None)
         # sun
         if scene.sun is not None:
@@ -574,14 +595,12 @@ class SceneRenderer:
 
 
 def load_render_scene(path, water_prim: str | None = None):
-    """(Scene, DomeSpec or None) of a USD stage, read once (``load_scene`` plus the dome light)."""
-    from ..io import read_scene
-    from ..scene import Scene, water_body_from_data
+    """(Scene, DomeSpec or None) of a USD stage: :func:`warpwater.load_scene` (water, scenery,
+    UsdPhysics bodies with their time-sampled poses when the stage was simulated) plus the dome."""
+    from ..scene import load_scene
 
-    data = read_scene(path, water_prim=water_prim)
-    scene = Scene(water=[water_body_from_data(w) for w in data.water], camera=data.camera, sun=data.sun,
-                  fps=data.fps, meshes=list(data.meshes))
-    return scene, data.dome
+    scene = load_scene(path, water_prim=water_prim)
+    return scene, scene.dome
 
 
 def render_scene(scene, t: float, width: int, height: int, device=None, **renderer_options):
