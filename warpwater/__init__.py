@@ -16,6 +16,8 @@ from .waves import (
     GerstnerWaves as GerstnerWaves,
     LayeredWaves as LayeredWaves,
     SineWaves as SineWaves,
+    SpectralOcean as SpectralOcean,
+    Spectrum as Spectrum,
     WaveModel as WaveModel,
     WaveSet as WaveSet,
     fbm_waves as fbm_waves,
@@ -49,7 +51,7 @@ from .plan import Plan as Plan, SceneNeeds as SceneNeeds, plan as plan, plan_sce
 
 __all__ = [
     "GRAVITY", "WATER_DENSITY", "WarpwaterError",
-    "FlatWater", "GerstnerWaves", "LayeredWaves", "SineWaves", "WaveModel", "WaveSet", "fbm_waves",
+    "FlatWater", "GerstnerWaves", "LayeredWaves", "SineWaves", "SpectralOcean", "Spectrum", "WaveModel", "WaveSet", "fbm_waves",
     "model_class", "wind_waves",
     "flow", "FlowMap", "FlowWater", "generate_flow",
     "WaterSurface",
