@@ -126,6 +126,9 @@ class SceneArgs:
     water_id: wp.uint64
     water_indices: wp.array(dtype=wp.int32)
     water_normals: wp.array(dtype=wp.vec3)
+    water_foam: wp.array(dtype=float)
+    has_foam: int
+    foam_albedo: wp.vec3
     water_ior: float
     water_absorption: wp.vec3
     water_scatter: wp.vec3
@@ -299,6 +302,19 @@ def water_normal_at(scene: SceneArgs, face: int, u: float, v: float, fallback: w
     if length < 1.0e-12:
         return fallback
     return n / length
+
+
+@wp.func
+def water_foam_at(scene: SceneArgs, face: int, u: float, v: float) -> float:
+    """Foam coverage in [0, 1] at a water hit: barycentric interpolation of the per-vertex foam
+    (0 without a foam array)."""
+    if scene.has_foam == 0:
+        return 0.0
+    i0 = scene.water_indices[3 * face + 0]
+    i1 = scene.water_indices[3 * face + 1]
+    i2 = scene.water_indices[3 * face + 2]
+    f = u * scene.water_foam[i0] + v * scene.water_foam[i1] + (1.0 - u - v) * scene.water_foam[i2]
+    return wp.clamp(f, 0.0, 1.0)
 
 
 @wp.func
@@ -726,6 +742,13 @@ def render_kernels(params_type=None, sample_func=None):
 
             if hw.mesh >= 0:
                 s = water_interface(scene, opts, o, d, hw, shading_normal(scene, wave, params, opts, hw, o, d))
+                if s.entering != 0:
+                    # foam: a Lambertian layer covering a fraction phi of the surface seen from above
+                    phi = water_foam_at(scene, hw.face, hw.u, hw.v)
+                    if phi > 0.0:
+                        e = sun_irradiance_at(scene, opts, s.p, s.n, 0, 0.0) + environment_irradiance(env, s.n) * opts.ambient
+                        radiance = radiance + wp.cw_mul(w, wp.cw_mul(scene.foam_albedo, e)) * (phi / wp.pi)
+                        w = w * (1.0 - phi)
                 f = s.fresnel
                 scale = (s.n1 / s.n2) * (s.n1 / s.n2)
                 if s.entering != 0 and opts.reflection != 0:
@@ -889,6 +912,9 @@ class RenderWater:
         local_to_world: 4x4 matrix of ``rest``'s frame, USD/Gf row-vector convention
             (p_world = [p, 1] M); None = identity.
         time: wave time t [s] of the current mesh.
+        foam: per-vertex foam coverage in [0, 1] (float, one per point), e.g. a spectral ocean
+            surface's ``WaterSurface.foam``; foam is shaded as a Lambertian layer of
+            ``foam_albedo`` covering that fraction of the surface seen from above. None: no foam.
     """
 
     mesh: wp.Mesh
@@ -901,9 +927,12 @@ class RenderWater:
     rest: wp.array | None = None
     local_to_world: np.ndarray | None = None
     time: float = 0.0
+    foam: wp.array | None = None
+    foam_albedo: tuple = (0.8, 0.82, 0.84)
 
     def __post_init__(self):
         self.ior = float(check_range("water ior", self.ior, 1.0, 3.0, lo_open=True))
+        self.foam_albedo = _vec3("water foam_albedo", self.foam_albedo, nonneg=True)
         self.absorption = _vec3("water absorption", self.absorption, nonneg=True)
         self.scatter_color = _vec3("water scatter_color", self.scatter_color, nonneg=True)
         self.roughness = float(check_range("water roughness", self.roughness, 0.0, 1.0))
@@ -1036,6 +1065,7 @@ class RenderScene:
                 "face_diffuse": wp.array(face_diffuse, dtype=wp.vec3, device=device),
                 "dummy_indices": wp.zeros(3, dtype=wp.int32, device=device),
                 "dummy_normals": wp.zeros(1, dtype=wp.vec3, device=device),
+                "dummy_foam": wp.zeros(1, dtype=float, device=device),
             }
         return self._cache[key]
 
@@ -1073,6 +1103,16 @@ class RenderScene:
             a.water_id = water.mesh.id
             a.water_indices = water.mesh.indices
             a.water_normals = normals
+            if water.foam is not None:
+                if water.foam.shape[0] != water.mesh.points.shape[0] or water.foam.device != device:
+                    raise WarpwaterError(f"water foam must hold one float per mesh point ({water.mesh.points.shape[0]}) "
+                                         f"on {device}, got shape {water.foam.shape} on {water.foam.device}")
+                a.water_foam = water.foam
+                a.has_foam = 1
+            else:
+                a.water_foam = arrays["dummy_foam"]
+                a.has_foam = 0
+            a.foam_albedo = wp.vec3(*water.foam_albedo)
             a.water_ior = water.ior
             a.water_absorption = wp.vec3(*water.absorption)
             a.water_scatter = wp.vec3(*water.scatter_color)
@@ -1082,6 +1122,9 @@ class RenderScene:
             a.water_id = wp.uint64(0)
             a.water_indices = arrays["dummy_indices"]
             a.water_normals = arrays["dummy_normals"]
+            a.water_foam = arrays["dummy_foam"]
+            a.has_foam = 0
+            a.foam_albedo = wp.vec3(0.0)
             a.water_ior = WATER_IOR
             a.water_absorption = wp.vec3(0.0)
             a.water_scatter = wp.vec3(0.0)

@@ -216,6 +216,8 @@ class _Water:
             self.rest = self.surfaces[0].rest if len(self.surfaces) == 1 else None
         self.points = wp.zeros(n, dtype=wp.vec3, device=device)
         self.normals = wp.zeros(n, dtype=wp.vec3, device=device)
+        # per-vertex foam of the bodies that have it (the spectral ocean); the horizon skirt has none
+        self.foam = wp.zeros(n, dtype=float, device=device) if any(s.foam is not None for s in self.surfaces) else None
         if self.extended:
             tail = slice(grid_count, n)
             self.points[tail].assign(wp.array(world.astype(np.float32), dtype=wp.vec3, device=device))
@@ -233,6 +235,8 @@ class _Water:
         for surf, off, (_, m, nm) in zip(self.surfaces, self.offsets, self.matrices):
             wp.launch(place_points, dim=surf.vertex_count, device=self.device,
                       inputs=[surf.points, surf.normals, m, nm, off], outputs=[self.points, self.normals])
+            if surf.foam is not None:
+                wp.copy(self.foam, surf.foam, dest_offset=off, src_offset=0, count=surf.vertex_count)
 
     def update(self, t: float):
         if not self.animated:
@@ -532,7 +536,7 @@ class SceneRenderer:
             if self.water.per_pixel:
                 body = self.water.bodies[0]
                 kwargs.update(model=body.model, rest=self.water.rest, local_to_world=body.local_to_world)
-            water = RenderWater(self.water.mesh, self.water.normals, **kwargs)
+            water = RenderWater(self.water.mesh, self.water.normals, foam=self.water.foam, **kwargs)
         self.render_scene = RenderScene([s.scene_mesh for s in self.scenery], water, sun, env)
         for note in self.notes:
             warnings.warn(note, stacklevel=2)
