@@ -4,12 +4,15 @@
 
 Views:
 
-* ``sea_low_sun.png``: the built-in default scene (Gerstner swell plus sharpened fBm detail, a
-  low sun ahead of the camera: a glitter path), extended to the horizon, per-pixel wave normals.
+* ``sea_low_sun.png``: the built-in default scene (a two-cascade FFT ocean plus sharpened fBm
+  detail, floating crates, a buoy and a log, a low sun ahead of the camera: a glitter path),
+  extended to the horizon, per-pixel wave normals.
 * ``lake_floor.png``: usd_assets/pond_sines.usda with its stone floor replaced by a tiled,
   textured floor and a few stones, so the refraction of the floor through the ripples shows.
 * ``under_water.png``: the same pond seen from under the water looking up: Snell's window
   (the sky squeezed into a 97 deg cone), total internal reflection of the floor outside it.
+* ``river_rocks.png``: usd_assets/river_rocks.usda, a flow-mapped river bending around rocks,
+  with crates (at their initial poses) on the current.
 """
 
 import argparse
@@ -92,10 +95,11 @@ def main(argv=None) -> int:
     common = dict(width=args.width, height=args.height, device=device, supersample=args.supersample)
 
     views = {
-        "sea_low_sun.png": (lambda: ww.default_scene(resolution=385), 2.0, {}),
+        "sea_low_sun.png": (lambda: ww.default_scene(resolution=385), 0.0, {}),  # bodies at their t = 0 poses
         "lake_floor.png": (lambda: pond_scene(device), 1.0, {}),
         "under_water.png": (lambda: pond_scene(device, CameraSpec(position=(0.5, -0.8, -3.5), target=(0.0, 1.6, 1.0),
                                                                   focal_length=16.0)), 1.0, {}),
+        "river_rocks.png": (lambda: ww.load_scene(os.path.join(REPO, "usd_assets", "river_rocks.usda")), 0.0, {}),
     }
     for name, (make, t, opts) in views.items():
         t0 = time.perf_counter()
