@@ -125,8 +125,14 @@ def test_pattern_moves_at_the_flow_velocity(rng, device):
         a = m.advect_grid(origin, (h, h), (n, n), t0, device=device).numpy()[:, 0].reshape(n, n)
         b = m.advect_grid(origin, (h, h), (n, n), t0 + dt, device=device).numpy()[:, 0].reshape(n, n)
         shift = _shift_by_xcorr(a, b, h)
-        # sub-pixel least squares: 0.05 px
-        np.testing.assert_allclose(shift, v * dt, atol=0.05 * h)
+        # cross-correlation peak with sub-pixel fit: the estimator itself is biased by up to ~0.4 px
+        # for some shift fractions, so it is held to 0.5 px ...
+        np.testing.assert_allclose(shift, v * dt, atol=0.5 * h)
+        # ... and the exact statement: frame b is frame a moved by v dt (a sampled at x - v dt),
+        # to within the other layer's dt / T weight change, far below the frame-to-frame change
+        a_moved = m.advect_grid(tuple(np.asarray(origin) - v * dt), (h, h), (n, n), t0,
+                                device=device).numpy()[:, 0].reshape(n, n)
+        assert np.abs(b - a_moved).max() < 0.05 * np.abs(b - a).max()
 
 
 def test_frame_change_bounded_across_cycle_resets(rng, device):
