@@ -238,17 +238,20 @@ def cube_face_coords(d: wp.vec3):
 
 
 @wp.func
-def _sample_cube(cube: wp.array3d(dtype=wp.vec3), d: wp.vec3) -> wp.vec3:
+def cube_bilinear_texels(d: wp.vec3, n: int):
+    """Face, texel rows (r0, r1), columns (c0, c1) and weights (fx, fy) of a bilinear cubemap
+    lookup along ``d`` on n x n faces (texel centres, clamped at face edges)."""
     face, s, t = cube_face_coords(d)
-    n = cube.shape[1]
     x = wp.clamp((s + 1.0) * 0.5 * float(n) - 0.5, 0.0, float(n - 1))
     y = wp.clamp((t + 1.0) * 0.5 * float(n) - 0.5, 0.0, float(n - 1))
     c0 = int(wp.floor(x))
     r0 = int(wp.floor(y))
-    c1 = wp.min(c0 + 1, n - 1)
-    r1 = wp.min(r0 + 1, n - 1)
-    fx = x - float(c0)
-    fy = y - float(r0)
+    return face, r0, wp.min(r0 + 1, n - 1), c0, wp.min(c0 + 1, n - 1), x - float(c0), y - float(r0)
+
+
+@wp.func
+def _sample_cube(cube: wp.array3d(dtype=wp.vec3), d: wp.vec3) -> wp.vec3:
+    face, r0, r1, c0, c1, fx, fy = cube_bilinear_texels(d, cube.shape[1])
     top = (1.0 - fx) * cube[face, r0, c0] + fx * cube[face, r0, c1]
     bottom = (1.0 - fx) * cube[face, r1, c0] + fx * cube[face, r1, c1]
     return (1.0 - fy) * top + fy * bottom
@@ -263,17 +266,15 @@ def latlong_coords(d: wp.vec3):
 
 
 @wp.func
-def _sample_latlong(img: wp.array2d(dtype=wp.vec3), d: wp.vec3) -> wp.vec3:
-    u, v = latlong_coords(d)
+def latlong_bilinear(img: wp.array2d(dtype=wp.vec3), u: float, v: float) -> wp.vec3:
+    """Bilinear lookup of a lat-long image at (u, v) in [0, 1]: u wraps around, v is clamped."""
     h = img.shape[0]
     w = img.shape[1]
     x = u * float(w) - 0.5
     y = wp.clamp(v * float(h) - 0.5, 0.0, float(h - 1))
     xf = wp.floor(x)
     fx = x - xf
-    c0 = int(xf) % w
-    if c0 < 0:
-        c0 += w
+    c0 = ((int(xf) % w) + w) % w
     c1 = (c0 + 1) % w
     r0 = int(wp.floor(y))
     r1 = wp.min(r0 + 1, h - 1)
@@ -281,6 +282,12 @@ def _sample_latlong(img: wp.array2d(dtype=wp.vec3), d: wp.vec3) -> wp.vec3:
     top = (1.0 - fx) * img[r0, c0] + fx * img[r0, c1]
     bottom = (1.0 - fx) * img[r1, c0] + fx * img[r1, c1]
     return (1.0 - fy) * top + fy * bottom
+
+
+@wp.func
+def _sample_latlong(img: wp.array2d(dtype=wp.vec3), d: wp.vec3) -> wp.vec3:
+    u, v = latlong_coords(d)
+    return latlong_bilinear(img, u, v)
 
 
 @wp.func
@@ -369,22 +376,9 @@ def dome_latlong_lookup(img: wp.array2d(dtype=wp.vec3), d: wp.vec3) -> wp.vec3:
     along +X), latitude asin(d_y); column u = (pi - lon) / (2 pi) (u = 0 is lon = +pi, i.e. -Z;
     the image centre looks along +Z), row v = (pi/2 - lat) / pi (row 0 = +Y).
     """
-    h = img.shape[0]
-    w = img.shape[1]
     u = 0.5 - wp.atan2(d[0], d[2]) / (2.0 * wp.pi)
     v = wp.acos(wp.clamp(d[1], -1.0, 1.0)) / wp.pi
-    x = u * float(w) - 0.5
-    y = wp.clamp(v * float(h) - 0.5, 0.0, float(h - 1))
-    xf = wp.floor(x)
-    fx = x - xf
-    c0 = ((int(xf) % w) + w) % w
-    c1 = (c0 + 1) % w
-    r0 = int(wp.floor(y))
-    r1 = wp.min(r0 + 1, h - 1)
-    fy = y - float(r0)
-    top = (1.0 - fx) * img[r0, c0] + fx * img[r0, c1]
-    bottom = (1.0 - fx) * img[r1, c0] + fx * img[r1, c1]
-    return (1.0 - fy) * top + fy * bottom
+    return latlong_bilinear(img, u, v)
 
 
 @wp.kernel

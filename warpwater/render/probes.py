@@ -28,7 +28,7 @@ import warp as wp
 
 from ..core import WarpwaterError, check_finite, check_int, check_range, resolve_device
 from .camera import Camera
-from .environment import Environment, EnvironmentMap, cube_face_coords, cube_texel_direction, environment_lookup
+from .environment import Environment, EnvironmentMap, cube_bilinear_texels, cube_texel_direction, environment_lookup
 
 MAX_LEVELS = 8
 
@@ -51,16 +51,7 @@ class ProbeArgs:
 @wp.func
 def sample_cube_level(cube: wp.array4d(dtype=wp.vec3), level: int, d: wp.vec3) -> wp.vec3:
     """Bilinear lookup of level ``level`` along ``d`` (same texel convention as the environment)."""
-    face, s, t = cube_face_coords(d)
-    n = cube.shape[2]
-    x = wp.clamp((s + 1.0) * 0.5 * float(n) - 0.5, 0.0, float(n - 1))
-    y = wp.clamp((t + 1.0) * 0.5 * float(n) - 0.5, 0.0, float(n - 1))
-    c0 = int(wp.floor(x))
-    r0 = int(wp.floor(y))
-    c1 = wp.min(c0 + 1, n - 1)
-    r1 = wp.min(r0 + 1, n - 1)
-    fx = x - float(c0)
-    fy = y - float(r0)
+    face, r0, r1, c0, c1, fx, fy = cube_bilinear_texels(d, cube.shape[2])
     top = (1.0 - fx) * cube[level, face, r0, c0] + fx * cube[level, face, r0, c1]
     bottom = (1.0 - fx) * cube[level, face, r1, c0] + fx * cube[level, face, r1, c1]
     return (1.0 - fy) * top + fy * bottom
