@@ -22,7 +22,7 @@ import warp as wp
 from ..core import WarpwaterError, check_finite, check_range, resolve_device
 from .camera import Camera, camera_project, camera_ray
 from .environment import Environment, environment_lookup
-from .raytrace import RenderOptions, SceneArgs, shade_surface, trace_scene
+from .raytrace import RenderOptions, SceneArgs, hit_radiance, trace_scene
 from .ssr import STATUS_HIT, STATUS_NONE, STATUS_OFFSCREEN, frame_buffers, view_reflection
 
 
@@ -56,14 +56,7 @@ def planar_render_kernel(mcam: Camera, scene: SceneArgs, env_reflected: Environm
     if o[1] < clip_height:
         t0 = (clip_height - o[1]) / d[1]
     start = o + d * t0
-    hs = trace_scene(scene, start, d, opts.max_distance)
-    if hs.mesh >= 0:
-        n = hs.normal
-        if wp.dot(n, d) > 0.0:
-            n = -n
-        out[i, j] = shade_surface(scene, env_reflected, opts, start + d * hs.t, n, hs.mesh, hs.face, hs.u, hs.v)
-    else:
-        out[i, j] = environment_lookup(env_reflected, d)
+    out[i, j] = hit_radiance(scene, env_reflected, opts, start, d, trace_scene(scene, start, d, opts.max_distance))
 
 
 @wp.kernel

@@ -494,6 +494,19 @@ def shade_surface(scene: SceneArgs, env: Environment, opts: RenderOptions, p: wp
 
 
 @wp.func
+def hit_radiance(scene: SceneArgs, env: Environment, opts: RenderOptions, o: wp.vec3, d: wp.vec3,
+                 hs: Hit) -> wp.vec3:
+    """Radiance back along ray o + t d given its closest opaque hit ``hs``: the shaded surface
+    (normal facing the ray), or the environment on a miss."""
+    if hs.mesh < 0:
+        return environment_lookup(env, d)
+    n = hs.normal
+    if wp.dot(n, d) > 0.0:
+        n = -n
+    return shade_surface(scene, env, opts, o + d * hs.t, n, hs.mesh, hs.face, hs.u, hs.v)
+
+
+@wp.func
 def sun_specular(scene: SceneArgs, opts: RenderOptions, p: wp.vec3, n: wp.vec3, ng: wp.vec3,
                  v: wp.vec3) -> wp.vec3:
     """Sun radiance reflected towards v by the specular lobe at an air-side water point.

@@ -52,10 +52,10 @@ import warp as wp
 
 from ..core import WarpwaterError, check_int, check_positive, check_range, resolve_device
 from .camera import Camera, camera_project
-from .environment import Environment, environment_lookup
+from .environment import Environment
 from .optics import reflect
 from .probes import ProbeArgs, ReflectionProbe, probe_lookup
-from .raytrace import RenderOptions, SceneArgs, offset_origin, shade_surface, trace_scene, trace_water
+from .raytrace import RenderOptions, SceneArgs, hit_radiance, offset_origin, trace_scene, trace_water
 
 STATUS_NONE = 0
 STATUS_HIT = 1
@@ -324,13 +324,7 @@ def traced_reflection_kernel(cam: Camera, scene: SceneArgs, env_reflected: Envir
     hs = trace_scene(scene, o, r, opts.max_distance)
     if trace_water(scene, o, r, hs.t).mesh < 0:
         single[i, j] = 1
-    if hs.mesh >= 0:
-        nn = hs.normal
-        if wp.dot(nn, r) > 0.0:
-            nn = -nn
-        out[i, j] = shade_surface(scene, env_reflected, opts, o + r * hs.t, nn, hs.mesh, hs.face, hs.u, hs.v)
-    else:
-        out[i, j] = environment_lookup(env_reflected, r)
+    out[i, j] = hit_radiance(scene, env_reflected, opts, o, r, hs)
 
 
 @wp.kernel
