@@ -197,7 +197,15 @@ def test_rest_on_calm_water(device, rng):
     b = BodyBuilder()
     for k, rho_b in enumerate([250.0, 500.0, 750.0]):
         yaw = rng.uniform(0, np.pi)
-        b.add_box(rng.uniform(0.3, 0.6, 3) * [1, 0.5, 1], density=rho_b, position=(3 * k, level, 0),
+        # boxes stable upright in both roll axes, GM = w^2 / (3 d) - (h - d / 2) >= 0.03 m (half
+        # extents w, h; draft d = 2 h rho_b / rho): a box with GM ~ 0 rolls over to another
+        # equilibrium over minutes, which is physics, not the jitter this test bounds
+        while True:
+            half = rng.uniform(0.3, 0.6, 3) * [1, 0.5, 1]
+            d = 2 * half[1] * rho_b / RHO
+            if min(half[0], half[2]) ** 2 / (3 * d) - (half[1] - d / 2) >= 0.03:
+                break
+        b.add_box(half, density=rho_b, position=(3 * k, level, 0),
                   orientation=(0, np.sin(yaw / 2), 0, np.cos(yaw / 2)))
     b.add_mesh(ico.vertices, ico.faces, density=300.0, position=(9, level, 0), samples_per_axis=5)
     model = b.finalize(device)
