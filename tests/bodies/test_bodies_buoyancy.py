@@ -74,10 +74,15 @@ def test_cuboid_cut_vs_reference(device, rng):
     # for the centroid of a tiny corner (F < 1e-3, a few grid cells wide), so centroids are
     # compared there through the first moment F u, which is what the torque uses
     got, ref = out.numpy().astype(np.float64), np.array(refs)
-    np.testing.assert_allclose(got[:, 3], ref[:, 3], atol=1e-5)
-    np.testing.assert_allclose(got[:, :3] * got[:, 3:], ref[:, :3] * ref[:, 3:], atol=1e-5)
-    big = ref[:, 3] > 1e-3
-    np.testing.assert_allclose(got[big, :3], ref[big, :3], atol=1e-5)
+    # a tiny wet or dry corner (min(F, 1 - F) < 1e-3) is a few reference cells wide: there the
+    # reference volume itself is good to ~1e-4 only
+    corner = np.minimum(ref[:, 3], 1.0 - ref[:, 3]) < 1e-3
+    np.testing.assert_allclose(got[~corner, 3], ref[~corner, 3], atol=1e-5)
+    np.testing.assert_allclose(got[corner, 3], ref[corner, 3], atol=2e-4)
+    moment, moment_ref = got[:, :3] * got[:, 3:], ref[:, :3] * ref[:, 3:]
+    np.testing.assert_allclose(moment[~corner], moment_ref[~corner], atol=1e-5)
+    np.testing.assert_allclose(moment[corner], moment_ref[corner], atol=2e-4)
+    np.testing.assert_allclose(got[~corner, :3], ref[~corner, :3], atol=1e-5)  # centroids, no tiny corner
 
 
 def test_sphere_cap_volume(device, rng):

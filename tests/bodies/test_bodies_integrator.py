@@ -38,7 +38,9 @@ def test_free_fall_is_exact_semi_implicit_euler(device, rng):
     solver = BodySolver(substeps=substeps)
     state, _ = run(solver, model, FlatWater(level=-100.0), model.state(), dt, n)
     h, steps = dt / substeps, n * substeps
-    np.testing.assert_allclose(state.body_q.numpy()[0, 1], y0 - G * h * h * steps * (steps + 1) / 2, rtol=1e-5)
+    # float32 positions: ~ steps * eps32 * |y| of round-off, absolute (the end height can be near 0)
+    np.testing.assert_allclose(state.body_q.numpy()[0, 1], y0 - G * h * h * steps * (steps + 1) / 2, rtol=1e-5,
+                               atol=2e-5 * y0)
     np.testing.assert_allclose(state.body_qd.numpy()[0, 1], -G * h * steps, rtol=1e-5)
     np.testing.assert_allclose(state.body_f.numpy(), 0.0)  # dry: no water wrench
 
