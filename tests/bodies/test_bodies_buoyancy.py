@@ -91,7 +91,7 @@ def test_sphere_cap_volume(device, rng):
     depths = np.linspace(0.05, 1.95, 9) * r
     b = BodyBuilder()
     for k, d in enumerate(depths):
-        b.add_sphere(r, density=300.0, position=(3 * k, level + r - d, 0), orientation=random_quat(rng),
+        b.add_sphere(r, density=300.0, position=(3 * (k % 6), level + r - d, 3 * (k // 6)), orientation=random_quat(rng),
                      samples_per_axis=12)
     model = b.finalize(device)
     state = model.state()
@@ -107,16 +107,20 @@ def test_sphere_cap_volume(device, rng):
 
 
 def test_sphere_volume_converges(device, rng):
-    """Error of the submerged volume vs samples per axis n: fitted rate ~ n^-2 or better."""
+    """Error of the submerged volume vs samples per axis n: fitted rate ~ n^-2 or better.
+
+    The per-sphere error changes sign with the cut's position in the voxel, so the rms is taken
+    over 24 random depths/orientations; with 6 spheres 2 % of seeds fitted a rate below 1.5, with 24
+    the lowest of 200 seeds was n^-1.97 (median n^-2.5) and the n = 16 error at most 2e-4."""
     r, level = 0.5, rng.uniform(-0.5, 0.5)
-    depths = rng.uniform(0.1, 1.9, 6) * r
+    depths = rng.uniform(0.1, 1.9, 24) * r
     quats = [random_quat(rng) for _ in depths]
     ns = [4, 8, 16]
     errors = []
     for n in ns:
         b = BodyBuilder()
         for k, d in enumerate(depths):
-            b.add_sphere(r, density=300.0, position=(3 * k, level + r - d, 0), orientation=quats[k],
+            b.add_sphere(r, density=300.0, position=(3 * (k % 6), level + r - d, 3 * (k // 6)), orientation=quats[k],
                          samples_per_axis=n)
         model = b.finalize(device)
         state = model.state()
