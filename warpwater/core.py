@@ -25,6 +25,11 @@ WATER_DENSITY = 1000.0
 WATER_IOR = 1.333
 """Refractive index of water at visible wavelengths."""
 
+KERNEL_OPTIONS = {"enable_backward": False}
+"""Warp module options of every warpwater kernel module: forward only. No kernel is
+differentiated, and skipping the adjoint code cuts first-launch compile time ~2x on CPU and
+~7x on CUDA (the ray-tracing module: 7.5 -> 3.5 s and 22 -> 3.2 s, sm_90, 2-core machine)."""
+
 
 class WarpwaterError(ValueError):
     """A bad parameter or input. The message names the parameter, the value and what is allowed."""

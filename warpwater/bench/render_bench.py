@@ -30,12 +30,14 @@ import math
 import numpy as np
 import warp as wp
 
-from ..core import WATER_IOR, resolve_device
+from ..core import KERNEL_OPTIONS, WATER_IOR, resolve_device
 from ..render import EnvironmentMap, Renderer, RenderScene, RenderWater, Sun, make_camera
 from ..render.camera import Camera, camera_ray
 from ..render.demo import checkerboard_floor
 from ..render.optics import GGX_MIN_ALPHA
 from .timing import time_host_ms, time_ms
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 DEPTH = 1.5
 SQUARE = 1.5

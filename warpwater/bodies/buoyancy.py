@@ -42,10 +42,12 @@ import functools
 
 import warp as wp
 
-from ..core import WarpwaterError
+from ..core import KERNEL_OPTIONS, WarpwaterError
 from ..waves.base import WaveModel
 from .cell_cut import cuboid_cut
 from .water_query import height_at
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 
 @functools.cache
@@ -105,7 +107,7 @@ def water_wrench_kernel(params_type, sample_func):
         wp.atomic_add(body_f, b, wp.spatial_vector(f, wp.cross(r, f)))
         wp.atomic_add(body_submerged_volume, b, vsub)
 
-    return wp.kernel(accumulate_water_wrench, module="unique")
+    return wp.kernel(accumulate_water_wrench, module="unique", module_options=KERNEL_OPTIONS)
 
 
 @wp.kernel

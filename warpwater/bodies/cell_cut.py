@@ -25,6 +25,10 @@ evaluated in float64 because the corner terms cancel (relative loss up to (max a
 
 import warp as wp
 
+from ..core import KERNEL_OPTIONS
+
+wp.set_module_options(KERNEL_OPTIONS)
+
 CUT_RELATIVE_EPS = wp.constant(wp.float64(1.0e-3))
 
 

@@ -31,11 +31,13 @@ import math
 
 import warp as wp
 
-from ..core import GRAVITY, WATER_DENSITY, WarpwaterError, check_finite, check_int, check_positive
+from ..core import GRAVITY, KERNEL_OPTIONS, WATER_DENSITY, WarpwaterError, check_finite, check_int, check_positive
 from ..waves.base import WaveModel
 from .buoyancy import eval_water_wrench
 from .model import BodyModel
 from .state import BodyState
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 
 @wp.kernel

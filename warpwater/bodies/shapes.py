@@ -20,7 +20,9 @@ import math
 import numpy as np
 import warp as wp
 
-from ..core import WarpwaterError, check_finite, check_int, check_positive
+from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, check_positive
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 SUBSAMPLES = 4
 """Sub-points per axis and cell estimating each cell's inside fraction and centroid (4**3 = 64)."""

@@ -24,8 +24,10 @@ import functools
 import numpy as np
 import warp as wp
 
-from ..core import WarpwaterError, check_finite, check_int, resolve_device
+from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, resolve_device
 from ..waves.base import WaveModel, wave_normal
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 HEIGHT_ITERATIONS = 4
 """Newton iterations of :func:`height_at` (each costs one ``sample`` call; one more is made at the end)."""
@@ -110,7 +112,7 @@ def query_water_kernel(params_type, sample_func):
         out_normal[i] = q.normal
         out_rest_xz[i] = q.rest_xz
 
-    return wp.kernel(query_water_points, module="unique")
+    return wp.kernel(query_water_points, module="unique", module_options=KERNEL_OPTIONS)
 
 
 class WaterQueryResult:

@@ -51,8 +51,10 @@ import warp as wp
 from ..bodies import shapes
 from ..bodies.buoyancy import eval_water_wrench
 from ..bodies.builder import DEFAULT_ANGULAR_DRAG, DEFAULT_LINEAR_DRAG, DEFAULT_QUADRATIC_DRAG, BodyBuilder
-from ..core import WATER_DENSITY, WarpwaterError, check_finite, check_positive
+from ..core import KERNEL_OPTIONS, WATER_DENSITY, WarpwaterError, check_finite, check_positive
 from ..waves.base import WaveModel
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 _S = math.sqrt(0.5)
 ZUP_TO_YUP = (-_S, 0.0, 0.0, _S)

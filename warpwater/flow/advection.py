@@ -19,7 +19,10 @@ dq_k/dp = I - s tau_k dv/dp - s v (T a grad n)^T; the stretch at mid-cycle,
 
 import warp as wp
 
+from ..core import KERNEL_OPTIONS
 from .flowmap import FlowMapParams, flow_gradient, flow_sample
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 
 @wp.func

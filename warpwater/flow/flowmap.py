@@ -17,7 +17,9 @@ import os
 import numpy as np
 import warp as wp
 
-from ..core import WarpwaterError, check_finite, check_positive, resolve_device
+from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_positive, resolve_device
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 
 @wp.struct

@@ -29,8 +29,10 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from ..core import WarpwaterError, check_finite, check_int, check_positive, check_range, resolve_device
+from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, check_positive, check_range, resolve_device
 from .flowmap import FlowMap
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 FIXED_BANK = 1
 FIXED_OBSTACLE = 2

@@ -28,7 +28,7 @@ Valid for horizontal receivers (floors); other surfaces keep the flat-interface 
 import numpy as np
 import warp as wp
 
-from ..core import WarpwaterError, check_finite, check_int, check_range, resolve_device
+from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, check_range, resolve_device
 from .camera import Camera
 from .optics import beer_lambert, fresnel_dielectric, refract
 from .raytrace import (
@@ -43,6 +43,8 @@ from .raytrace import (
     water_geometric_normal,
     water_normal_at,
 )
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 
 @wp.struct

@@ -11,10 +11,12 @@ import math
 import numpy as np
 import warp as wp
 
-from ..core import WarpwaterError, check_finite, check_int, check_positive, resolve_device
+from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, check_positive, resolve_device
 from .camera import Camera, make_camera
 from .environment import EnvironmentMap, Sun
 from .raytrace import Material, RenderScene, SceneMesh, RenderWater
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 RIPPLES = ((0.030, 2.6, 0.35, 0.0), (0.020, 1.7, 2.0, 1.3), (0.012, 0.9, -0.8, 2.1))
 """Demo ripple components (amplitude [m], wavelength [m], direction [rad], phase [rad])."""

@@ -47,7 +47,9 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from ..core import WarpwaterError, check_finite, check_int, check_positive, check_range, resolve_device
+from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, check_positive, check_range, resolve_device
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 ENV_CUBE = wp.constant(0)
 ENV_LATLONG = wp.constant(1)

@@ -24,7 +24,9 @@ import zlib
 import numpy as np
 import warp as wp
 
-from ..core import WarpwaterError, atomic_output, check_choice, check_positive
+from ..core import KERNEL_OPTIONS, WarpwaterError, atomic_output, check_choice, check_positive
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 TONEMAPS = {"clamp": 0, "reinhard": 1, "aces": 2}
 

@@ -19,11 +19,13 @@ tilt, bilinear; outside the texture the sky along the mirror direction is used (
 
 import warp as wp
 
-from ..core import WarpwaterError, check_finite, check_range, resolve_device
+from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_range, resolve_device
 from .camera import Camera, camera_project, camera_ray
 from .environment import Environment, environment_lookup
 from .raytrace import RenderOptions, SceneArgs, hit_radiance, trace_scene
 from .ssr import STATUS_HIT, STATUS_NONE, STATUS_OFFSCREEN, frame_buffers, view_reflection
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 
 def mirror_camera(camera: Camera, height: float = 0.0, scale: float = 1.0) -> Camera:

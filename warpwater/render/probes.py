@@ -26,9 +26,11 @@ scene, the water and the sky exactly as the ray-traced camera does.
 import numpy as np
 import warp as wp
 
-from ..core import WarpwaterError, check_finite, check_int, check_range, resolve_device
+from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, check_range, resolve_device
 from .camera import Camera
 from .environment import Environment, EnvironmentMap, cube_bilinear_texels, cube_texel_direction, environment_lookup
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 MAX_LEVELS = 8
 

@@ -50,6 +50,7 @@ import numpy as np
 import warp as wp
 
 from ..core import (
+    KERNEL_OPTIONS,
     WATER_IOR,
     WarpwaterError,
     check_choice,
@@ -73,6 +74,8 @@ from .optics import (
     refract,
 )
 from .texture import Texture, sample_texture
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 FRESNEL_MODES = {"exact": 0, "schlick": 1}
 SPECULAR_MODES = {"ggx": 0, "blinn_phong": 1, "none": 2}
@@ -806,7 +809,8 @@ def render_kernels(params_type=None, sample_func=None):
                     radiance = radiance + wp.cw_mul(w, environment_lookup(env_reflected, d))
         color[i, j] = radiance
 
-    return (wp.kernel(render_buffers, module="unique"), wp.kernel(render_color, module="unique"))
+    return (wp.kernel(render_buffers, module="unique", module_options=KERNEL_OPTIONS),
+            wp.kernel(render_color, module="unique", module_options=KERNEL_OPTIONS))
 
 
 @wp.kernel

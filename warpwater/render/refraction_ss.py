@@ -24,12 +24,14 @@ in-scattered as the ray tracer does).
 
 import warp as wp
 
-from ..core import check_range, resolve_device
+from ..core import KERNEL_OPTIONS, check_range, resolve_device
 from .camera import Camera, camera_project
 from .optics import beer_lambert, refract
 from .raytrace import RenderOptions, SceneArgs, refracted_view_hit, shade_surface
 from .environment import Environment
 from .ssr import as_buffer
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 STATUS_OFFSET = 1
 STATUS_FALLBACK = 2

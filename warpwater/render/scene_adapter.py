@@ -45,12 +45,14 @@ import warnings
 import numpy as np
 import warp as wp
 
-from ..core import WarpwaterError, check_finite, check_int, check_positive, resolve_device
+from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, check_positive, resolve_device
 from .camera import make_camera
 from .environment import EnvironmentMap, Sun
 from .image import save_image
 from .raytrace import Material, Renderer, RenderScene, RenderWater, SceneMesh, compute_vertex_normals
 from .texture import Texture, load_image
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 DEFAULT_SUN = dict(elevation_deg=35.0, azimuth_deg=-60.0, irradiance=3.0)
 """The sun used when a scene has neither a DistantLight nor a dome."""

@@ -50,12 +50,14 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from ..core import WarpwaterError, check_int, check_positive, check_range, resolve_device
+from ..core import KERNEL_OPTIONS, WarpwaterError, check_int, check_positive, check_range, resolve_device
 from .camera import Camera, camera_project
 from .environment import Environment
 from .optics import reflect
 from .probes import ProbeArgs, ReflectionProbe, probe_lookup
 from .raytrace import RenderOptions, SceneArgs, hit_radiance, offset_origin, trace_scene, trace_water
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 STATUS_NONE = 0
 STATUS_HIT = 1

@@ -2,6 +2,10 @@
 
 import warp as wp
 
+from ..core import KERNEL_OPTIONS
+
+wp.set_module_options(KERNEL_OPTIONS)
+
 
 @wp.kernel
 def build_grid_points(origin: wp.vec2, spacing: wp.vec2, nx: int, nz: int,

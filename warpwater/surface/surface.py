@@ -10,9 +10,11 @@ import functools
 import numpy as np
 import warp as wp
 
-from ..core import WarpwaterError, check_finite, check_int, check_positive, resolve_device
+from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, check_positive, resolve_device
 from ..waves.base import WaveModel, wave_normal
 from .grid import build_grid_indices, build_grid_points
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 
 @functools.cache
@@ -36,7 +38,7 @@ def displace_surface_kernel(params_type, sample_func):
         normals[i] = wp.normalize(wp.transform_vector(wp.transpose(local_to_world), wave_normal(s)))
         velocities[i] = wp.transform_vector(world_to_local, s.velocity)
 
-    return wp.kernel(displace_surface, module="unique")
+    return wp.kernel(displace_surface, module="unique", module_options=KERNEL_OPTIONS)
 
 
 @wp.kernel

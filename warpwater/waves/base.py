@@ -25,7 +25,9 @@ from typing import ClassVar
 import numpy as np
 import warp as wp
 
-from ..core import WarpwaterError, check_finite, check_int, check_positive, resolve_device
+from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, check_positive, resolve_device
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 
 @wp.struct
@@ -105,7 +107,7 @@ def eval_points_kernel(params_type, sample_func):
         out_velocity[i] = s.velocity
         out_jacobian[i] = wave_jacobian(s)
 
-    return wp.kernel(eval_points, module="unique")
+    return wp.kernel(eval_points, module="unique", module_options=KERNEL_OPTIONS)
 
 
 @functools.cache
@@ -124,7 +126,7 @@ def min_jacobian_kernel(params_type, sample_func):
         xz = origin + wp.vec2(float(i % nx) * spacing[0], float(i // nx) * spacing[1])
         wp.atomic_min(out, 0, wave_jacobian(sample_func(params, xz, t)))
 
-    return wp.kernel(min_jacobian, module="unique")
+    return wp.kernel(min_jacobian, module="unique", module_options=KERNEL_OPTIONS)
 
 
 class WaveEvaluation:

@@ -50,7 +50,9 @@ import math
 import numpy as np
 import warp as wp
 
-from ..core import WarpwaterError, check_choice, check_int, check_power_of_two, resolve_device
+from ..core import KERNEL_OPTIONS, WarpwaterError, check_choice, check_int, check_power_of_two, resolve_device
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 MIN_RESOLUTION = 64
 """Smallest supported grid side N."""
@@ -175,7 +177,7 @@ def tile_pass_kernel(n: int, rows: int, inverse: bool):
 
     fft_rows_transposed.__name__ = fft_rows_transposed.__qualname__ = \
         f"fft_rows_{'inverse' if inverse else 'forward'}_tile_{n}x{rows}"
-    return wp.kernel(fft_rows_transposed, module="unique", module_options={"enable_backward": False})
+    return wp.kernel(fft_rows_transposed, module="unique", module_options=KERNEL_OPTIONS)
 
 
 @functools.cache
@@ -230,7 +232,7 @@ def stockham_pass_kernel(n: int, rows: int):
                     dst[b, k, row0 + r] = buf_a[r, k] * scale
 
     fft_rows_stockham.__name__ = fft_rows_stockham.__qualname__ = f"fft_rows_stockham_{n}x{rows}"
-    return wp.kernel(fft_rows_stockham, module="unique", module_options={"enable_backward": False})
+    return wp.kernel(fft_rows_stockham, module="unique", module_options=KERNEL_OPTIONS)
 
 
 # --------------------------------------------------------------------------------------------

@@ -36,11 +36,14 @@ import math
 import numpy as np
 import warp as wp
 
-from ..core import (WarpwaterError, atomic_output, check_finite, check_int, check_positive, check_power_of_two,
+from ..core import (
+    KERNEL_OPTIONS,WarpwaterError, atomic_output, check_finite, check_int, check_positive, check_power_of_two,
                     check_range, resolve_device)
 from .base import WaveModel, WaveSample, register_model, wave_sample_zero
 from .fft import MAX_RESOLUTION, MIN_RESOLUTION, FFT2D
 from .spectrum import Spectrum, SpectrumParams, Swell, dispersion, spectrum_k
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 SPECTRUM_FILE_VERSION = 1
 """Version tag of :meth:`SpectralOcean.save_spectrum` files; other versions are refused."""

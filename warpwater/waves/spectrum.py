@@ -37,7 +37,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import warp as wp
 
-from ..core import GRAVITY, WarpwaterError, check_choice, check_finite, check_positive, check_range
+from ..core import GRAVITY, KERNEL_OPTIONS, WarpwaterError, check_choice, check_finite, check_positive, check_range
+
+wp.set_module_options(KERNEL_OPTIONS)
 
 SPECTRA = ("phillips", "pierson_moskowitz", "jonswap")
 SPREADINGS = ("cos2s", "hasselmann", "phillips")
