@@ -82,10 +82,14 @@ def tile_config(n: int, batch: int, device) -> tuple[int, int]:
     On GPU each block transforms ``rows`` rows of length ``n`` with ``n / block_dim``
     elements per thread (cuFFTDx needs at least 2; 8 is its sweet spot). ``rows`` trades
     the transposed store's width (``8 * rows`` bytes contiguous per output row) against the
-    number of blocks (``batch * n / rows``), kept at >= 2 per SM where possible.
+    number of blocks (``batch * n / rows``), kept at >= 2 per SM where possible. For n >= 512
+    the H100 sweep (``python -m warpwater.bench.fft_bench --tune``, docs/performance.md) found
+    4 rows of 128 threads best for batches 1 and 4; that is used there.
     """
     if not device.is_cuda:
         return TILE_ROWS_CPU, 1
+    if n >= 512:
+        return 4, 128  # tuned on an H100 (docs/performance.md): 1.05-1.6x faster than the rule below
     ept = 8 if n >= 256 else 4
     rows = 8
     while rows > 1 and batch * n // rows < 2 * max(device.sm_count, 1):

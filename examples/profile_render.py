@@ -1,0 +1,61 @@
+"""Where a ray-traced ocean frame spends its time: the `warpwater bench render` ocean scene
+(a 513^2-vertex, 0.5M-triangle sine ocean over a checker floor) timed part by part, and with
+one feature switched off at a time.
+
+    python examples/profile_render.py --device cuda:0 --width 1920 --height 1080
+"""
+
+import argparse
+import logging
+
+import warp as wp
+
+from warpwater.bench.render_bench import _camera, _ocean, flat_scene, primary_rays
+from warpwater.bench.timing import time_ms
+from warpwater.render import Renderer, RenderScene, RenderWater
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--device", default=None)
+    p.add_argument("--width", type=int, default=320)
+    p.add_argument("--height", type=int, default=180)
+    p.add_argument("--resolution", type=int, default=513, help="ocean grid vertices per side")
+    p.add_argument("--repeats", type=int, default=10)
+    args = p.parse_args(argv)
+    wp.config.log_level = logging.WARNING
+    wp.init()
+    dev = wp.get_device(args.device)
+    w, h = args.width, args.height
+    base = flat_scene(dev)
+    surf = _ocean(dev, args.resolution)
+    water = RenderWater(surf.mesh, surf.normals, model=surf.model, rest=surf.rest)
+    scene = RenderScene([base.meshes[0]], water, base.sun, base.environment)
+    cam = _camera(w, h)
+    print(f"device {dev} ({dev.name}), {w} x {h}, ocean {surf.face_count} triangles")
+
+    def report(name, fn):
+        print(f"{name:44s} {time_ms(fn, dev, args.repeats):9.3f} ms", flush=True)
+
+    clock = {"t": 0.0}
+
+    def update():
+        clock["t"] += 1.0 / 30.0
+        surf.update(clock["t"])
+
+    report("surface update (displace + refit)", update)
+    depth = wp.zeros((h, w), dtype=float, device=dev)
+    report("floor: primary rays, water + floor BVH", lambda: wp.launch(
+        primary_rays, dim=(h, w), inputs=[cam, surf.mesh.id, base.meshes[0].mesh.id, depth], device=dev))
+    variants = [("full (max_bounces=1)", {}), ("max_bounces=0", {"max_bounces": 0}),
+                ("no shadows", {"shadows": False}), ("no reflection", {"reflection": False}),
+                ("no refraction", {"refraction": False}), ("mesh normals (wave_normals off)", {"wave_normals": False}),
+                ("wave_refine=0", {"wave_refine": 0}),
+                ("no reflection, refraction, shadows", {"reflection": False, "refraction": False, "shadows": False})]
+    for name, kw in variants:
+        r = Renderer(w, h, dev, **({"max_bounces": 1} | kw))
+        report(f"render: {name}", lambda r=r: r.render(scene, cam))
+
+
+if __name__ == "__main__":
+    main()
