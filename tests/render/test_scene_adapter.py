@@ -207,6 +207,21 @@ def test_dome_texture_orientation_follows_openexr_and_the_dome_transform(tmp_pat
     np.testing.assert_allclose(got, blocks * np.array([0.5, 1.0, 0.25]) * 4.0, rtol=1e-5)
 
 
+def test_hdr_dome_texture(tmp_path, rng):
+    """A Radiance .hdr dome reads like the .npy one, with the RGBE-quantised block colours."""
+    from warpwater.render.hdr import read_hdr, save_hdr
+
+    blocks = rng.uniform(0.1, 20.0, (8, 3))  # radiance above 1: what an HDR sky holds
+    save_hdr(tmp_path / "sky.hdr", np.repeat(blocks, 16, axis=0)[None].repeat(64, axis=0))
+    stored = read_hdr(tmp_path / "sky.hdr")[0, 8::16]
+    r = SceneRenderer.from_usd(_dome_stage(tmp_path, 0.0, "sky.hdr"), 8, 6, "cpu")
+    lon = np.pi - 2 * np.pi * (np.arange(8) + 0.5) / 8
+    d = np.stack([np.sin(lon), np.zeros(8), np.cos(lon)], 1)
+    got = r.environment.lookup(d, sun_disc=False).numpy()
+    np.testing.assert_allclose(got, stored * np.array([0.5, 1.0, 0.25]) * 4.0, rtol=1e-5)
+    assert np.all(np.abs(stored - blocks) <= blocks.max(axis=1, keepdims=True) / 128)  # shared-exponent mantissa
+
+
 def test_missing_textures_are_clear_errors(tmp_path):
     with pytest.raises(WarpwaterError, match=r"dome light /World/Sky texture file .*nope\.exr' does not exist"):
         SceneRenderer.from_usd(_dome_stage(tmp_path, 0.0, "nope.exr"), 8, 6, "cpu")

@@ -62,13 +62,13 @@ def frame_passes(renderer, reflections: str = "raytrace", refraction: str = "ray
 def add_render_parser(subparsers) -> argparse.ArgumentParser:
     """Add the ``render`` subcommand to an ``argparse`` subparsers object; returns its parser."""
     p = subparsers.add_parser(
-        "render", help="ray-trace a USD scene to an image (.png, .exr, .npy)",
+        "render", help="ray-trace a USD scene to an image (.png, .exr, .hdr, .npy)",
         description="Ray-trace SCENE (water prims with their wave models, meshes, camera, sun, dome light) at "
-                    "time T and write IMG: .png is tone-mapped sRGB, .exr and .npy are linear float RGB. "
+                    "time T and write IMG: .png is tone-mapped sRGB, .exr, .hdr and .npy are linear float RGB. "
                     "With --frames N > 1, frame k (time T + k / FPS) goes to IMG with _kkkk inserted before "
                     "the extension (out_0000.png, out_0001.png, ...).")
     p.add_argument("scene", help="input stage (.usda/.usdc/.usd)")
-    p.add_argument("--out", required=True, metavar="IMG", help="output image: .png, .exr or .npy")
+    p.add_argument("--out", required=True, metavar="IMG", help="output image: .png, .exr, .hdr or .npy")
     p.add_argument("--time", type=float, default=0.0, metavar="T", help="time of the (first) frame [s] (default: 0)")
     p.add_argument("--width", type=int, default=640, metavar="W", help="image width [pixels] (default: %(default)s)")
     p.add_argument("--height", type=int, default=360, metavar="H", help="image height [pixels] (default: %(default)s)")

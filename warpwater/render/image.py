@@ -151,8 +151,8 @@ def save_image(path: str | os.PathLike, linear: wp.array, exposure: float = 1.0,
     return save_png(path, to_srgb8(linear, exposure, tonemap))
 
 
-OUTPUT_EXTENSIONS = (".png", ".exr", ".npy")
-"""Image files :func:`save_output` writes: tone-mapped sRGB PNG, linear float EXR / NPY."""
+OUTPUT_EXTENSIONS = (".png", ".exr", ".hdr", ".npy")
+"""Image files :func:`save_output` writes: tone-mapped sRGB PNG, linear float EXR / HDR (RGBE) / NPY."""
 
 
 def exr_module():
@@ -192,10 +192,14 @@ def save_exr(path: str | os.PathLike, linear) -> str:
 
 
 def save_output(path: str | os.PathLike, linear: wp.array, exposure: float = 1.0, tonemap: str = "aces") -> str:
-    """Write ``linear`` by extension: .png (tone-mapped sRGB), .exr or .npy (linear float32)."""
+    """Write ``linear`` by extension: .png (tone-mapped sRGB), .exr, .hdr or .npy (linear)."""
     ext = check_output_extension(path)
     if ext == ".png":
         return save_image(path, linear, exposure, tonemap)
     if ext == ".exr":
         return save_exr(path, linear)
+    if ext == ".hdr":
+        from .hdr import save_hdr
+
+        return save_hdr(path, linear)
     return save_npy(path, linear)

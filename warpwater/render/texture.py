@@ -1,7 +1,7 @@
 """Image textures: file loading (host, at the edge) and bilinear sampling (``@wp.func``).
 
 **Files** (:func:`load_image`): ``.npy`` (float, linear), ``.exr`` (linear, through the
-``OpenEXR`` package), ``.png``/``.jpg``/``.jpeg``/``.bmp``/``.tga``/``.tif``/``.tiff`` (8-bit,
+``OpenEXR`` package), ``.hdr``/``.pic`` (Radiance RGBE, linear, :mod:`warpwater.render.hdr`), ``.png``/``.jpg``/``.jpeg``/``.bmp``/``.tga``/``.tif``/``.tiff`` (8-bit,
 through Pillow). 8-bit images are decoded from sRGB to linear (IEC 61966-2-1,
 c = c'/12.92 for c' <= 0.04045, else ((c' + 0.055)/1.055)^2.4) unless ``color_space="raw"``,
 following UsdUVTexture's ``sourceColorSpace`` ("auto": sRGB for 8-bit, linear for float).
@@ -28,7 +28,7 @@ WRAP_MIRROR = wp.constant(1)
 WRAP_CLAMP = wp.constant(2)
 
 COLOR_SPACES = ("auto", "sRGB", "raw")
-IMAGE_EXTENSIONS = (".npy", ".exr", ".png", ".jpg", ".jpeg", ".bmp", ".tga", ".tif", ".tiff")
+IMAGE_EXTENSIONS = (".npy", ".exr", ".hdr", ".pic", ".png", ".jpg", ".jpeg", ".bmp", ".tga", ".tif", ".tiff")
 
 
 def srgb_to_linear(c: np.ndarray) -> np.ndarray:
@@ -100,6 +100,10 @@ def load_image(path, color_space: str = "auto", name: str = "image file") -> np.
             arr = arr.astype(np.float64) / 255.0
     elif ext == ".exr":
         arr = _read_exr(path, where)
+    elif ext in (".hdr", ".pic"):
+        from .hdr import read_hdr
+
+        arr = read_hdr(path, name)
     else:
         try:
             from PIL import Image
