@@ -57,6 +57,9 @@ class WaterPrimData:
     material: WaterMaterial | None = None
     """The bound UsdPreviewSurface's inputs (unauthored ones take the UsdPreviewSurface
     defaults), or None when no UsdPreviewSurface is bound."""
+    obstacle_meshes: list = field(default_factory=list)
+    """``(mesh path, (V, 3) points in this prim's local frame, (F, 3) triangles)`` of every
+    UsdGeom.Mesh at or below the targets of the ``warpwater:obstacles`` relationship."""
 
 
 @dataclass
@@ -493,7 +496,35 @@ def _water_prim_data(prim) -> WaterPrimData:
                          local_to_world=_world_matrix(prim), material=_water_material(prim))
     if prim.IsA(UsdGeom.Mesh):
         data.points, data.face_indices, data.normals, data.uv = _mesh_geometry(prim)
+    data.obstacle_meshes = _obstacle_meshes(prim, data.local_to_world)
     return data
+
+
+def _obstacle_meshes(prim, local_to_world: np.ndarray) -> list:
+    """Meshes named by ``warpwater:obstacles`` (targets or their descendants), in the water
+    prim's frame: local = [world, 1] @ inverse(local_to_world)."""
+    from pxr import Usd, UsdGeom
+
+    rel = prim.GetRelationship(f"{NAMESPACE}:obstacles")
+    if not rel:
+        return []
+    where = f"USD prim {prim.GetPath()}: {NAMESPACE}:obstacles"
+    to_local = np.linalg.inv(local_to_world)
+    out = []
+    for target in rel.GetTargets():
+        tp = prim.GetStage().GetPrimAtPath(target)
+        if not tp.IsValid():
+            raise WarpwaterError(f"{where} targets {target}, which is not a prim on the stage")
+        meshes = [p for p in Usd.PrimRange(tp) if p.IsA(UsdGeom.Mesh)]
+        if not meshes:
+            raise WarpwaterError(f"{where} targets {target}, which holds no UsdGeom.Mesh")
+        for mp in meshes:
+            pts, faces, _, _ = _mesh_geometry(mp)
+            if pts is None or faces is None:
+                raise WarpwaterError(f"{where}: mesh {mp.GetPath()} has no points or faces")
+            world = np.c_[pts.astype(np.float64), np.ones(len(pts))] @ _world_matrix(mp)
+            out.append((str(mp.GetPath()), (world @ to_local)[:, :3], faces))
+    return out
 
 
 def _camera_spec(prim) -> CameraSpec:
