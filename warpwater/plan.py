@@ -24,7 +24,13 @@ Among the valid models the cheapest by the measured cost (ms = fitted table, see
 :mod:`warpwater.bench.tables`) is chosen; its error is the benchmark's error against the float64
 reference plus the float32 error at the water's farthest distance from the origin (measured in the
 stability report). Body samples: the fewest per axis whose measured buoyancy error meets the bound.
-Reflections and caustics are chosen by rule (their costs are not in the table yet: issue 6).
+Reflections: each pass is capable or not for the scene (a cubemap shows no moving or off-screen
+objects; a planar mirror needs nearly flat water; SSR alone falls back to the sky where its ray
+leaves the screen, which the table's measured fallback fraction must keep under 10 %; hybrid
+SSR + probe shows no off-screen objects; ray tracing shows everything), and the cheapest capable
+one by the measured per-megapixel cost at the image size is chosen. Caustics: a visible floor
+gets ray-traced caustics on a GPU, the projected texture on a CPU. Render-pass costs are
+reported beside the simulation cost (``render_ms``); the frame budget applies to the simulation.
 """
 
 import dataclasses
@@ -95,6 +101,7 @@ class SceneNeeds:
         error: relative height error bound (of the wave amplitude), or None (1e-2).
         device: ``"cpu"`` or ``"gpu"`` (which measured table applies).
         image_width: rendered width [px].
+        image_height: rendered height [px] (None: 9/16 of the width).
         water_depth: depth to a visible floor [m] (inf: none; caustics only for a shallow floor).
         origin_distance: farthest water point from the world origin [m] (None: extent / sqrt 2).
     """
@@ -110,6 +117,7 @@ class SceneNeeds:
     error: float | None = None
     device: str = "cpu"
     image_width: int = 1280
+    image_height: int | None = None
     water_depth: float = math.inf
     origin_distance: float | None = None
 
@@ -120,6 +128,8 @@ class SceneNeeds:
         check_range("wind_speed", self.wind_speed, 0.0, 60.0)
         check_int("bodies", self.bodies, 0)
         check_int("image_width", self.image_width, 16)
+        if self.image_height is not None:
+            check_int("image_height", self.image_height, 16)
         if self.budget_ms is not None:
             check_positive("budget_ms", self.budget_ms)
         if self.error is not None:
@@ -148,6 +158,10 @@ class Plan:
     caustics_available: bool = True
     body_samples_per_axis: int = 0
     cost_ms: dict = field(default_factory=dict)
+    """Simulation cost per frame [ms] by part (waves, bodies): what the frame budget bounds."""
+    render_ms: dict = field(default_factory=dict)
+    """Measured cost [ms] of the chosen render passes (reflection, caustics) at the image size."""
+    reflection_candidates: list = field(default_factory=list)
     error: float = 0.0
     """Relative height error of the waves (benchmark error + float32 error far from the origin)."""
     body_error: float = 0.0
@@ -203,6 +217,10 @@ class Plan:
         lines.append(f"  cost: {self.total_ms:.2f} ms per frame ({cost})" +
                      (f", budget {n.budget_ms:g} ms: {'met' if self.meets_budget else 'NOT met'}"
                       if n.budget_ms is not None else ""))
+        if self.render_ms:
+            h = n.image_height or round(n.image_width * 9 / 16)
+            lines.append(f"  render passes at {n.image_width} x {h}: " +
+                         ", ".join(f"{k} {v:.2f} ms" for k, v in self.render_ms.items()))
         lines.append(f"  error: {self.error:.2e} of the wave amplitude" +
                      (f", buoyancy {self.body_error:.2e} of rho g V" if n.bodies else "") +
                      f", bound {self.error_bound:.1e}: {'met' if self.meets_error else 'NOT met'}")
@@ -210,6 +228,10 @@ class Plan:
             lines.append("  candidates: " + "; ".join(
                 f"{c['model']} {c['ms']:.2f} ms" + ("" if c["valid"] else f" (rejected: {c['why']})")
                 for c in self.candidates))
+        if self.reflection_candidates:
+            lines.append("  reflection candidates: " + "; ".join(
+                f"{c['method']} " + (f"{c['ms']:.2f} ms" if math.isfinite(c["ms"]) else "(cost not measured)") +
+                ("" if c["valid"] else f" (rejected: {c['why']})") for c in self.reflection_candidates))
         lines += [f"  - {r}" for r in self.reasons]
         lines.append(f"  (measured table: {self.table_source})")
         return "\n".join(lines)
@@ -394,26 +416,27 @@ def plan(needs: SceneNeeds, table=None) -> Plan:
         p.body_error = berr
         reasons.append(f"bodies: {per_axis}^3 samples, measured buoyancy error {berr:.1e} <= bound")
     # reflections
-    avail = reflection_availability()
-    calm = u < CALM_WIND
-    if not needs.reflect_dynamic and not needs.reflect_offscreen:
-        p.reflection = "cubemap"
-        reasons.append("reflection: only the sky and static surroundings reflect -> a cubemap")
-    elif calm and needs.extent <= 500.0:
-        p.reflection = "planar"
-        reasons.append("reflection: calm, nearly planar water -> a planar mirror pass (exact, also off-screen)")
-    elif needs.reflect_offscreen:
-        p.reflection = "raytrace"
-        reasons.append("reflection: off-screen objects on wavy water -> BVH ray tracing")
-    else:
-        p.reflection = "hybrid"
-        reasons.append("reflection: moving on-screen objects on wavy water -> SSR with cubemap fallback")
-    p.reflection_available = avail[p.reflection]
+    mpix = needs.image_width * (needs.image_height or round(needs.image_width * 9 / 16)) / 1e6
+    cands = _reflection_candidates(needs, table, u < CALM_WIND, mpix)
+    chosen = min((c for c in cands if c["valid"]), key=lambda c: c["ms"])
+    p.reflection, p.reflection_available = chosen["method"], True
+    for c in cands:
+        if c["valid"] and c is not chosen:
+            c["valid"], c["why"] = False, f"costs more than {chosen['method']}"
+    p.reflection_candidates = cands
+    if math.isfinite(chosen["ms"]):
+        p.render_ms["reflection"] = chosen["ms"]
+    reasons.append(f"reflection: {chosen['method']}, the cheapest pass that shows what must reflect"
+                   + (f" ({chosen['ms']:.2f} ms at {mpix:.2f} Mpx, mean |L - L_raytraced| {chosen['error']:.1e})"
+                      if math.isfinite(chosen["ms"]) else ""))
     # caustics
     cav = caustics_availability()
     if needs.water_depth <= 2.0 * max(sea["hs"], 0.5) + 8.0:
         p.caustics = "raytrace" if needs.device in ("gpu", "cuda") else "texture"
         reasons.append(f"caustics: a floor {needs.water_depth:g} m down is visible -> {p.caustics}")
+        ct = table.get("render", {}).get("caustics_raytrace")
+        if p.caustics == "raytrace" and ct:
+            p.render_ms["caustics"] = ct["ms"]
     else:
         p.caustics = "none"
     p.caustics_available = cav[p.caustics]
@@ -428,6 +451,46 @@ def plan(needs: SceneNeeds, table=None) -> Plan:
         reasons.append("budget not met even at the coarsest grid; use a GPU table or a smaller extent")
     p.reasons = reasons
     return p
+
+
+REFLECTION_CASES = {"cubemap": "refl_cubemap", "planar": "refl_planar", "ssr": "refl_ssr", "hybrid": "refl_hybrid",
+                    "raytrace": "refl_raytrace"}
+"""Reflection method -> its row in the measured table's ``render`` section."""
+
+SSR_MAX_FALLBACK = 0.1
+"""SSR alone is a candidate only if at most this fraction of reflective pixels fell back to the sky."""
+
+
+def _reflection_candidates(needs: SceneNeeds, table, calm: bool, mpix: float) -> list:
+    """Every reflection method with its measured cost at ``mpix`` megapixels and why it can or
+    cannot show what the scene must reflect (module docstring). Unmeasured costs are inf, so a
+    measured capable pass wins; ray tracing is always capable."""
+    avail = reflection_availability()
+    render = table.get("render", {})
+    out = []
+    for name in ("cubemap", "planar", "ssr", "hybrid", "raytrace"):
+        row = render.get(REFLECTION_CASES[name])
+        ms = row["c0_ms"] + row["ms_per_mpix"] * mpix if row else math.inf
+        why = None
+        if not avail[name]:
+            why = "not in this install"
+        elif name == "cubemap" and (needs.reflect_dynamic or needs.reflect_offscreen):
+            why = "a cubemap holds the sky and static surroundings, not moving or off-screen objects"
+        elif name == "planar" and not (calm and needs.extent <= 500.0):
+            why = f"a planar mirror needs nearly flat water (wind < {CALM_WIND} m/s, extent <= 500 m)"
+        elif name == "ssr" and needs.reflect_offscreen:
+            why = "screen space holds no off-screen objects"
+        elif name == "ssr":
+            fb = row.get("fallback_fraction") if row else None
+            if fb is None or fb > SSR_MAX_FALLBACK:
+                why = ("alone it shows only the sky where its ray leaves the screen" +
+                       (f" ({fb:.0%} of reflective pixels in the benchmark)" if fb is not None else "") +
+                       "; hybrid adds a probe")
+        elif name == "hybrid" and needs.reflect_offscreen:
+            why = "neither SSR nor a probe captured once shows moving off-screen objects"
+        out.append({"method": name, "ms": ms, "error": row["error"] if row else math.nan,
+                    "valid": why is None, "why": why or ""})
+    return out
 
 
 def _fit_budget(p: Plan, table, points):

@@ -157,3 +157,31 @@ def test_reflection_and_caustics_rules():
     assert sea.reflection == "raytrace" and sea.caustics == "none"
     for p in (cpu, gpu, sea):
         assert p.reflection in REFLECTIONS and isinstance(p.reflection_available, bool)
+
+
+def test_reflection_choice_follows_the_measured_costs():
+    """The shipped table measures every reflection pass; the planner reports the chosen pass's cost
+    at the image size and, among the capable passes, takes the cheapest: making the planar pass
+    dearer than hybrid in a copy of the table flips a calm pool with a swimmer to hybrid, and an SSR
+    that (in the copy) never fell back becomes a candidate that wins on cost."""
+    import copy
+
+    table = load_table("cpu")
+    render = table["render"]
+    for case in ("refl_cubemap", "refl_planar", "refl_ssr", "refl_hybrid", "refl_raytrace"):
+        assert render[case]["ms_per_mpix"] > 0
+    assert render["refl_ssr"]["fallback_fraction"] > 0.1  # the bench scene: much sky around
+    pool = SceneNeeds(extent=20.0, camera_distance=8.0, wind_speed=1.0, reflect_dynamic=True, image_width=640)
+    p = plan(pool, table)
+    w, h = 640, 360
+    row = render["refl_planar"]
+    assert p.reflection == "planar"
+    assert p.render_ms["reflection"] == pytest.approx(row["c0_ms"] + row["ms_per_mpix"] * w * h / 1e6)
+    assert "render passes at 640 x 360" in p.explain()
+    dear = copy.deepcopy(table)
+    dear["render"]["refl_planar"]["ms_per_mpix"] = 10 * render["refl_hybrid"]["ms_per_mpix"]
+    assert plan(pool, dear).reflection == "hybrid"
+    clean_ssr = copy.deepcopy(dear)
+    clean_ssr["render"]["refl_ssr"]["fallback_fraction"] = 0.0
+    clean_ssr["render"]["refl_ssr"]["ms_per_mpix"] = 0.5 * render["refl_hybrid"]["ms_per_mpix"]
+    assert plan(pool, clean_ssr).reflection == "ssr"

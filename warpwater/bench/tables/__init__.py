@@ -14,7 +14,11 @@ Fitted models (least squares on the rows, all times in ms):
 - analytic waves: ms = c0 + c1 * points * waves  (per case: sines, sines_sharp_warp, gerstner);
 - FFT ocean step: ms = c0 + c1 * cascades * N^2 log2 N;
 - ocean lookup: ms = c1 * points * cascades (measured here: ``SpectralOcean.evaluate``);
-- bodies: ms = c0 + c1 * bodies * samples (one solver step, sines and Gerstner rows).
+- bodies: ms = c0 + c1 * bodies * samples (one solver step, sines and Gerstner rows);
+- render passes (area render): ms = c0 + c1 * megapixels per reflection / refraction technique
+  (``refl_cubemap``, ``refl_planar``, ``refl_ssr``, ``refl_hybrid``, ``refr_screen``; the
+  ray-traced frame they are compared with is ``refl_raytrace``), with the largest measured mean
+  |L - L_raytraced| and fallback fraction; ray-traced caustics as ms per frame at their ray count.
 """
 
 import argparse
@@ -78,12 +82,41 @@ def build_table(rows, stability=None, lookup=None, meta=None) -> dict:
     if bodies:
         c0, c1 = _fit([r["size"] * r["quality"] for r in bodies], [r["ms"] for r in bodies])
         table["bodies"] = {"c0_ms": c0, "ms_per_sample": c1, "error": max(r["error"] for r in bodies)}
+    table["render"] = _render_table(rows)
     for sec in stability or ():
         if sec.get("rows"):
             table["stability"][sec["key"]] = {"columns": sec["columns"], "rows": sec["rows"]}
             if "onset" in sec:
                 table["stability"][sec["key"]]["onset"] = sec["onset"]
     return table
+
+
+def _render_table(rows) -> dict:
+    """Per-pass cost fits and worst errors from the render bench rows (module docstring)."""
+    groups, raytraced = {}, {}
+    for r in rows:
+        case = r.get("case", "")
+        if r.get("area") != "render" or not (case.startswith("refl_") or case in ("refr_screen", "caustics_raytrace")):
+            continue
+        mpix = r["width"] * r["height"] / 1e6
+        groups.setdefault(case, []).append((mpix, r["ms"], r["error"], r.get("fallback_fraction")))
+        if case.startswith("refl_"):  # the ray-traced frame each pass is compared with, once per size
+            raytraced[mpix] = (mpix, r["baseline_ms"], 0.0, 0.0)
+    if raytraced:
+        groups["refl_raytrace"] = list(raytraced.values())
+    out = {}
+    for case, g in groups.items():
+        mpix, ms, err, fb = (np.array([x[k] if x[k] is not None else np.nan for x in g], dtype=float)
+                             for k in range(4))
+        if case == "caustics_raytrace":
+            out[case] = {"ms": float(np.median(ms)), "error": float(np.nanmax(err)),
+                         "rays": int(max(r["size"] for r in rows if r.get("case") == case))}
+            continue
+        c0, c1 = _fit(mpix, ms)
+        out[case] = {"c0_ms": c0, "ms_per_mpix": c1, "error": float(np.nanmax(err)),
+                     "fallback_fraction": float(np.nanmax(fb)) if np.any(np.isfinite(fb)) else 0.0,
+                     "max_mpix": float(mpix.max())}
+    return out
 
 
 def measure_lookup(device=None, points=1 << 16, cascades=2, repeats=5) -> dict:
@@ -106,15 +139,16 @@ def measure_lookup(device=None, points=1 << 16, cascades=2, repeats=5) -> dict:
 
 
 def measure_table(device=None, quick=False, repeats=3) -> dict:
-    """Run the waves, ocean and bodies benches, the stability report and the lookup timing; fit."""
-    from .. import bodies_bench, ocean_bench, waves_bench
+    """Run the waves, ocean, bodies and render benches, the stability report and the lookup
+    timing; fit."""
+    from .. import bodies_bench, ocean_bench, render_bench, waves_bench
     from ..runner import run_metadata
     from ..stability import run_stability
 
     device = resolve_device(device)
     t0 = time.perf_counter()
     rows = []
-    for mod, q in ((waves_bench, quick), (ocean_bench, quick), (bodies_bench, True)):
+    for mod, q in ((waves_bench, quick), (ocean_bench, quick), (bodies_bench, True), (render_bench, quick)):
         rows += mod.run(device=device, repeats=repeats, quick=q)
     table = build_table(rows, run_stability(device, quick=quick), measure_lookup(device),
                         run_metadata(device) | {"quick": quick})
