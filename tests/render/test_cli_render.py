@@ -96,7 +96,7 @@ def test_exr_output_or_a_clear_error(tmp_path):
     (("{pool}", "--out", "{file}/x.png"), "cannot create folder"),
     (("{pool}", "--out", "{out}.png", "--width", "0"), r"--width must be an integer in \[1, 32768\], got 0"),
     (("{pool}", "--out", "{out}.png", "--height", "-3"), r"--height must be an integer in \[1, 32768\], got -3"),
-    (("{pool}", "--out", "{out}.jpg"), r"unsupported extension '.jpg'; supported: .png, .exr, .npy"),
+    (("{pool}", "--out", "{out}.jpg"), r"unsupported extension '.jpg'; supported: .png, .exr, .hdr, .npy"),
     (("{pool}", "--out", "{out}"), r"unsupported extension '\(none\)'"),
     (("{pool}", "--out", "{out}.png", "--frames", "0"), r"--frames must be an integer in \[1, 100000\]"),
     (("{pool}", "--out", "{out}.png", "--max-bounces", "9"), r"--max-bounces must be an integer in \[0, 7\]"),

@@ -111,7 +111,26 @@ def markdown(rows, metas, chart_names=(), notes=()) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _pareto(points):
+    """Points (error, ms) that no other point beats in both."""
+    front, best = [], float("inf")
+    for e, ms in sorted(points):
+        if ms < best:
+            front.append((e, ms))
+            best = ms
+    return front
+
+
+def _save(fig, path, plt):
+    fig.tight_layout()
+    with atomic_output(path, "chart") as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)
+    return path
+
+
 def charts(rows, out_dir):
+    """Per area: time vs error (one panel per device, its own Pareto front) and cost vs size."""
     try:
         import matplotlib
 
@@ -124,50 +143,43 @@ def charts(rows, out_dir):
     for r in rows:
         by_area[r["area"]].append(r)
     for area, area_rows in by_area.items():
-        fig, ax = plt.subplots(figsize=(6, 4))
-        groups = defaultdict(list)
-        for r in area_rows:
-            groups[(r["case"], r["device"])].append(r)
-        for (case, device), g in groups.items():
-            g = sorted(g, key=lambda r: r["quality"])
-            ax.plot([max(r["error"], 1e-12) for r in g], [r["ms"] for r in g], "o-", label=f"{case} ({device})")
-        # Pareto front over every point of the area: no other point is both faster and more accurate
-        pts = sorted(((max(r["error"], 1e-12), r["ms"]) for r in area_rows))
-        front, best = [], float("inf")
-        for e, ms in pts:
-            if ms < best:
-                front.append((e, ms))
-                best = ms
-        ax.plot(*zip(*front), "k--", lw=1, label="Pareto front")
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel("error")
-        ax.set_ylabel("time [ms]")
-        ax.set_title(f"{area}: time vs error")
-        ax.legend(fontsize=7)
-        fig.tight_layout()
-        path = os.path.join(out_dir, f"performance_{area}.png")
-        with atomic_output(path, "chart") as tmp:
-            fig.savefig(tmp, format="png", dpi=110)
-        plt.close(fig)
-        written.append(path)
-        g = growth(area_rows)
-        if g:
-            fig, ax = plt.subplots(figsize=(6, 4))
-            for (case, device), (xname, pts, p) in g.items():
-                ax.plot([x for x, _ in pts], [m for _, m in pts], "o-", label=f"{case} ({device}) vs {xname}: p = {p:.2f}")
+        devices = list(dict.fromkeys(r["device"] for r in area_rows))
+        cases = list(dict.fromkeys(r["case"] for r in area_rows))
+        color = {c: plt.cm.tab20(k % 20) for k, c in enumerate(cases)}
+        fig, axes = plt.subplots(1, len(devices), figsize=(5.2 * len(devices), 4), squeeze=False)
+        for ax, device in zip(axes[0], devices):
+            dev_rows = [r for r in area_rows if r["device"] == device]
+            groups = defaultdict(list)
+            for r in dev_rows:
+                groups[r["case"]].append(r)
+            for case, g in groups.items():
+                g = sorted(g, key=lambda r: (r["size"], r["quality"]))
+                ax.plot([max(r["error"], 1e-12) for r in g], [r["ms"] for r in g], "o-", color=color[case],
+                        label=case)
+            ax.plot(*zip(*_pareto([(max(r["error"], 1e-12), r["ms"]) for r in dev_rows])), "k--", lw=1,
+                    label="Pareto front")
             ax.set_xscale("log")
             ax.set_yscale("log")
-            ax.set_xlabel("problem size (per case)")
+            ax.set_xlabel("error")
             ax.set_ylabel("time [ms]")
-            ax.set_title(f"{area}: cost vs size, fitted growth exponent")
+            ax.set_title(f"{area} on {device}: time vs error")
             ax.legend(fontsize=7)
-            fig.tight_layout()
-            path = os.path.join(out_dir, f"performance_{area}_growth.png")
-            with atomic_output(path, "chart") as tmp:
-                fig.savefig(tmp, format="png", dpi=110)
-            plt.close(fig)
-            written.append(path)
+        written.append(_save(fig, os.path.join(out_dir, f"performance_{area}.png"), plt))
+        g = growth(area_rows)
+        if g:
+            fig, axes = plt.subplots(1, len(devices), figsize=(5.2 * len(devices), 4), squeeze=False)
+            for ax, device in zip(axes[0], devices):
+                for (case, dev), (xname, pts, p) in g.items():
+                    if dev == device:
+                        ax.plot([x for x, _ in pts], [m for _, m in pts], "o-", color=color[case],
+                                label=f"{case} vs {xname}: p = {p:.2f}")
+                ax.set_xscale("log")
+                ax.set_yscale("log")
+                ax.set_xlabel("problem size (per case)")
+                ax.set_ylabel("time [ms]")
+                ax.set_title(f"{area} on {device}: cost vs size")
+                ax.legend(fontsize=7)
+            written.append(_save(fig, os.path.join(out_dir, f"performance_{area}_growth.png"), plt))
     return written
 
 

@@ -197,6 +197,10 @@ def main(argv=None):
     p.add_argument("--out", default=default_table_path("cpu"))
     p.add_argument("--quick", action="store_true")
     p.add_argument("--rows", nargs="*", default=None, help="fit from these `warpwater bench --json` files")
+    p.add_argument("--measure-on", default=None,
+                   help="with --rows: device for the stability sections and the lookup timing (default --device; "
+                        "e.g. cpu when the rows come from a GPU machine: the stability figures are float32 "
+                        "arithmetic, the same on both; the lookup cost is then estimated)")
     args = p.parse_args(argv)
     wp.config.log_level = logging.WARNING
     if args.rows:
@@ -205,8 +209,12 @@ def main(argv=None):
         from ..stability import run_stability
 
         rows, metas = load_rows(args.rows)
-        table = build_table(rows, run_stability(args.device), measure_lookup(args.device),
-                            (metas[0] if metas else run_metadata(args.device)))
+        where = args.measure_on or args.device
+        same = args.measure_on is None or str(args.measure_on) == str(args.device)
+        meta = dict(metas[0] if metas else run_metadata(args.device))
+        if not same:
+            meta["stability_device"] = str(where)
+        table = build_table(rows, run_stability(where), measure_lookup(where) if same else None, meta)
     else:
         table = measure_table(args.device, args.quick)
     write_table(table, args.out)
