@@ -55,6 +55,8 @@ def main(argv=None):
     for name, kw in variants:
         r = Renderer(w, h, dev, **({"max_bounces": 1} | kw))
         report(f"render: {name}", lambda r=r: r.render(scene, cam))
+    r = Renderer(w, h, dev, max_bounces=1)
+    report("render: colour only (buffers=False)", lambda: r.render(scene, cam, buffers=False))
 
 
 if __name__ == "__main__":

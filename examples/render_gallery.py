@@ -105,7 +105,7 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         r = SceneRenderer(make(), common["width"], common["height"], common["device"],
                           supersample=common["supersample"], **opts)
-        rgb, _ = r.render(t)
+        rgb, _ = r.render(t, buffers=False)
         path = save_image(os.path.join(args.out, name), rgb)
         wp.synchronize_device(device)
         print(f"wrote {path} ({os.path.getsize(path) / 1024:.0f} KiB, {time.perf_counter() - t0:.1f} s)")

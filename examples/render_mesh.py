@@ -48,7 +48,7 @@ def main(argv=None) -> int:
     scene, dome = load_render_scene(args.scene)
     scene.meshes.append(mesh_data_from_file(path, color=(0.85, 0.35, 0.15), local_to_world=m))
     renderer = SceneRenderer(scene, args.width, args.height, args.device, dome=dome, supersample=2)
-    rgb, _ = renderer.render(0.0)
+    rgb, _ = renderer.render(0.0, buffers=False)
     print(f"wrote {save_image(args.out, rgb)}")
     return 0
 

@@ -284,6 +284,22 @@ def test_no_nan_in_any_buffer(device):
         water.update(0.7)
 
 
+def test_colour_without_the_buffers_pass_is_the_same(device):
+    """``render(..., buffers=False)`` runs only the colour kernel: the image is bit-identical and
+    the G-buffer arrays are left as they were."""
+    w, h = 24, 16
+    water = RippleWater((10.0, 10.0), (30, 30), ripples=((0.08, 1.5, 0.3, 0.0),), device=device)
+    floor = checkerboard_floor((10.0, 10.0), (5, 5), -1.0, device=device)
+    sun = Sun.from_angles(40.0, -70.0)
+    scene = RenderScene([floor], water.body, sun, EnvironmentMap.daylight(sun, resolution=16, device=device))
+    cam = make_camera((0.0, 1.2, 3.0), (0.0, -0.5, -2.0), width=w, height=h)
+    full = Renderer(w, h, device).render(scene, cam)["color"].numpy()
+    r = Renderer(w, h, device)
+    out = r.render(scene, cam, buffers=False)
+    np.testing.assert_array_equal(out["color"].numpy(), full)
+    assert np.all(out["water_mask"].numpy() == 0) and np.all(out["depth"].numpy() == 0.0)  # untouched zeros
+
+
 def test_renderer_rejects_bad_input(device):
     with pytest.raises(WarpwaterError, match="fresnel"):
         Renderer(8, 8, device, fresnel="fast")

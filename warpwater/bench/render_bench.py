@@ -224,7 +224,9 @@ def run(device=None, repeats=10, quick=False):
         water = RenderWater(surf.mesh, surf.normals, model=surf.model, rest=surf.rest)
         ocean = RenderScene([scene.meshes[0]], water, scene.sun, scene.environment)
         ref_r = Renderer(w, h, device, max_bounces=7)
-        for b in bounces[1:]:
+        # ocean_refit: the frame with the G-buffer pass (what screen-space passes need);
+        # ocean_color: the ray-traced colour alone (Renderer.render(buffers=False)), max_bounces 1
+        for case, b in [("ocean_refit", b) for b in bounces[1:]] + [("ocean_color", 1)]:
             renderer = Renderer(w, h, device, max_bounces=b)
             clock = {"t": 0.0}
 
@@ -232,13 +234,13 @@ def run(device=None, repeats=10, quick=False):
                 clock["t"] += 1.0 / 30.0
                 surf.update(clock["t"])
                 water.time = clock["t"]
-                renderer.render(ocean, cam)
+                renderer.render(ocean, cam, buffers=case == "ocean_refit")
 
             ms = time_ms(frame, device, repeats)
             img = renderer.buffers["color"].numpy().astype(np.float64)
             ref_img = ref_r.render(ocean, cam)["color"].numpy().astype(np.float64)
             err = float(np.abs(img - ref_img).max() / max(ref_img.mean(), 1e-12))
-            rows.append({"area": "render", "case": "ocean_refit", "quality": b, "quality_name": "max_bounces",
+            rows.append({"area": "render", "case": case, "quality": b, "quality_name": "max_bounces",
                          "size": w * h, "width": w, "height": h, "device": str(device), "ms": ms,
                          "baseline": "numpy float64 analytic flat-water image", "baseline_ms": base_ms,
                          "speedup": base_ms / ms, "error": err,

@@ -153,7 +153,7 @@ def cmd_render(args) -> int:
     bar = tqdm(total=frames, desc=f"render {os.path.basename(out)}", unit="frame",
                disable=args.quiet or frames == 1, leave=False)
     for k, target in enumerate(targets):
-        rgb, _ = renderer.render(time0 + k / fps)
+        rgb, _ = renderer.render(time0 + k / fps, buffers=False)
         save_output(target, rgb, exposure=exposure, tonemap=args.tonemap)
         bar.update(1)
     bar.close()

@@ -240,7 +240,7 @@ class ReflectionProbe:
         r = Renderer(n, n, device, **renderer_options)
         cube = wp.zeros((lv, 6, n, n), dtype=wp.vec3, device=device)
         for f, cam in enumerate(_face_cameras(pos, n)):
-            b = r.render(scene, cam)
+            b = r.render(scene, cam, buffers=False)
             wp.launch(copy_face, dim=(n, n), inputs=[b["color"], f, cube], device=device)
         probe = cls(cube, pos, box, device)
         probe.prefilter()

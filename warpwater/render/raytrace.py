@@ -1248,11 +1248,14 @@ class Renderer:
         """Output arrays, reused by every :meth:`render` (copy them to keep a frame)."""
         self._camera_medium = wp.zeros(1, dtype=wp.int32, device=dev)
 
-    def render(self, scene: RenderScene, camera: Camera, camera_in_water: bool | None = None) -> dict[str, wp.array]:
+    def render(self, scene: RenderScene, camera: Camera, camera_in_water: bool | None = None,
+               buffers: bool = True) -> dict[str, wp.array]:
         """Render ``scene`` from ``camera``; returns :attr:`buffers` (device arrays, no readback).
 
         ``camera_in_water`` None decides per frame on the device (an upward ray from the camera
-        meets the underside of the water mesh); True/False forces it.
+        meets the underside of the water mesh); True/False forces it. ``buffers=False`` skips
+        the buffers pass (the G-buffer the screen-space passes read): only ``color`` is
+        written, the other arrays keep their previous contents; the colour is the same.
         """
         if not isinstance(scene, RenderScene):
             raise WarpwaterError(f"scene must be a RenderScene, got {type(scene).__name__}")
@@ -1278,10 +1281,11 @@ class Renderer:
                       inputs=[args, camera.position, self.options.max_distance], outputs=[self._camera_medium])
         else:
             self._camera_medium.fill_(int(bool(camera_in_water)))
-        wp.launch(k_buffers, dim=shape, device=dev, inputs=[camera, args, wave, params, env, self.options],
-                  outputs=[b["scene_color"], b["depth"], b["position"], b["normal"], b["material_id"],
-                           b["water_mask"], b["water_depth"], b["water_position"], b["water_normal"],
-                           b["water_fresnel"], b["water_refracted_position"], b["water_refracted_distance"]])
+        if buffers:
+            wp.launch(k_buffers, dim=shape, device=dev, inputs=[camera, args, wave, params, env, self.options],
+                      outputs=[b["scene_color"], b["depth"], b["position"], b["normal"], b["material_id"],
+                               b["water_mask"], b["water_depth"], b["water_position"], b["water_normal"],
+                               b["water_fresnel"], b["water_refracted_position"], b["water_refracted_distance"]])
         wp.launch(k_color, dim=shape, device=dev,
                   inputs=[camera, args, wave, params, env, env_reflected, self.options, self._camera_medium],
                   outputs=[b["color"]])

@@ -577,13 +577,16 @@ class SceneRenderer:
         for s in self.scenery:
             s.update(t)
 
-    def render(self, t: float = 0.0, camera_in_water: bool | None = None):
+    def render(self, t: float = 0.0, camera_in_water: bool | None = None, buffers: bool = True):
         """Render the frame at time ``t`` [s]; returns (linear RGB (H, W) vec3 wp.array, buffers dict).
 
         The arrays are the renderer's own, overwritten by the next call (copy to keep them).
+        ``buffers=False`` skips the G-buffer pass when no screen-space pass needs it (the
+        returned buffers other than ``color`` are then stale); the image is the same.
         """
         self.update(t)
-        buffers = self.renderer.render(self.render_scene, self.camera, camera_in_water=camera_in_water)
+        buffers = self.renderer.render(self.render_scene, self.camera, camera_in_water=camera_in_water,
+                                       buffers=buffers or bool(self.passes))
         color = buffers["color"]
         for p in self.passes:  # screen-space / approximate techniques (render.hybrid, refraction_ss, caustics)
             color = p.apply(self.renderer, self.render_scene, self.camera, buffers, color)
@@ -631,5 +634,5 @@ def render_png(scene, t: float, path, width: int = 480, height: int = 270, devic
         raise WarpwaterError(f"png path must end in .png, got {os.fspath(path)!r}")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        rgb, _ = render_scene(scene, t, width, height, device, **renderer_options)
+        rgb, _ = SceneRenderer(scene, width, height, device, **renderer_options).render(t, buffers=False)
     return save_image(path, rgb, exposure=exposure)
