@@ -227,6 +227,8 @@ def ssr_kernel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(
     rd_prev = wp.length(p0 - cam.position)
     slack = float(0.0)
     for k in range(opts.max_steps):
+        if done != 0:
+            break
         if done == 0:
             s = wp.min(float(k + 1) * ds, 1.0)
             row = q0[0] + s * dr
