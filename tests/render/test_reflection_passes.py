@@ -71,6 +71,46 @@ def test_ssr_reproduces_on_screen_reflection(frame):
     np.testing.assert_allclose(d, expect, atol=1e-5)
 
 
+def test_hiz_pyramid_is_the_block_minimum(rng):
+    """Each level L of the pyramid holds the minimum (depth, water distance) over its 2^L x 2^L
+    block of pixels (float64 numpy reference; blocks cut by the odd edges take what exists)."""
+    from warpwater.render.ssr import build_hiz
+
+    h, w = int(rng.integers(5, 40)), int(rng.integers(5, 40))
+    depth = rng.uniform(0.5, 50.0, (h, w))
+    depth[rng.random((h, w)) < 0.2] = np.inf
+    wdepth = np.where(rng.random((h, w)) < 0.5, rng.uniform(0.5, 50.0, (h, w)), np.inf)
+    data, offsets, widths, levels = build_hiz(wp.array(depth, dtype=float), wp.array(wdepth, dtype=float), "cpu")
+    flat, offs = data.numpy(), offsets.numpy()
+    assert levels == int(np.ceil(np.log2(max(h, w)))) + 1
+    for lv in range(levels):
+        k = 1 << lv
+        hh, ww = -(-h // k), -(-w // k)
+        assert widths.numpy()[lv] == ww
+        got = flat[offs[lv]:offs[lv] + hh * ww].reshape(hh, ww, 2)
+        pad = lambda a: np.pad(a, ((0, hh * k - h), (0, ww * k - w)), constant_values=np.inf)  # noqa: E731
+        for c, ref in enumerate((depth, wdepth)):
+            expect = pad(ref).reshape(hh, k, ww, k).min(axis=(1, 3))
+            np.testing.assert_array_equal(got[..., c], expect.astype(np.float32))
+
+
+def test_hiz_march_matches_the_per_pixel_march(frame):
+    """The Hi-Z march skips only cells no pixel of which can pass the tests, so with the same
+    reach it finds what a linear march of stride 1 pixel finds (status equal on >= 99 % of the
+    reflective pixels; the rest lie on the box's silhouette, where a mid-pixel crossing counts
+    for Hi-Z), and its reflection is at least as close to the ray-traced one."""
+    scene, cam, r, b, traced = frame
+    probe = ReflectionProbe.from_environment(scene.environment, resolution=16, levels=1)
+    mask = b["water_mask"].numpy() == 1
+    outs = {m: screen_space_reflections(b, cam, probe, SSRSettings(max_steps=256, stride=1.0, edge_fade=0.0,
+                                                                   method=m), "cpu") for m in ("linear", "hiz")}
+    st = {m: o["status"].numpy()[mask] for m, o in outs.items()}
+    assert np.mean(st["linear"] == st["hiz"]) >= 0.99
+    assert (st["hiz"] == STATUS_HIT).sum() >= (st["linear"] == STATUS_HIT).sum() > 30
+    err = {m: np.abs(o["reflection"].numpy() - traced)[mask].mean() for m, o in outs.items()}
+    assert err["hiz"] <= err["linear"] * 1.05
+
+
 def test_ssr_off_screen_uses_fallback_and_reports_it():
     rng = np.random.default_rng(5)
     scene = _scene(rng)
@@ -206,11 +246,16 @@ def test_hybrid_blends_by_confidence(frame):
     out = screen_space_reflections(b, cam, fb, SSRSettings(edge_fade=0.1), "cpu")
     c = out["confidence"].numpy()[..., None]
     np.testing.assert_allclose(out["reflection"].numpy(), c * out["ssr"].numpy() + (1 - c) * fb.numpy(), atol=1e-6)
-    res = ReflectionPass("hybrid")(r, scene, cam, b)
+    # a short SSR reach (8 steps) misses most of the box's reflection: there the planar fallback
+    # (hybrid) shows the box, the sky cubemap (SSR alone) does not. (With the default reach the
+    # Hi-Z march finds nearly all of it, and what is left is sky, which the full-resolution
+    # cubemap shows better than the half-resolution planar texture.)
+    short = SSRSettings(max_steps=8)
+    res = ReflectionPass("hybrid", ssr=short)(r, scene, cam, b)
     mask = b["water_mask"].numpy() == 1
     e_h = np.abs(res["reflection"].numpy() - traced)[mask].mean()
-    e_s = np.abs(ReflectionPass("ssr")(r, scene, cam, b)["reflection"].numpy() - traced)[mask].mean()
-    assert e_h <= e_s  # planar covers the SSR misses better than the sky
+    e_s = np.abs(ReflectionPass("ssr", ssr=short)(r, scene, cam, b)["reflection"].numpy() - traced)[mask].mean()
+    assert e_h < e_s  # planar covers the SSR misses better than the sky
 
 
 def test_bad_input(frame):

@@ -28,7 +28,14 @@ view depth), and its distance |X(s) - c| is compared with the depth buffer at th
 that step, so a coarse stride cannot step over a surface); then ``refine_steps`` bisections between
 the last two samples (above / below the depth buffer) locate it, and the colour buffer is read
 there (nearest pixel). Leaving the screen or reaching s = 1 / ``max_steps`` without a hit is a
-miss. **Confidence** w = smoothstep(0, 1, e / (``edge_fade`` min(W, H))) with e the hit's
+miss. That is ``method="linear"``; the default ``method="hiz"`` walks the same reach
+(``max_steps`` x ``stride`` pixels) through a pyramid of the depth buffer's (and the water
+distance's) minimum over 2^L x 2^L blocks: a block the ray crosses entirely in front of its
+minimum depth (the ray's distance is convex along it, so its largest value over the block is
+at an end) holds no hit and is skipped, the level going up; otherwise the level goes down, and
+at level 0 each pixel the ray crosses is tested with the ray's distance over the whole pixel
+(entry to exit), so a surface crossed mid-pixel is found too (Uludag, "Hi-Z Screen-Space Cone-
+Traced Reflections", GPU Pro 5, for the min-pyramid traversal). **Confidence** w = smoothstep(0, 1, e / (``edge_fade`` min(W, H))) with e the hit's
 distance to the nearest screen edge [pixels] (w = 1 with ``edge_fade`` = 0), 0 on a miss; the
 reflection is w L_ssr + (1 - w) L_fallback, the fallback being a probe / sky cubemap lookup along
 r (:mod:`warpwater.render.probes`) or any ``(H, W)`` fallback buffer (planar reflection:
@@ -50,7 +57,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from ..core import KERNEL_OPTIONS, WarpwaterError, check_int, check_positive, check_range, resolve_device
+from ..core import KERNEL_OPTIONS, WarpwaterError, check_choice, check_int, check_positive, check_range, resolve_device
 from .camera import Camera, camera_project
 from .environment import Environment
 from .optics import reflect
@@ -65,6 +72,8 @@ STATUS_MISS = 2
 STATUS_OFFSCREEN = 3
 STATUS_TOWARD_CAMERA = 4
 
+SSR_METHODS = ("hiz", "linear")
+
 
 @wp.struct
 class SSROptions:
@@ -74,13 +83,18 @@ class SSROptions:
     refine_steps: int
     max_distance: float
     edge_fade: float
+    hiz_levels: int
+    """Levels of the min-depth pyramid the march may skip through (0: the linear march)."""
 
 
 @dataclass
 class SSRSettings:
     """SSR parameters: ``max_steps`` linear steps of ``stride`` pixels, a hit when the ray is
     behind the depth buffer by at most ``thickness`` [m], ``refine_steps`` bisections, world
-    ray length ``max_distance`` [m], edge fade over ``edge_fade`` x min(W, H) pixels."""
+    ray length ``max_distance`` [m], edge fade over ``edge_fade`` x min(W, H) pixels; ``method``
+    "hiz" (default) skips screen cells the ray passes in front of through a min-depth pyramid
+    and tests every pixel it crosses within the same reach (max_steps x stride pixels), "linear"
+    samples every ``stride`` pixels."""
 
     max_steps: int = 96
     stride: float = 2.0
@@ -88,6 +102,7 @@ class SSRSettings:
     refine_steps: int = 6
     max_distance: float = 100.0
     edge_fade: float = 0.05
+    method: str = "hiz"
 
     def struct(self) -> SSROptions:
         o = SSROptions()
@@ -97,6 +112,8 @@ class SSRSettings:
         o.refine_steps = check_int("refine_steps", self.refine_steps, 0, 32)
         o.max_distance = float(check_positive("max_distance", self.max_distance))
         o.edge_fade = float(check_range("edge_fade", self.edge_fade, 0.0, 0.5))
+        check_choice("method", self.method, SSR_METHODS)
+        o.hiz_levels = 0  # set by screen_space_reflections once the pyramid is built
         return o
 
 
@@ -185,10 +202,202 @@ def edge_weight(row: float, col: float, h: int, w: int, fade: float) -> float:
     return x * x * (3.0 - 2.0 * x)
 
 
+@wp.struct
+class MarchResult:
+    """Outcome of a march: ``s_hit`` >= 0 on a hit (else ``status`` says why not), the last
+    sample in front of the depth buffer ``s_prev`` and the hit's thickness slack."""
+
+    status: int
+    s_hit: float
+    s_prev: float
+    slack: float
+
+
+@wp.func
+def _march_miss(status: int) -> MarchResult:
+    m = MarchResult()
+    m.status = status
+    m.s_hit = -1.0
+    m.s_prev = 0.0
+    m.slack = 0.0
+    return m
+
+
+@wp.func
+def linear_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array2d(dtype=float),
+                 opts: SSROptions, p0: wp.vec3, p1: wp.vec3, iz0: float, iz1: float, q0: wp.vec3,
+                 dr: float, dc: float, ds: float) -> MarchResult:
+    """Samples every ``stride`` pixels, at most ``max_steps`` (module docstring)."""
+    h = cam.height
+    w = cam.width
+    st = STATUS_MISS
+    s_prev = float(0.0)
+    s_hit = float(-1.0)
+    done = int(0)
+    rd_prev = wp.length(p0 - cam.position)
+    slack = float(0.0)
+    for k in range(opts.max_steps):
+        if done != 0:
+            break
+        s = wp.min(float(k + 1) * ds, 1.0)
+        row = q0[0] + s * dr
+        col = q0[1] + s * dc
+        if row < 0.0 or col < 0.0 or row >= float(h) or col >= float(w):
+            st = STATUS_OFFSCREEN
+            done = 1
+        else:
+            sd = depth[int(row), int(col)]
+            rd = march_point(cam, p0, p1, iz0, iz1, s)
+            if rd > water_depth[int(row), int(col)] and s > 0.0:
+                done = 1  # the ray went under the water surface seen there: a miss
+            # thickness test, widened by the depth the ray advanced in this step
+            slack = opts.thickness + (rd - rd_prev)
+            if done != 0:
+                s_hit = -1.0
+            elif rd >= sd and rd <= sd + slack:
+                s_hit = s
+                done = 1
+            elif s >= 1.0:
+                done = 1
+            else:
+                s_prev = s
+                rd_prev = rd
+    m = _march_miss(st)
+    if s_hit >= 0.0:
+        m.s_hit = s_hit
+        m.s_prev = s_prev
+        m.slack = slack
+    return m
+
+
+@wp.func
+def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array2d(dtype=float),
+              hiz: wp.array(dtype=wp.vec2), hiz_offset: wp.array(dtype=int), hiz_width: wp.array(dtype=int),
+              opts: SSROptions, p0: wp.vec3, p1: wp.vec3, iz0: float, iz1: float, q0: wp.vec3,
+              dr: float, dc: float, ds: float) -> MarchResult:
+    """Hierarchical march: at level L the ray's screen cell of 2^L x 2^L pixels is skipped when
+    the ray's distance over it (largest at an end: |X - c| is convex along the ray) stays below
+    the cell's minimum depth and minimum water distance, since then no pixel of the cell can
+    pass the hit test or the under-water test; the level then goes up one, else down one; at
+    level 0 the pixel gets the linear march's tests. Reach: s <= max_steps x ds."""
+    h = cam.height
+    w = cam.width
+    s_end = wp.min(float(opts.max_steps) * ds, 1.0)
+    px = ds / opts.stride  # one pixel in s
+    eps = 1.0e-3 * px
+    s = ds
+    s_prev = float(0.0)
+    rd_prev = wp.length(p0 - cam.position)
+    level = int(0)
+    top = opts.hiz_levels - 1
+    cap = (int(s_end / px) + 2) * (opts.hiz_levels + 2)
+    count = int(0)
+    while s <= s_end and count < cap:
+        count += 1
+        row = q0[0] + s * dr
+        col = q0[1] + s * dc
+        if row < 0.0 or col < 0.0 or row >= float(h) or col >= float(w):
+            return _march_miss(STATUS_OFFSCREEN)
+        ri = int(row)
+        ci = int(col)
+        cr = ri >> level
+        cc = ci >> level
+        size = 1 << level
+        s_exit = s_end
+        if dr > 0.0:
+            s_exit = wp.min(s_exit, (float((cr + 1) * size) - q0[0]) / dr)
+        elif dr < 0.0:
+            s_exit = wp.min(s_exit, (float(cr * size) - q0[0]) / dr)
+        if dc > 0.0:
+            s_exit = wp.min(s_exit, (float((cc + 1) * size) - q0[1]) / dc)
+        elif dc < 0.0:
+            s_exit = wp.min(s_exit, (float(cc * size) - q0[1]) / dc)
+        s_exit = wp.max(s_exit, s)
+        if level == 0:
+            # the ray's distance over this pixel spans [rd_a, rd_b] (entry, exit): a hit when
+            # that span meets [depth, depth + thickness], also when it crosses mid-pixel
+            rd_a = march_point(cam, p0, p1, iz0, iz1, s)
+            if rd_a > water_depth[ri, ci]:
+                return _march_miss(STATUS_MISS)  # under the water seen there
+            rd_b = march_point(cam, p0, p1, iz0, iz1, s_exit)
+            sd = depth[ri, ci]
+            lo_rd = wp.min(rd_a, rd_b)
+            hi_rd = wp.max(rd_a, rd_b)
+            if hi_rd >= sd and lo_rd <= sd + opts.thickness + wp.max(rd_a - rd_prev, 0.0):
+                m = _march_miss(STATUS_HIT)
+                m.slack = opts.thickness + (hi_rd - lo_rd) + wp.max(rd_a - rd_prev, 0.0)
+                if rd_a >= sd:
+                    m.s_hit = s
+                    m.s_prev = s_prev
+                else:
+                    m.s_hit = s_exit
+                    m.s_prev = s
+                return m
+            s_prev = s
+            rd_prev = rd_a
+            s = s_exit + eps
+            level = wp.min(level + 1, top)
+        else:
+            v = hiz[hiz_offset[level] + cr * hiz_width[level] + cc]
+            rd_a = march_point(cam, p0, p1, iz0, iz1, s)
+            rd_b = march_point(cam, p0, p1, iz0, iz1, s_exit)
+            rmax = wp.max(rd_a, rd_b)
+            if rmax < v[0] and rmax <= v[1]:
+                s_prev = s_exit
+                rd_prev = rd_b
+                s = s_exit + eps
+                level = wp.min(level + 1, top)
+            else:
+                level -= 1
+    return _march_miss(STATUS_MISS)
+
+
+@wp.kernel
+def hiz_base_kernel(depth: wp.array2d(dtype=float), water_depth: wp.array2d(dtype=float),
+                    out: wp.array(dtype=wp.vec2)):
+    """Level 0 of the pyramid: (depth, water distance) per pixel."""
+    i, j = wp.tid()
+    out[i * depth.shape[1] + j] = wp.vec2(depth[i, j], water_depth[i, j])
+
+
+@wp.kernel
+def hiz_reduce_kernel(data: wp.array(dtype=wp.vec2), src: int, src_w: int, src_h: int, dst: int, dst_w: int):
+    """Level L + 1 from level L: the minimum of each 2 x 2 block (edges: what exists)."""
+    i, j = wp.tid()
+    m = wp.vec2(wp.inf, wp.inf)
+    for di in range(2):
+        for dj in range(2):
+            si = 2 * i + di
+            sj = 2 * j + dj
+            if si < src_h and sj < src_w:
+                v = data[src + si * src_w + sj]
+                m = wp.vec2(wp.min(m[0], v[0]), wp.min(m[1], v[1]))
+    data[dst + i * dst_w + j] = m
+
+
+def build_hiz(depth: wp.array, water_depth: wp.array, device):
+    """(pyramid, offsets, widths, levels) of min (depth, water distance) over 2^L blocks."""
+    h, w = depth.shape
+    dims = [(h, w)]
+    while dims[-1] != (1, 1):
+        ph, pw = dims[-1]
+        dims.append(((ph + 1) // 2, (pw + 1) // 2))
+    offsets = np.concatenate([[0], np.cumsum([a * b for a, b in dims])]).astype(np.int32)
+    data = wp.empty(int(offsets[-1]), dtype=wp.vec2, device=device)
+    wp.launch(hiz_base_kernel, dim=(h, w), inputs=[depth, water_depth], outputs=[data], device=device)
+    for lv in range(1, len(dims)):
+        (sh, sw), (dh, dw) = dims[lv - 1], dims[lv]
+        wp.launch(hiz_reduce_kernel, dim=(dh, dw), inputs=[data, int(offsets[lv - 1]), sw, sh, int(offsets[lv]), dw],
+                  device=device)
+    widths = wp.array(np.array([d[1] for d in dims], dtype=np.int32), dtype=int, device=device)
+    return data, wp.array(offsets[:-1], dtype=int, device=device), widths, len(dims)
+
+
 @wp.kernel
 def ssr_kernel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(dtype=float),
                position: wp.array2d(dtype=wp.vec3), normal: wp.array2d(dtype=wp.vec3),
                mask: wp.array2d(dtype=wp.int32), water_depth: wp.array2d(dtype=float), opts: SSROptions,
+               hiz: wp.array(dtype=wp.vec2), hiz_offset: wp.array(dtype=int), hiz_width: wp.array(dtype=int),
                ssr_color: wp.array2d(dtype=wp.vec3), confidence: wp.array2d(dtype=float),
                status: wp.array2d(dtype=wp.int32)):
     """Algorithm 1 per pixel (module docstring): SSR colour, confidence and status."""
@@ -214,49 +423,23 @@ def ssr_kernel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(
     dr = q1[0] - q0[0]
     dc = q1[1] - q0[1]
     npix = wp.max(wp.abs(dr), wp.abs(dc))
-    st = STATUS_MISS
     if npix < 1.0e-3:
-        status[i, j] = st
+        status[i, j] = STATUS_MISS
         return
     ds = opts.stride / npix
     h = cam.height
     w = cam.width
-    s_prev = float(0.0)
-    s_hit = float(-1.0)
-    done = int(0)
-    rd_prev = wp.length(p0 - cam.position)
-    slack = float(0.0)
-    for k in range(opts.max_steps):
-        if done != 0:
-            break
-        if done == 0:
-            s = wp.min(float(k + 1) * ds, 1.0)
-            row = q0[0] + s * dr
-            col = q0[1] + s * dc
-            if row < 0.0 or col < 0.0 or row >= float(h) or col >= float(w):
-                st = STATUS_OFFSCREEN
-                done = 1
-            else:
-                sd = depth[int(row), int(col)]
-                rd = march_point(cam, p0, p1, iz0, iz1, s)
-                if rd > water_depth[int(row), int(col)] and s > 0.0:
-                    done = 1  # the ray went under the water surface seen there: a miss
-                # thickness test, widened by the depth the ray advanced in this step
-                slack = opts.thickness + (rd - rd_prev)
-                if done != 0:
-                    s_hit = -1.0
-                elif rd >= sd and rd <= sd + slack:
-                    s_hit = s
-                    done = 1
-                elif s >= 1.0:
-                    done = 1
-                else:
-                    s_prev = s
-                    rd_prev = rd
-    if s_hit < 0.0:
-        status[i, j] = st
+    m = MarchResult()
+    if opts.hiz_levels > 0:
+        m = hiz_march(cam, depth, water_depth, hiz, hiz_offset, hiz_width, opts, p0, p1, iz0, iz1, q0, dr, dc, ds)
+    else:
+        m = linear_march(cam, depth, water_depth, opts, p0, p1, iz0, iz1, q0, dr, dc, ds)
+    if m.s_hit < 0.0:
+        status[i, j] = m.status
         return
-    lo = s_prev
+    s_hit = m.s_hit
+    slack = m.slack
+    lo = m.s_prev
     hi = s_hit
     for _k in range(opts.refine_steps):
         mid = 0.5 * (lo + hi)
@@ -380,7 +563,7 @@ def screen_space_reflections(buffers: dict, camera: Camera, fallback=None, setti
             settings = SSRSettings(**kwargs)
         except TypeError as e:
             raise WarpwaterError(f"unknown SSR setting: {e}; allowed: max_steps, stride, thickness, refine_steps, "
-                                 f"max_distance, edge_fade") from None
+                                 f"max_distance, edge_fade, method") from None
     opts = settings.struct()
     b = frame_buffers(buffers, camera, device)
     shape = (camera.height, camera.width)
@@ -391,8 +574,14 @@ def screen_space_reflections(buffers: dict, camera: Camera, fallback=None, setti
         wdepth = as_buffer("water_depth", buffers["water_depth"], "float", shape, device)
     else:
         wdepth = wp.full(shape, float("inf"), dtype=float, device=device)
+    if settings.method == "hiz":
+        hiz, hiz_offset, hiz_width, opts.hiz_levels = build_hiz(b["depth"], wdepth, device)
+    else:
+        hiz = wp.zeros(1, dtype=wp.vec2, device=device)
+        hiz_offset = hiz_width = wp.zeros(1, dtype=int, device=device)
     wp.launch(ssr_kernel, dim=shape, device=device,
-              inputs=[camera, b["color"], b["depth"], b["position"], b["normal"], b["mask"], wdepth, opts],
+              inputs=[camera, b["color"], b["depth"], b["position"], b["normal"], b["mask"], wdepth, opts,
+                      hiz, hiz_offset, hiz_width],
               outputs=[ssr, conf, status])
     if isinstance(fallback, EnvironmentMap):
         fallback = ReflectionProbe.from_environment(fallback, resolution=64, levels=1)
