@@ -104,7 +104,7 @@ def fft_variants(sm_count: int) -> list[tuple[wp.Kernel, int]]:
         for rows in ROWS:
             for inverse in (True, False):
                 bds = {default_bd}
-                if inverse and n >= 512:
+                if inverse:
                     bds |= {n // e for e in TUNE_EPT}
                 for bd in sorted(bds):
                     out.append((fft.tile_pass_kernel(n, rows, inverse), bd))

@@ -48,7 +48,8 @@ if [ "$phase" = bench ] || [ "$phase" = all ]; then
   done
 fi
 if [ "$phase" = rest ] || [ "$phase" = all ]; then
-  step fft_tune 150 python -m warpwater.bench.fft_bench --device cuda:0 --tune --sizes 512 1024
+  step profile_render 120 python examples/profile_render.py --device cuda:0 --width 1920 --height 1080
+  step fft_tune 150 python -m warpwater.bench.fft_bench --device cuda:0 --tune --sizes 128 256 512 1024
   step tables 200 python -m warpwater.bench.tables --device cuda:0 --out "$out/gpu_table.json"
   step stability 200 python -m warpwater.bench.stability --device cuda:0 --out "$out/stability_gpu.md"
   if python -c "import pytest" 2>/dev/null; then
