@@ -121,6 +121,15 @@ def _pareto(points):
     return front
 
 
+def _log_axes(ax, xlabel, title):
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("time [ms]")
+    ax.set_title(title)
+    ax.legend(fontsize=7)
+
+
 def _save(fig, path, plt):
     fig.tight_layout()
     with atomic_output(path, "chart") as tmp:
@@ -158,12 +167,7 @@ def charts(rows, out_dir):
                         label=case)
             ax.plot(*zip(*_pareto([(max(r["error"], 1e-12), r["ms"]) for r in dev_rows])), "k--", lw=1,
                     label="Pareto front")
-            ax.set_xscale("log")
-            ax.set_yscale("log")
-            ax.set_xlabel("error")
-            ax.set_ylabel("time [ms]")
-            ax.set_title(f"{area} on {device}: time vs error")
-            ax.legend(fontsize=7)
+            _log_axes(ax, "error", f"{area} on {device}: time vs error")
         written.append(_save(fig, os.path.join(out_dir, f"performance_{area}.png"), plt))
         g = growth(area_rows)
         if g:
@@ -173,12 +177,7 @@ def charts(rows, out_dir):
                     if dev == device:
                         ax.plot([x for x, _ in pts], [m for _, m in pts], "o-", color=color[case],
                                 label=f"{case} vs {xname}: p = {p:.2f}")
-                ax.set_xscale("log")
-                ax.set_yscale("log")
-                ax.set_xlabel("problem size (per case)")
-                ax.set_ylabel("time [ms]")
-                ax.set_title(f"{area} on {device}: cost vs size")
-                ax.legend(fontsize=7)
+                _log_axes(ax, "problem size (per case)", f"{area} on {device}: cost vs size")
             written.append(_save(fig, os.path.join(out_dir, f"performance_{area}_growth.png"), plt))
     return written
 
