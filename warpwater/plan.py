@@ -291,8 +291,8 @@ def _grid(needs, sea) -> tuple[int, int]:
 
 def _fft_config(needs, sea, table, points):
     """(ms, N, patch sizes) of the cheapest FFT configuration covering the band."""
-    oc = table.get("ocean")
-    if not oc:
+    oc = table.get("ocean") or {}
+    if "c0_ms" not in oc:  # a table without ocean rows
         return None
     top = min(needs.extent, 4.0 * max(sea["lp"], sea["lambda_lo"]))
     lo = max(sea["lambda_lo"] / 2.0, 0.05)  # the FFT resolves finer detail than the analytic sums
@@ -383,10 +383,12 @@ def plan(needs: SceneNeeds, table=None) -> Plan:
     candidates.append({"model": "spectral", "ms": fft[0] if fft else math.inf, "error": oc_err + far_err,
                        "count": 0, "valid": fft is not None and u >= CALM_WIND,
                        "why": "calm water is modelled more simply by sines" if u < CALM_WIND else
-                       "no FFT configuration within 4 cascades"})
+                       "no FFT configuration within 4 cascades" if "c0_ms" in table.get("ocean", {}) else
+                       "the measured table has no FFT ocean costs"})
     valid = [c for c in candidates if c["valid"]]
     if not valid:
-        raise WarpwaterError(f"no wave model fits wind_speed = {u:g} m/s and extent = {needs.extent:g} m")
+        raise WarpwaterError(f"no wave model fits wind_speed = {u:g} m/s and extent = {needs.extent:g} m: " +
+                             "; ".join(f"{c['model']}: {c['why']}" for c in candidates))
     valid.sort(key=lambda c: c["ms"])
     best = valid[0]
     for c in candidates:

@@ -121,13 +121,43 @@ def test_table_round_trip(tmp_path):
     """The shipped table loads; a table fitted from bench rows has the planner's keys."""
     t = load_table("cpu")
     assert t["waves"]["sines"]["ms_per_point_wave"] > 0 and t["ocean"]["ms_per_cascade_n2logn"] > 0
-    assert load_table("gpu")["meta"]["path"]  # the CPU table stands in until gpu.json is measured
+    gpu = load_table("gpu")
+    assert gpu["meta"]["path"].endswith("gpu.json") and not gpu["meta"]["stand_in"]
+    assert "H100" in gpu["meta"]["device_name"] and gpu["render"]["refl_hybrid"]["ms_per_mpix"] > 0
     rows = [{"area": "waves", "case": "sines", "quality": q, "size": 1000, "ms": 0.1 + 1e-5 * 1000 * q,
              "error": 1e-6} for q in (4, 16)]
     fitted = build_table(rows)
     assert fitted["waves"]["sines"]["ms_per_point_wave"] == pytest.approx(1e-5)
     with pytest.raises(WarpwaterError, match="cannot be read"):
         load_table(str(tmp_path / "missing.json"))
+
+
+def test_table_from_rows_of_another_device(tmp_path):
+    """``--rows`` from a GPU machine, fitted on this one: the rows' device in the meta, the
+    stability sections measured here (``--measure-on cpu``, recorded), the lookup estimated; the
+    render section fits ms = c0 + c1 Mpx per pass with the ray-traced frame as ``refl_raytrace``."""
+    import json
+
+    from warpwater.bench.tables import main as tables_main
+
+    rows = [{"area": "waves", "case": "sines", "quality": q, "size": 1 << 20, "ms": 0.05 + 5e-9 * (1 << 20) * q,
+             "error": 1e-6} for q in (4, 16)]
+    for w, h in ((320, 180), (1920, 1080)):
+        mpix = w * h / 1e6
+        rows.append({"area": "render", "case": "refl_planar", "width": w, "height": h, "size": w * h,
+                     "quality": w, "ms": 0.1 + 0.2 * mpix, "baseline_ms": 1.0 + 2.0 * mpix, "error": 1e-4,
+                     "fallback_fraction": 0.0})
+    src = tmp_path / "gpu_rows.json"
+    src.write_text(json.dumps(rows + [{"meta": {"device": "cuda:0", "device_name": "a GPU"}}]))
+    out = tmp_path / "gpu.json"
+    tables_main(["--rows", str(src), "--device", "cuda:0", "--measure-on", "cpu", "--out", str(out)])
+    t = json.loads(out.read_text())
+    assert t["meta"]["device"] == "cuda:0" and t["meta"]["stability_device"] == "cpu"
+    assert t["ocean"].get("lookup_estimated") and t["stability"]
+    assert t["render"]["refl_planar"]["c0_ms"] == pytest.approx(0.1, rel=1e-6)
+    assert t["render"]["refl_planar"]["ms_per_mpix"] == pytest.approx(0.2, rel=1e-6)
+    assert t["render"]["refl_raytrace"]["ms_per_mpix"] == pytest.approx(2.0, rel=1e-6)
+    assert plan(SceneNeeds(wind_speed=1.0, extent=20.0, reflect_dynamic=True), t).reflection == "planar"
 
 
 def test_plan_scene_and_cli(capsys):
