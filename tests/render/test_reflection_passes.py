@@ -111,6 +111,25 @@ def test_hiz_march_matches_the_per_pixel_march(frame):
     assert err["hiz"] <= err["linear"] * 1.05
 
 
+def test_ssr_reuses_its_arrays(frame):
+    """``out=`` a previous result: the same arrays come back, refilled with what a fresh call
+    gives, and a caller's fallback buffer is read, never written."""
+    scene, cam, r, b, traced = frame
+    probe = ReflectionProbe.from_environment(scene.environment, resolution=16, levels=1)
+    first = screen_space_reflections(b, cam, probe, SSRSettings(), "cpu")
+    keep = {k: first[k] for k in ("reflection", "ssr", "status")}
+    fresh = {k: first[k].numpy().copy() for k in keep}
+    first["reflection"].fill_(wp.vec3(7.0, 7.0, 7.0))
+    again = screen_space_reflections(b, cam, probe, SSRSettings(), "cpu", out=first)
+    for k, a in keep.items():
+        assert again[k] is a
+        np.testing.assert_array_equal(a.numpy(), fresh[k])
+    planar_like = wp.full((cam.height, cam.width), wp.vec3(0.25, 0.5, 0.75), dtype=wp.vec3, device="cpu")
+    mixed = screen_space_reflections(b, cam, planar_like, SSRSettings(), "cpu", out=again)
+    screen_space_reflections(b, cam, None, SSRSettings(), "cpu", out=mixed)
+    assert np.all(planar_like.numpy() == np.array([0.25, 0.5, 0.75], dtype=np.float32))
+
+
 def test_ssr_off_screen_uses_fallback_and_reports_it():
     rng = np.random.default_rng(5)
     scene = _scene(rng)

@@ -287,6 +287,7 @@ up looking 8.5 deg down (``REFLECTION_CAMERA``). ``ms`` is the
         out = rp(renderer, scene, cam, b)  # builds caches (sky cubemap, planar texture)
         refl_only = _technique_fn(rp, tech, renderer, scene, cam, b)
         ms = time_ms(refl_only, device, repeats)
+        g_ms = graph_ms(refl_only, device, repeats)
         e = image_errors(out["color"], ref)
         frac = 0.0 if out["status"] is None else fallback_fraction(out["status"], b["water_mask"])
         rows.append({"area": "render", "case": f"refl_{tech}", "quality": width, "quality_name": "width",
@@ -294,7 +295,7 @@ up looking 8.5 deg down (``REFLECTION_CAMERA``). ``ms`` is the
                      "baseline": "ray-traced frame (max_bounces=2), same scene and run", "baseline_ms": rt_ms,
                      "speedup": rt_ms / ms, "error": e["mae"], "psnr": e["psnr"], "fallback_fraction": frac,
                      "error_metric": "mean |L - L_raytraced| (linear radiance, all pixels)",
-                     "floor_ms": float("nan"), "mpix_per_s": width * height / ms * 1e-3})
+                     "floor_ms": float("nan"), "mpix_per_s": width * height / ms * 1e-3, "graph_ms": g_ms})
     # screen-space refraction: the flat scene's floor seen through the water (no box in the way)
     from ..render.refraction_ss import ScreenSpaceRefraction
 
@@ -343,10 +344,29 @@ def _technique_fn(rp, tech, renderer, scene, cam, b):
     dev = renderer.device
     if tech == "ssr":
         probe = rp._probe(scene)
-        return lambda: screen_space_reflections(b, cam, probe, rp.ssr, dev)
+        keep = screen_space_reflections(b, cam, probe, rp.ssr, dev)
+        return lambda: screen_space_reflections(b, cam, probe, rp.ssr, dev, out=keep)
     if tech == "planar":
         return lambda: rp.planar(renderer, scene, cam, b)
     if tech == "cubemap":
         probe = rp._probe(scene)
-        return lambda: probe_reflection(b, cam, probe, 0.0, dev)
-    return lambda: screen_space_reflections(b, cam, rp.planar(renderer, scene, cam, b)["reflection"], rp.ssr, dev)
+        out = probe_reflection(b, cam, probe, 0.0, dev)
+        return lambda: probe_reflection(b, cam, probe, 0.0, dev, out=out)
+    keep = screen_space_reflections(b, cam, rp.planar(renderer, scene, cam, b)["reflection"], rp.ssr, dev)
+    return lambda: screen_space_reflections(b, cam, rp.planar(renderer, scene, cam, b)["reflection"], rp.ssr, dev,
+                                            out=keep)
+
+
+def graph_ms(fn, device, repeats) -> float:
+    """Median time [ms] of ``fn`` recorded once in a CUDA graph and replayed (the GPU's own time,
+    without Python's launch overhead); NaN on a CPU or when ``fn`` cannot be captured."""
+    device = wp.get_device(device)
+    if not device.is_cuda:
+        return float("nan")
+    try:
+        fn()  # arrays and kernels exist before the capture
+        with wp.ScopedCapture(device) as capture:
+            fn()
+    except Exception:  # allocation or a host copy inside fn: not capturable
+        return float("nan")
+    return time_ms(lambda: wp.capture_launch(capture.graph), device, repeats)

@@ -34,10 +34,10 @@ REFLECTION_TECHNIQUES = ("raytrace", "ssr", "planar", "cubemap", "hybrid")
 
 
 def hybrid_reflections(buffers: dict, camera, fallback, settings: SSRSettings | None = None, device=None,
-                       roughness: float = 0.0) -> dict[str, wp.array]:
+                       roughness: float = 0.0, out: dict | None = None) -> dict[str, wp.array]:
     """SSR blended by its confidence with ``fallback`` (a planar reflection buffer or a probe)."""
     return screen_space_reflections(buffers, camera, fallback=fallback, settings=settings, device=device,
-                                    roughness=roughness)
+                                    roughness=roughness, out=out)
 
 
 class ReflectionPass:
@@ -65,6 +65,7 @@ class ReflectionPass:
         self.roughness = roughness
         self.probe_resolution = probe_resolution
         self._sky = None
+        self._ssr_out = None  # arrays reused frame to frame (screen_space_reflections(out=...))
 
     def _probe(self, scene):
         if self.probe is not None:
@@ -93,7 +94,8 @@ class ReflectionPass:
         traced = traced_reflection(renderer, scene, camera, b, single)
         status = None
         if self.technique == "ssr":
-            r = screen_space_reflections(b, camera, self._probe(scene), self.ssr, dev, self.roughness)
+            r = self._ssr_out = screen_space_reflections(b, camera, self._probe(scene), self.ssr, dev, self.roughness,
+                                                         out=self._ssr_out)
             refl, status = r["reflection"], r["status"]
         elif self.technique == "planar":
             r = self.planar(renderer, scene, camera, b)
@@ -105,7 +107,7 @@ class ReflectionPass:
                 fb = self.planar(renderer, scene, camera, b)["reflection"]
             else:
                 fb = self._probe(scene)
-            r = hybrid_reflections(b, camera, fb, self.ssr, dev, self.roughness)
+            r = self._ssr_out = hybrid_reflections(b, camera, fb, self.ssr, dev, self.roughness, out=self._ssr_out)
             refl, status = r["reflection"], r["status"]
         # swap only where the ray tracer's primary reflection is the single-bounce one
         color = composite_reflection(base, single, b["water_fresnel"], refl, traced, dev)

@@ -375,22 +375,27 @@ def hiz_reduce_kernel(data: wp.array(dtype=wp.vec2), src: int, src_w: int, src_h
     data[dst + i * dst_w + j] = m
 
 
-def build_hiz(depth: wp.array, water_depth: wp.array, device):
-    """(pyramid, offsets, widths, levels) of min (depth, water distance) over 2^L blocks."""
+def build_hiz(depth: wp.array, water_depth: wp.array, device, reuse=None):
+    """(pyramid, offsets, widths, levels) of min (depth, water distance) over 2^L blocks;
+    ``reuse``: a previous result for the same size, refilled in place (kernel launches only)."""
     h, w = depth.shape
     dims = [(h, w)]
     while dims[-1] != (1, 1):
         ph, pw = dims[-1]
         dims.append(((ph + 1) // 2, (pw + 1) // 2))
     offsets = np.concatenate([[0], np.cumsum([a * b for a, b in dims])]).astype(np.int32)
-    data = wp.empty(int(offsets[-1]), dtype=wp.vec2, device=device)
+    if reuse is not None and reuse[3] == len(dims) and reuse[0].shape[0] == int(offsets[-1]):
+        data, offsets_dev, widths = reuse[0], reuse[1], reuse[2]
+    else:
+        data = wp.empty(int(offsets[-1]), dtype=wp.vec2, device=device)
+        offsets_dev = wp.array(offsets[:-1], dtype=int, device=device)
+        widths = wp.array(np.array([d[1] for d in dims], dtype=np.int32), dtype=int, device=device)
     wp.launch(hiz_base_kernel, dim=(h, w), inputs=[depth, water_depth], outputs=[data], device=device)
     for lv in range(1, len(dims)):
         (sh, sw), (dh, dw) = dims[lv - 1], dims[lv]
         wp.launch(hiz_reduce_kernel, dim=(dh, dw), inputs=[data, int(offsets[lv - 1]), sw, sh, int(offsets[lv]), dw],
                   device=device)
-    widths = wp.array(np.array([d[1] for d in dims], dtype=np.int32), dtype=int, device=device)
-    return data, wp.array(offsets[:-1], dtype=int, device=device), widths, len(dims)
+    return data, offsets_dev, widths, len(dims)
 
 
 @wp.kernel
@@ -535,7 +540,8 @@ def _zeros(shape, dtype, device):
 
 
 def screen_space_reflections(buffers: dict, camera: Camera, fallback=None, settings: SSRSettings | None = None,
-                             device=None, roughness: float = 0.0, **kwargs) -> dict[str, wp.array]:
+                             device=None, roughness: float = 0.0, out: dict | None = None,
+                             **kwargs) -> dict[str, wp.array]:
     """SSR post-process (Algorithm 1) over a frame's buffers.
 
     Args:
@@ -548,10 +554,14 @@ def screen_space_reflections(buffers: dict, camera: Camera, fallback=None, setti
             or an ``(H, W)`` vec3 buffer (e.g. a planar reflection: the hybrid); None = black.
         settings: :class:`SSRSettings` (or pass its fields as keyword arguments).
         device: Warp device.
+        out: the result of a previous call at the same size on the same device: its arrays are
+            reused (no allocation and no host copy, so a frame's pass can be recorded in a CUDA
+            graph); they are overwritten.
 
     Returns:
         dict of (H, W) device arrays: ``reflection`` (blended radiance), ``ssr`` (SSR colour at
-        hits), ``confidence`` (0..1), ``status`` (int32 codes, module docstring), ``fallback``.
+        hits), ``confidence`` (0..1), ``status`` (int32 codes, module docstring), ``fallback``;
+        plus ``hiz`` (the depth pyramid) and bookkeeping for ``out=``.
     """
     from .environment import EnvironmentMap
 
@@ -567,38 +577,64 @@ def screen_space_reflections(buffers: dict, camera: Camera, fallback=None, setti
     opts = settings.struct()
     b = frame_buffers(buffers, camera, device)
     shape = (camera.height, camera.width)
-    ssr = _zeros(shape, wp.vec3, device)
-    conf = _zeros(shape, float, device)
-    status = _zeros(shape, wp.int32, device)
+    keep = _reusable(out, shape, device)
+    ssr = _kept(keep, "ssr", shape, wp.vec3, device)
+    conf = _kept(keep, "confidence", shape, float, device)
+    status = _kept(keep, "status", shape, wp.int32, device)
+    refl = _kept(keep, "reflection", shape, wp.vec3, device)
     if "water_depth" in buffers:
         wdepth = as_buffer("water_depth", buffers["water_depth"], "float", shape, device)
     else:
-        wdepth = wp.full(shape, float("inf"), dtype=float, device=device)
+        wdepth = keep.get("no_water")
+        if wdepth is None:
+            wdepth = wp.full(shape, float("inf"), dtype=float, device=device)
+    hiz = keep.get("hiz")
     if settings.method == "hiz":
-        hiz, hiz_offset, hiz_width, opts.hiz_levels = build_hiz(b["depth"], wdepth, device)
-    else:
-        hiz = wp.zeros(1, dtype=wp.vec2, device=device)
-        hiz_offset = hiz_width = wp.zeros(1, dtype=int, device=device)
+        hiz = build_hiz(b["depth"], wdepth, device, hiz)
+        opts.hiz_levels = hiz[3]
+    elif hiz is None:
+        hiz = (wp.zeros(1, dtype=wp.vec2, device=device), wp.zeros(1, dtype=int, device=device),
+               wp.zeros(1, dtype=int, device=device), 0)
     wp.launch(ssr_kernel, dim=shape, device=device,
               inputs=[camera, b["color"], b["depth"], b["position"], b["normal"], b["mask"], wdepth, opts,
-                      hiz, hiz_offset, hiz_width],
+                      hiz[0], hiz[1], hiz[2]],
               outputs=[ssr, conf, status])
     if isinstance(fallback, EnvironmentMap):
         fallback = ReflectionProbe.from_environment(fallback, resolution=64, levels=1)
+    own = keep.get("own_fallback")  # a buffer this function allocated (never the caller's)
     if isinstance(fallback, ReflectionProbe):
-        fb = probe_reflection(b, camera, fallback, roughness=roughness, device=device)
+        fb = own = probe_reflection(b, camera, fallback, roughness=roughness, device=device, out=own)
     elif fallback is None:
-        fb = _zeros(shape, wp.vec3, device)
+        fb = own = _kept(keep, "own_fallback", shape, wp.vec3, device)
+        fb.zero_()
     else:
         fb = as_buffer("fallback", fallback, "vec3", shape, device)
-    refl = _zeros(shape, wp.vec3, device)
     wp.launch(blend_kernel, dim=shape, inputs=[ssr, conf, fb], outputs=[refl], device=device)
-    return {"reflection": refl, "ssr": ssr, "confidence": conf, "status": status, "fallback": fb}
+    result = {"reflection": refl, "ssr": ssr, "confidence": conf, "status": status, "fallback": fb, "hiz": hiz,
+              "own_fallback": own, "shape": shape, "device": device}
+    if "water_depth" not in buffers:
+        result["no_water"] = wdepth
+    return result
+
+
+def _kept(keep: dict, key: str, shape, dtype, device) -> wp.array:
+    a = keep.get(key)
+    return a if a is not None and a.dtype == dtype else _zeros(shape, dtype, device)
+
+
+def _reusable(out, shape, device) -> dict:
+    """The arrays of a previous result ``out`` when it has this frame's size and device, else {}."""
+    if not out:
+        return {}
+    if out.get("shape") != shape or str(out.get("device")) != str(device):
+        return {}
+    return out
 
 
 def probe_reflection(buffers: dict, camera: Camera, probe: ReflectionProbe, roughness: float = 0.0,
-                     device=None) -> wp.array:
-    """Cubemap / probe reflection at every reflective pixel (``position``, ``normal``, ``mask``)."""
+                     device=None, out: wp.array | None = None) -> wp.array:
+    """Cubemap / probe reflection at every reflective pixel (``position``, ``normal``, ``mask``),
+    into ``out`` (an (H, W) vec3 array on the device) if given."""
     if not isinstance(probe, ReflectionProbe):
         raise WarpwaterError(f"probe must be a ReflectionProbe, got {type(probe).__name__}")
     device = resolve_device(device)
@@ -607,7 +643,8 @@ def probe_reflection(buffers: dict, camera: Camera, probe: ReflectionProbe, roug
     rough = float(check_range("roughness", roughness, 0.0, 1.0))
     b = frame_buffers(buffers, camera, device, names=("position", "normal", "mask"))
     shape = (camera.height, camera.width)
-    out = _zeros(shape, wp.vec3, device)
+    if out is None or out.shape != shape or out.device != device or out.dtype != wp.vec3:
+        out = _zeros(shape, wp.vec3, device)
     wp.launch(probe_reflection_kernel, dim=shape, device=device,
               inputs=[camera, b["position"], b["normal"], b["mask"], probe.struct(), rough], outputs=[out])
     return out
