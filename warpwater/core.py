@@ -25,6 +25,12 @@ WATER_DENSITY = 1000.0
 WATER_IOR = 1.333
 """Refractive index of water at visible wavelengths."""
 
+RAY_BVH = "sah"
+"""BVH constructor of the meshes rays are traced against (``wp.Mesh(bvh_constructor=...)``):
+surface-area-heuristic trees, built once on the host (~0.16 s for 0.5M triangles on a 2-core
+CPU) and refit per frame, which Warp documents as the best for queries; on a GPU Warp's own
+default is the faster-to-build LBVH."""
+
 KERNEL_OPTIONS = {"enable_backward": False}
 """Warp module options of every warpwater kernel module: forward only. No kernel is
 differentiated, and skipping the adjoint code cuts first-launch compile time ~2x on CPU and

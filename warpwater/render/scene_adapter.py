@@ -45,7 +45,7 @@ import warnings
 import numpy as np
 import warp as wp
 
-from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, check_positive, resolve_device
+from ..core import KERNEL_OPTIONS, RAY_BVH, WarpwaterError, check_finite, check_int, check_positive, resolve_device
 from .camera import make_camera
 from .environment import EnvironmentMap, Sun
 from .image import save_image
@@ -229,7 +229,7 @@ class _Water:
         else:
             indices = wp.array(np.concatenate(faces).astype(np.int32).ravel(), dtype=wp.int32, device=device)
         self._place()
-        self.mesh = wp.Mesh(points=self.points, indices=indices)
+        self.mesh = wp.Mesh(points=self.points, indices=indices, bvh_constructor=RAY_BVH)
         self.animated = any(b.model is not None for b in self.bodies)
         self.per_pixel = len(self.bodies) == 1 and self.bodies[0].model is not None
 
@@ -338,7 +338,8 @@ class _Scenery:
     @staticmethod
     def _mesh(points, faces, device) -> wp.Mesh:
         return wp.Mesh(points=wp.array(np.asarray(points, np.float32), dtype=wp.vec3, device=device),
-                       indices=wp.array(np.asarray(faces, np.int32).ravel(), dtype=wp.int32, device=device))
+                       indices=wp.array(np.asarray(faces, np.int32).ravel(), dtype=wp.int32, device=device),
+                       bvh_constructor=RAY_BVH)
 
     @staticmethod
     def _texture(spec, where):

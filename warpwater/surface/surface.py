@@ -10,7 +10,7 @@ import functools
 import numpy as np
 import warp as wp
 
-from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, check_positive, resolve_device
+from ..core import KERNEL_OPTIONS, RAY_BVH, WarpwaterError, check_finite, check_int, check_positive, resolve_device
 from ..waves.base import WaveModel, wave_normal
 from .grid import build_grid_indices, build_grid_points
 
@@ -152,7 +152,8 @@ class WaterSurface:
             if self.foam is not None:
                 self.model.foam_at(self._rest_xz, self.foam)
         if self.mesh is None:
-            self.mesh = wp.Mesh(points=self.points, indices=self.indices, velocities=self.velocities)
+            self.mesh = wp.Mesh(points=self.points, indices=self.indices, velocities=self.velocities,
+                                bvh_constructor=RAY_BVH)
         elif self.model is not None:
             self.mesh.refit()
         self.time = t
