@@ -10,7 +10,8 @@
 #     stability, CUDA tests; all: both.
 # Environment: BUDGET (seconds for the whole call, default 560; each step gets what is left),
 # KCACHE (a folder from examples/precompile_cuda.py: its CUBINs are copied into Warp's kernel
-# cache and CUBIN output is selected, so nothing compiles on the GPU machine).
+# cache and CUBIN output is selected, so nothing compiles on the GPU machine), BUNDLE (a .tgz path:
+# every result file packed into it at the end, for transfers that take few files).
 set -u
 phase="${1:-all}"; shift || true
 out="${OUT:-gpu_out}"
@@ -59,3 +60,4 @@ if [ "$phase" = rest ] || [ "$phase" = all ]; then
   fi
 fi
 cat "$out/steps.txt"
+if [ -n "${BUNDLE:-}" ]; then tar -czf "$BUNDLE" -C "$out" . && echo "results packed into $BUNDLE"; fi
