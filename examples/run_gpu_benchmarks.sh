@@ -2,7 +2,7 @@
 # Every GPU figure in docs/performance.md: `warpwater bench` per area on cuda:0 (each area beside
 # its torch/cuFFT or float64 baseline, measured in the same run), the tile-FFT tuning sweep, the
 # planner's cost table, the stability report and the CUDA half of the test suite.
-# Results go to ${OUT:-gpu_out}/.
+# Results go to ${RESULTS:-${OUT:-gpu_out}}/.
 #
 # Usage (repository root, warp importable):
 #   bash examples/run_gpu_benchmarks.sh [bench|rest|all] [AREA ...]
@@ -14,7 +14,7 @@
 # every result file packed into it at the end, for transfers that take few files).
 set -u
 phase="${1:-all}"; shift || true
-out="${OUT:-gpu_out}"
+out="${RESULTS:-${OUT:-gpu_out}}"
 mkdir -p "$out"
 deadline=$((SECONDS + ${BUDGET:-560}))
 export PYTHONUNBUFFERED=1
