@@ -51,7 +51,9 @@ fi
 if [ "$phase" = rest ] || [ "$phase" = all ]; then
   step profile_render 120 python examples/profile_render.py --device cuda:0 --width 1920 --height 1080
   step fft_tune 150 python -m warpwater.bench.fft_bench --device cuda:0 --tune --sizes 128 256 512 1024
-  step tables 200 python -m warpwater.bench.tables --device cuda:0 --out "$out/gpu_table.json"
+  step tables 200 python -m warpwater.bench.tables --device cuda:0 --out "$out/gpu_table.json" \
+    $(ls "$out"/bench_waves.json "$out"/bench_ocean.json "$out"/bench_bodies.json "$out"/bench_render.json \
+      2>/dev/null | sed '1s/^/--rows /')
   step stability 200 python -m warpwater.bench.stability --device cuda:0 --out "$out/stability_gpu.md"
   if python -c "import pytest" 2>/dev/null; then
     step pytest_cuda 300 python -m pytest -q -k "cuda" -p no:cacheprovider --continue-on-collection-errors -n 6 tests

@@ -5,6 +5,8 @@ is timed beside the numpy float64 evaluation of the same displacement (the basel
 less, so the speed-up is conservative). Error: max |d - d_ref| / sum(A) over the points.
 """
 
+import time
+
 import numpy as np
 import warp as wp
 
@@ -44,8 +46,11 @@ def run(device=None, repeats=10, quick=False):
     for case, count, model in _cases(counts):
         out = model.evaluate(xz_dev, t, device=device)
         ms = time_ms(lambda: model.evaluate(xz_dev, t, device=device, out=out), device, repeats)
+        t0 = time.perf_counter()
         d_ref = _reference(model, xz, t)
-        base_ms = time_host_ms(lambda: _reference(model, xz, t), max(1, repeats // 3))
+        base_ms = (time.perf_counter() - t0) * 1e3
+        if base_ms < 500.0:  # seconds-long references (1M points on a GPU run) are timed once
+            base_ms = time_host_ms(lambda: _reference(model, xz, t), max(1, repeats // 3))
         err = float(np.abs(out.displacement.numpy() - d_ref).max() / model.waves.amplitude.sum())
         rows.append({"area": "waves", "case": case, "quality": count, "quality_name": "waves",
                      "size": n_points, "device": str(device), "ms": ms, "baseline": "numpy float64",
