@@ -342,19 +342,19 @@ def _technique_fn(rp, tech, renderer, scene, cam, b):
     from ..render.ssr import probe_reflection, screen_space_reflections
 
     dev = renderer.device
-    if tech == "ssr":
-        probe = rp._probe(scene)
-        keep = screen_space_reflections(b, cam, probe, rp.ssr, dev)
-        return lambda: screen_space_reflections(b, cam, probe, rp.ssr, dev, out=keep)
     if tech == "planar":
         return lambda: rp.planar(renderer, scene, cam, b)
+    probe = rp._probe(scene)
+    state = {}  # the pass's arrays, reused call to call (out=), as ReflectionPass does per frame
     if tech == "cubemap":
-        probe = rp._probe(scene)
-        out = probe_reflection(b, cam, probe, 0.0, dev)
-        return lambda: probe_reflection(b, cam, probe, 0.0, dev, out=out)
-    keep = screen_space_reflections(b, cam, rp.planar(renderer, scene, cam, b)["reflection"], rp.ssr, dev)
-    return lambda: screen_space_reflections(b, cam, rp.planar(renderer, scene, cam, b)["reflection"], rp.ssr, dev,
-                                            out=keep)
+        def run():
+            state["out"] = probe_reflection(b, cam, probe, 0.0, dev, out=state.get("out"))
+    else:
+        fallback = (lambda: probe) if tech == "ssr" else (lambda: rp.planar(renderer, scene, cam, b)["reflection"])
+
+        def run():
+            state["out"] = screen_space_reflections(b, cam, fallback(), rp.ssr, dev, out=state.get("out"))
+    return run
 
 
 def graph_ms(fn, device, repeats) -> float:

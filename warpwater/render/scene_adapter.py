@@ -613,13 +613,14 @@ def load_render_scene(path, water_prim: str | None = None):
     return scene, scene.dome
 
 
-def render_scene(scene, t: float, width: int, height: int, device=None, **renderer_options):
+def render_scene(scene, t: float, width: int, height: int, device=None, buffers: bool = True, **renderer_options):
     """Render ``scene`` at time ``t`` [s]: (linear RGB (H, W) vec3 wp.array, buffers dict).
 
-    One-shot wrapper of :class:`SceneRenderer` (build it once to render many frames).
-    ``renderer_options`` go to :class:`SceneRenderer` (Renderer options, ``dome``, ``environment``).
+    One-shot wrapper of :class:`SceneRenderer` (build it once to render many frames);
+    ``buffers`` as in :meth:`SceneRenderer.render`. ``renderer_options`` go to
+    :class:`SceneRenderer` (Renderer options, ``dome``, ``environment``).
     """
-    return SceneRenderer(scene, width, height, device, **renderer_options).render(t)
+    return SceneRenderer(scene, width, height, device, **renderer_options).render(t, buffers=buffers)
 
 
 def render_png(scene, t: float, path, width: int = 480, height: int = 270, device=None, exposure: float = 1.0,
@@ -635,5 +636,5 @@ def render_png(scene, t: float, path, width: int = 480, height: int = 270, devic
         raise WarpwaterError(f"png path must end in .png, got {os.fspath(path)!r}")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        rgb, _ = SceneRenderer(scene, width, height, device, **renderer_options).render(t, buffers=False)
+        rgb, _ = render_scene(scene, t, width, height, device, buffers=False, **renderer_options)
     return save_image(path, rgb, exposure=exposure)

@@ -313,13 +313,13 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
         elif dc < 0.0:
             s_exit = wp.min(s_exit, (float(cc * size) - q0[1]) / dc)
         s_exit = wp.max(s_exit, s)
+        # the ray's camera distance where it enters (rd_a) and leaves (rd_b) this cell
+        rd_a = march_point(cam, p0, p1, iz0, iz1, s)
+        rd_b = march_point(cam, p0, p1, iz0, iz1, s_exit)
         if level == 0:
-            # the ray's distance over this pixel spans [rd_a, rd_b] (entry, exit): a hit when
-            # that span meets [depth, depth + thickness], also when it crosses mid-pixel
-            rd_a = march_point(cam, p0, p1, iz0, iz1, s)
+            # a hit when [rd_a, rd_b] meets [depth, depth + thickness], also when it crosses mid-pixel
             if rd_a > water_depth[ri, ci]:
                 return _march_miss(STATUS_MISS)  # under the water seen there
-            rd_b = march_point(cam, p0, p1, iz0, iz1, s_exit)
             sd = depth[ri, ci]
             lo_rd = wp.min(rd_a, rd_b)
             hi_rd = wp.max(rd_a, rd_b)
@@ -339,8 +339,6 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
             level = wp.min(level + 1, top)
         else:
             v = hiz[hiz_offset[level] + cr * hiz_width[level] + cc]
-            rd_a = march_point(cam, p0, p1, iz0, iz1, s)
-            rd_b = march_point(cam, p0, p1, iz0, iz1, s_exit)
             rmax = wp.max(rd_a, rd_b)
             if rmax < v[0] and rmax <= v[1]:
                 s_prev = s_exit
