@@ -121,6 +121,11 @@ class SceneNeeds:
     water_depth: float = math.inf
     origin_distance: float | None = None
 
+    @property
+    def height(self) -> int:
+        """Rendered height [px]: ``image_height``, else 9/16 of the width."""
+        return self.image_height or round(self.image_width * 9 / 16)
+
     def validate(self) -> "SceneNeeds":
         check_positive("extent", self.extent)
         check_positive("camera_distance", self.camera_distance)
@@ -218,8 +223,7 @@ class Plan:
                      (f", budget {n.budget_ms:g} ms: {'met' if self.meets_budget else 'NOT met'}"
                       if n.budget_ms is not None else ""))
         if self.render_ms:
-            h = n.image_height or round(n.image_width * 9 / 16)
-            lines.append(f"  render passes at {n.image_width} x {h}: " +
+            lines.append(f"  render passes at {n.image_width} x {n.height}: " +
                          ", ".join(f"{k} {v:.2f} ms" for k, v in self.render_ms.items()))
         lines.append(f"  error: {self.error:.2e} of the wave amplitude" +
                      (f", buoyancy {self.body_error:.2e} of rho g V" if n.bodies else "") +
@@ -418,7 +422,7 @@ def plan(needs: SceneNeeds, table=None) -> Plan:
         p.body_error = berr
         reasons.append(f"bodies: {per_axis}^3 samples, measured buoyancy error {berr:.1e} <= bound")
     # reflections
-    mpix = needs.image_width * (needs.image_height or round(needs.image_width * 9 / 16)) / 1e6
+    mpix = needs.image_width * needs.height / 1e6
     cands = _reflection_candidates(needs, table, u < CALM_WIND, mpix)
     chosen = min((c for c in cands if c["valid"]), key=lambda c: c["ms"])
     p.reflection, p.reflection_available = chosen["method"], True
