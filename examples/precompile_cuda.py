@@ -16,7 +16,8 @@ On the GPU machine, copy the module folders into its kernel cache and select CUB
 
 A module's cache folder is named by a hash of its source and options, so an artifact is only
 picked up by the same warpwater source and Warp version; anything missing simply compiles
-on first use as usual.
+on first use as usual. The per-block-size compile goes through Warp's internal
+``Module._compile`` (written against Warp 1.19; ``wp.compile_aot_module`` has no block size).
 """
 
 import argparse

@@ -22,6 +22,7 @@ Usage::
 """
 
 import argparse
+import logging
 import time
 
 import numpy as np
@@ -242,7 +243,7 @@ def main(argv=None) -> None:
     parser.add_argument("--tune", action="store_true", help="sweep tile rows / block_dim instead")
     args = parser.parse_args(argv)
 
-    wp.config.quiet = True
+    wp.config.log_level = logging.WARNING  # no per-module load lines
     wp.init()
     device = resolve_device(args.device)
     print(f"device: {device} ({device.name}), warp {wp.__version__}")
