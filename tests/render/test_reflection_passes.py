@@ -295,6 +295,8 @@ def test_bad_input(frame):
         screen_space_reflections(b, cam, max_steps=0)
     with pytest.raises(WarpwaterError, match="stride"):
         screen_space_reflections(b, cam, stride=0.0)
+    with pytest.raises(WarpwaterError, match="method.*hiz"):
+        screen_space_reflections(b, cam, method="cone")
     with pytest.raises(WarpwaterError, match="reflections"):
         ReflectionPass("mirror")
     with pytest.raises(WarpwaterError, match="resolution scale"):
