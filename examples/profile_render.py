@@ -13,6 +13,41 @@ import warp as wp
 from warpwater.bench.render_bench import _camera, _ocean, flat_scene, primary_rays
 from warpwater.bench.timing import time_ms
 from warpwater.render import Renderer, RenderScene, RenderWater
+from warpwater.render.camera import Camera, camera_ray
+
+
+@wp.kernel
+def secondary_rays(cam: Camera, water: wp.uint64, floor: wp.uint64, mode: int, out: wp.array2d(dtype=float)):
+    """Bare BVH cost of one secondary ray per pixel: from the primary water hit, the mirror
+    reflection (mode 0) or the Snell refraction (mode 1, n = 1.33) by the face normal, traced
+    against the water and the floor (no shading)."""
+    i, j = wp.tid()
+    o, d = camera_ray(cam, i, j)
+    t = float(0.0)
+    q = wp.mesh_query_ray(water, o, d, 1.0e6)
+    if q.result:
+        p = o + d * q.t
+        n = q.normal
+        if wp.dot(n, d) > 0.0:
+            n = -n
+        r = d - 2.0 * wp.dot(d, n) * n
+        side = n
+        if mode == 1:
+            c = -wp.dot(d, n)
+            eta = 1.0 / 1.33
+            k = 1.0 - eta * eta * (1.0 - c * c)
+            r = eta * d + (eta * c - wp.sqrt(wp.max(k, 0.0))) * n
+            side = -n
+        o2 = p + side * 1.0e-4
+        tmax = float(1.0e6)
+        q2 = wp.mesh_query_ray(water, o2, r, tmax)
+        if q2.result:
+            tmax = q2.t
+        q3 = wp.mesh_query_ray(floor, o2, r, tmax)
+        if q3.result:
+            tmax = q3.t
+        t = tmax
+    out[i, j] = t
 
 
 def main(argv=None):
@@ -47,6 +82,10 @@ def main(argv=None):
     depth = wp.zeros((h, w), dtype=float, device=dev)
     report("floor: primary rays, water + floor BVH", lambda: wp.launch(
         primary_rays, dim=(h, w), inputs=[cam, surf.mesh.id, base.meshes[0].mesh.id, depth], device=dev))
+    report("bare reflection rays from the water hit", lambda: wp.launch(
+        secondary_rays, dim=(h, w), inputs=[cam, surf.mesh.id, base.meshes[0].mesh.id, 0, depth], device=dev))
+    report("bare refraction rays from the water hit", lambda: wp.launch(
+        secondary_rays, dim=(h, w), inputs=[cam, surf.mesh.id, base.meshes[0].mesh.id, 1, depth], device=dev))
     variants = [("full (max_bounces=1)", {}), ("max_bounces=0", {"max_bounces": 0}),
                 ("no shadows", {"shadows": False}), ("no reflection", {"reflection": False}),
                 ("no refraction", {"refraction": False}), ("mesh normals (wave_normals off)", {"wave_normals": False}),

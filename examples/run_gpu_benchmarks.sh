@@ -5,9 +5,9 @@
 # Results go to ${RESULTS:-${OUT:-gpu_out}}/.
 #
 # Usage (repository root, warp importable):
-#   bash examples/run_gpu_benchmarks.sh [bench|rest|all] [AREA ...]
+#   bash examples/run_gpu_benchmarks.sh [bench|rest|all|profile] [AREA ...]
 #     bench: the bench areas (default: fft ocean bodies render waves flow); rest: tuning, tables,
-#     stability, CUDA tests; all: both.
+#     stability, CUDA tests; all: both; profile: the render bench and examples/profile_render.py.
 # Environment: BUDGET (seconds for the whole call, default 560; each step gets what is left),
 # KCACHE (a folder from examples/precompile_cuda.py: its CUBINs are copied into Warp's kernel
 # cache and CUBIN output is selected, so nothing compiles on the GPU machine), BUNDLE (a .tgz path:
@@ -42,6 +42,10 @@ step() {
 { nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
   python -c "import warp, torch; print('warp', warp.__version__, 'torch', torch.__version__)"; } >> "$out/device.txt" 2>&1
 
+if [ "$phase" = profile ]; then
+  step bench_render 300 python -m warpwater bench render --device cuda:0 --repeats 20 --json "$out/bench_render.json"
+  step profile_render 120 python examples/profile_render.py --device cuda:0 --width 1920 --height 1080
+fi
 if [ "$phase" = bench ] || [ "$phase" = all ]; then
   areas="${*:-fft ocean bodies render waves flow}"
   for area in $areas; do
