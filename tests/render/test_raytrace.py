@@ -285,7 +285,8 @@ def test_no_nan_in_any_buffer(device):
 
 
 def test_colour_without_the_buffers_pass_is_the_same(device):
-    """``render(..., buffers=False)`` runs only the colour kernel: the image is bit-identical and
+    """``render(..., buffers=False)`` runs only the colour kernel: the image is the same (bit-identical
+    on the CPU; the GPU's wavefront schedule sums with atomics, in any order: float32 rounding) and
     the G-buffer arrays are left as they were."""
     w, h = 24, 16
     water = RippleWater((10.0, 10.0), (30, 30), ripples=((0.08, 1.5, 0.3, 0.0),), device=device)
@@ -296,7 +297,10 @@ def test_colour_without_the_buffers_pass_is_the_same(device):
     full = Renderer(w, h, device).render(scene, cam)["color"].numpy()
     r = Renderer(w, h, device)
     out = r.render(scene, cam, buffers=False)
-    np.testing.assert_array_equal(out["color"].numpy(), full)
+    if r.schedule == "megakernel":
+        np.testing.assert_array_equal(out["color"].numpy(), full)
+    else:
+        np.testing.assert_allclose(out["color"].numpy(), full, rtol=1e-6, atol=1e-9)
     assert np.all(out["water_mask"].numpy() == 0) and np.all(out["depth"].numpy() == 0.0)  # untouched zeros
 
 

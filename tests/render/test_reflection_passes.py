@@ -80,7 +80,7 @@ def test_hiz_pyramid_is_the_block_minimum(rng):
     depth = rng.uniform(0.5, 50.0, (h, w))
     depth[rng.random((h, w)) < 0.2] = np.inf
     wdepth = np.where(rng.random((h, w)) < 0.5, rng.uniform(0.5, 50.0, (h, w)), np.inf)
-    data, offsets, widths, levels = build_hiz(wp.array(depth, dtype=float), wp.array(wdepth, dtype=float), "cpu")
+    data, offsets, widths, levels, _top = build_hiz(wp.array(depth, dtype=float), wp.array(wdepth, dtype=float), "cpu")
     flat, offs = data.numpy(), offsets.numpy()
     assert levels == int(np.ceil(np.log2(max(h, w)))) + 1
     for lv in range(levels):

@@ -45,6 +45,7 @@ water surface above the water; one ray per pixel (supersample in
 
 import functools
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 import warp as wp
@@ -89,6 +90,12 @@ SHADING_MIN_COS = wp.constant(1.0e-3)
 STACK_SIZE = 8
 """Ray stack slots per pixel; a depth-first split tree needs max_bounces + 1 of them."""
 MAX_BOUNCES_LIMIT = STACK_SIZE - 1
+
+SCHEDULES = ("auto", "megakernel", "wavefront")
+"""Colour-pass schedules: one thread per pixel walking its path tree ("megakernel"), or one
+kernel launch per tree level over queues of rays plus one per level for the opaque hits
+("wavefront": smaller kernels, coherent work per launch); "auto" = wavefront on CUDA devices,
+megakernel on the CPU."""
 
 stack_vec3 = wp.types.matrix(shape=(STACK_SIZE, 3), dtype=wp.float32)
 stack_int = wp.types.vector(length=STACK_SIZE, dtype=wp.int32)
@@ -430,33 +437,54 @@ def surface_emissive(scene: SceneArgs, mesh: int, face: int, u: float, v: float)
 
 
 @wp.func
-def sun_irradiance_at(scene: SceneArgs, opts: RenderOptions, p: wp.vec3, n: wp.vec3,
-                      under: int, depth: float) -> wp.vec3:
-    """Sun irradiance [W/m^2] on a surface (p, n); under water refracted through a flat interface."""
+def water_column(scene: SceneArgs, opts: RenderOptions, p: wp.vec3):
+    """(under, h): 1 and the distance h [m] to the water surface if an upward ray from ``p``
+    meets the underside of the water mesh, else (0, 0)."""
+    up = wp.vec3(0.0, 1.0, 0.0)
+    hw = trace_water(scene, offset_origin(p, up, opts.ray_epsilon), up, opts.max_distance)
+    if hw.mesh >= 0:
+        if wp.dot(up, water_geometric_normal(scene, hw)) > 0.0:
+            return 1, hw.t
+    return 0, 0.0
+
+
+@wp.func
+def sun_under_water(scene: SceneArgs, opts: RenderOptions, p: wp.vec3, n: wp.vec3, depth: float):
+    """(E, h): sun irradiance [W/m^2] on an under-water surface (p, n), refracted through a flat
+    interface, and the water column h above ``p``.
+
+    d_w = (l_x / n, cos t, l_z / n); E = E_sun (1 - F(cos i)) cos i / cos t exp(-sigma_a s) (n . d_w)
+    with s the distance along d_w to the water mesh (h / cos t where that ray misses it), and
+    shadow rays under and above the surface. ``depth`` < 0 means h is unknown: it is then taken
+    from the sun ray, h = s cos t (exact under flat water), or, where that ray misses the water
+    or the sun is below the horizon, from an upward ray (:func:`water_column`).
+    """
     l = scene.sun_direction
-    e = scene.sun_irradiance
-    o = offset_origin(p, n, opts.ray_epsilon)
-    if under == 0:
-        nl = wp.dot(n, l)
-        if nl <= 0.0:
-            return wp.vec3(0.0)
-        if opts.shadows != 0:
-            if occluded(scene, o, l, opts.max_distance):
-                return wp.vec3(0.0)
-        return e * nl
     cos_i = l[1]
+    o = offset_origin(p, n, opts.ray_epsilon)
     if cos_i <= 0.0:
-        return wp.vec3(0.0)
+        if depth < 0.0:
+            _u, h = water_column(scene, opts, p)
+            return wp.vec3(0.0), h
+        return wp.vec3(0.0), depth
     eta = 1.0 / scene.water_ior
     sin2_t = eta * eta * (1.0 - cos_i * cos_i)
     cos_t = wp.sqrt(1.0 - sin2_t)
     lw = wp.vec3(l[0] * eta, cos_t, l[2] * eta)
     nl = wp.dot(n, lw)
-    if nl <= 0.0:
-        return wp.vec3(0.0)
-    beam = e * ((1.0 - fresnel_mode(opts.fresnel, cos_i, 1.0, scene.water_ior)) * cos_i / cos_t)
+    if nl <= 0.0 and depth >= 0.0:
+        return wp.vec3(0.0), depth
     hw = trace_water(scene, o, lw, opts.max_distance)
-    dist = depth / cos_t
+    h = depth
+    if hw.mesh >= 0:
+        if h < 0.0:
+            h = hw.t * cos_t
+    elif h < 0.0:
+        _u, h = water_column(scene, opts, p)
+    if nl <= 0.0:
+        return wp.vec3(0.0), h
+    beam = scene.sun_irradiance * ((1.0 - fresnel_mode(opts.fresnel, cos_i, 1.0, scene.water_ior)) * cos_i / cos_t)
+    dist = h / cos_t
     visible = bool(True)
     if hw.mesh >= 0:
         dist = hw.t
@@ -471,29 +499,62 @@ def sun_irradiance_at(scene: SceneArgs, opts: RenderOptions, p: wp.vec3, n: wp.v
         if occluded(scene, o, lw, opts.max_distance):
             visible = False
     if not visible:
-        return wp.vec3(0.0)
-    return wp.cw_mul(beam, beer_lambert(scene.water_absorption, dist)) * nl
+        return wp.vec3(0.0), h
+    return wp.cw_mul(beam, beer_lambert(scene.water_absorption, dist)) * nl, h
 
 
 @wp.func
-def shade_surface(scene: SceneArgs, env: Environment, opts: RenderOptions, p: wp.vec3, n: wp.vec3,
-                  mesh: int, face: int, u: float, v: float) -> wp.vec3:
-    """Outgoing radiance of an opaque Lambertian point: emissive + albedo / pi (E_sun + E_ambient);
-    (u, v) are the hit's barycentrics (for textures)."""
-    up = wp.vec3(0.0, 1.0, 0.0)
-    under = int(0)
-    depth = float(0.0)
-    hw = trace_water(scene, offset_origin(p, up, opts.ray_epsilon), up, opts.max_distance)
-    if hw.mesh >= 0:
-        if wp.dot(up, water_geometric_normal(scene, hw)) > 0.0:
-            under = 1
-            depth = hw.t
-    e = sun_irradiance_at(scene, opts, p, n, under, depth)
+def sun_in_air(scene: SceneArgs, opts: RenderOptions, p: wp.vec3, n: wp.vec3) -> wp.vec3:
+    """Sun irradiance E_sun max(0, n . l) [W/m^2] on a surface (p, n) in air, with a shadow ray."""
+    l = scene.sun_direction
+    nl = wp.dot(n, l)
+    if nl <= 0.0:
+        return wp.vec3(0.0)
+    if opts.shadows != 0:
+        if occluded(scene, offset_origin(p, n, opts.ray_epsilon), l, opts.max_distance):
+            return wp.vec3(0.0)
+    return scene.sun_irradiance * nl
+
+
+@wp.func
+def sun_irradiance_at(scene: SceneArgs, opts: RenderOptions, p: wp.vec3, n: wp.vec3,
+                      under: int, depth: float) -> wp.vec3:
+    """Sun irradiance [W/m^2] on a surface (p, n): :func:`sun_in_air`, or with ``under`` 1
+    :func:`sun_under_water` below a water column ``depth``."""
+    if under == 0:
+        return sun_in_air(scene, opts, p, n)
+    e, _h = sun_under_water(scene, opts, p, n, depth)
+    return e
+
+
+@wp.func
+def shade_surface_in(scene: SceneArgs, env: Environment, opts: RenderOptions, p: wp.vec3, n: wp.vec3,
+                     mesh: int, face: int, u: float, v: float, medium: int) -> wp.vec3:
+    """Outgoing radiance of an opaque Lambertian point: emissive + albedo / pi (E_sun + E_ambient),
+    the ambient scaled by exp(-sigma_a h) under a water column h; (u, v) are the hit's
+    barycentrics (for textures). ``medium`` 1: the point was reached through water, so it is
+    under water and h comes from the sun ray (:func:`sun_under_water`); 0: an upward ray decides."""
+    under = medium
+    depth = float(-1.0)
+    e = wp.vec3(0.0)
+    if medium == 0:
+        under, depth = water_column(scene, opts, p)
+    if under != 0:
+        e, depth = sun_under_water(scene, opts, p, n, depth)
+    else:
+        e = sun_in_air(scene, opts, p, n)
     amb = environment_irradiance(env, n) * opts.ambient
     if under != 0:
         amb = wp.cw_mul(amb, beer_lambert(scene.water_absorption, depth))
     albedo = surface_albedo(scene, mesh, face, u, v)
     return surface_emissive(scene, mesh, face, u, v) + wp.cw_mul(albedo, e + amb) / wp.pi
+
+
+@wp.func
+def shade_surface(scene: SceneArgs, env: Environment, opts: RenderOptions, p: wp.vec3, n: wp.vec3,
+                  mesh: int, face: int, u: float, v: float) -> wp.vec3:
+    """:func:`shade_surface_in` for a point whose medium is not known (an upward ray decides)."""
+    return shade_surface_in(scene, env, opts, p, n, mesh, face, u, v, 0)
 
 
 @wp.func
@@ -566,6 +627,251 @@ def classify_camera_medium(scene: SceneArgs, position: wp.vec3, max_distance: fl
         if wp.dot(up, water_geometric_normal(scene, hw)) > 0.0:
             res = 1
     out[0] = res
+
+
+# --------------------------------------------------------------------------------------------
+# path-tree nodes and the wavefront schedule's queues
+
+COUNT_LEVELS = MAX_BOUNCES_LIMIT + 2
+"""Wavefront counters, per level: rays queued [0, L), water hits [L, 2 L), opaque hits [2 L, 3 L)
+(L = COUNT_LEVELS); then the rays and hits that found their queue full (3 L)."""
+COUNT_WATER = wp.constant(COUNT_LEVELS)
+COUNT_SHADE = wp.constant(2 * COUNT_LEVELS)
+COUNT_OVERFLOW = wp.constant(3 * COUNT_LEVELS)
+
+TRACE_DONE = wp.constant(0)
+TRACE_WATER = wp.constant(1)
+TRACE_OPAQUE = wp.constant(2)
+
+WAVEFRONT_QUEUE_FACTOR = 2
+"""Ray-queue slots per pixel and level (a level holds at most twice the rays of the one before,
+so max_bounces <= 1 never fills it; a child that finds it full gets its leaf estimate). The
+hit queues hold max(slots, pixels): a level never has more hits than rays."""
+
+
+@wp.struct
+class Trace:
+    """A ray to its first hit (:func:`trace_ray`): radiance gathered on the way (in-scatter, or
+    the environment on a miss), the weight left after Beer-Lambert, and what it hit
+    (``kind``: TRACE_DONE, TRACE_WATER or TRACE_OPAQUE, then ``hit``)."""
+
+    radiance: wp.vec3
+    w: wp.vec3
+    kind: int
+    hit: Hit
+
+
+@wp.struct
+class Segment:
+    """A path-tree node at the water (``water_segment`` in :func:`render_kernels`): radiance
+    already weighted and ``count`` (0..2) children rays (o_k, d_k, w_k, flags f_k)."""
+
+    radiance: wp.vec3
+    count: int
+    leaf: int
+    """1: no bounces left, the children are estimated (:func:`leaf_radiance`), not traced."""
+    o0: wp.vec3
+    d0: wp.vec3
+    w0: wp.vec3
+    f0: int
+    o1: wp.vec3
+    d1: wp.vec3
+    w1: wp.vec3
+    f1: int
+
+
+@wp.struct
+class RayQueue:
+    """Rays of one wavefront level (structure of arrays): origin, direction, weight, pixel
+    index i W + j and flags (medium, disc, bounces left)."""
+
+    o: wp.array(dtype=wp.vec3)
+    d: wp.array(dtype=wp.vec3)
+    w: wp.array(dtype=wp.vec3)
+    pix: wp.array(dtype=wp.int32)
+    flags: wp.array(dtype=wp.int32)
+
+
+@wp.struct
+class HitQueue:
+    """Rays of one level with their first hit (water or opaque), waiting to be shaded: the ray,
+    its weight after the segment's attenuation, and the hit's distance, face, barycentrics and
+    face normal."""
+
+    o: wp.array(dtype=wp.vec3)
+    d: wp.array(dtype=wp.vec3)
+    w: wp.array(dtype=wp.vec3)
+    pix: wp.array(dtype=wp.int32)
+    flags: wp.array(dtype=wp.int32)
+    t: wp.array(dtype=float)
+    mesh: wp.array(dtype=wp.int32)
+    face: wp.array(dtype=wp.int32)
+    uv: wp.array(dtype=wp.vec2)
+    normal: wp.array(dtype=wp.vec3)
+
+
+@wp.func
+def trace_ray(scene: SceneArgs, env: Environment, env_reflected: Environment, opts: RenderOptions, o: wp.vec3,
+              d: wp.vec3, w: wp.vec3, flags: int) -> Trace:
+    """Ray (o, d) with weight ``w`` and ``flags`` (medium, disc, bounces left) to its first hit:
+    under water, Beer-Lambert T = exp(-sigma_a t) and in-scatter (1 - T) scatter_color along the
+    segment (no hit: endless water, T = 0); a miss sees the environment (with the sun disc for
+    ``disc`` rays only)."""
+    tr = Trace()
+    tr.radiance = wp.vec3(0.0)
+    tr.w = w
+    tr.kind = TRACE_DONE
+    hs = trace_scene(scene, o, d, opts.max_distance)
+    hw = trace_water(scene, o, d, hs.t)
+    t = hs.t
+    if hw.mesh >= 0:
+        t = hw.t
+    if (flags & 1) != 0:
+        if hs.mesh < 0 and hw.mesh < 0:
+            tr.radiance = wp.cw_mul(w, scene.water_scatter)
+            return tr
+        trans = beer_lambert(scene.water_absorption, t)
+        tr.radiance = wp.cw_mul(w, wp.cw_mul(scene.water_scatter, wp.vec3(1.0) - trans))
+        tr.w = wp.cw_mul(w, trans)
+    if hw.mesh >= 0:
+        tr.kind = TRACE_WATER
+        tr.hit = hw
+    elif hs.mesh >= 0:
+        tr.kind = TRACE_OPAQUE
+        tr.hit = hs
+    else:
+        tr.radiance = tr.radiance + leaf_radiance(scene, env, env_reflected, flags & 2, d, w)
+    return tr
+
+
+@wp.func
+def segment_child(seg: Segment, c: int):
+    """(o, d, w, flags) of child ``c`` (0 or 1) of a :class:`Segment`."""
+    if c == 0:
+        return seg.o0, seg.d0, seg.w0, seg.f0
+    return seg.o1, seg.d1, seg.w1, seg.f1
+
+
+@wp.func
+def opaque_point(o: wp.vec3, d: wp.vec3, hit: Hit):
+    """(p, n): the hit point o + t d and the face normal turned towards the ray."""
+    n = hit.normal
+    if wp.dot(n, d) > 0.0:
+        n = -n
+    return o + d * hit.t, n
+
+
+@wp.func
+def leaf_radiance(scene: SceneArgs, env: Environment, env_reflected: Environment, flags: int, d: wp.vec3,
+                  w: wp.vec3) -> wp.vec3:
+    """Distant estimate of a ray not traced further: w times the in-scatter colour under water,
+    else the environment along d (with the sun disc only for ``disc`` rays)."""
+    if (flags & 1) != 0:
+        return wp.cw_mul(w, scene.water_scatter)
+    if ((flags >> 1) & 1) != 0:
+        return wp.cw_mul(w, environment_lookup(env, d))
+    return wp.cw_mul(w, environment_lookup(env_reflected, d))
+
+
+@wp.func
+def enqueue_ray(q: RayQueue, counts: wp.array(dtype=wp.int32), level: int, o: wp.vec3, d: wp.vec3, w: wp.vec3,
+                flags: int, pix: int) -> bool:
+    """Append a ray to ``q`` (counter ``counts[level]``); False (and counted) if it is full."""
+    k = wp.atomic_add(counts, level, 1)
+    if k >= q.o.shape[0]:
+        wp.atomic_add(counts, COUNT_OVERFLOW, 1)
+        return False
+    q.o[k] = o
+    q.d[k] = d
+    q.w[k] = w
+    q.flags[k] = flags
+    q.pix[k] = pix
+    return True
+
+
+@wp.func
+def enqueue_hit(q: HitQueue, counts: wp.array(dtype=wp.int32), slot: int, o: wp.vec3, d: wp.vec3, tr: Trace,
+                flags: int, pix: int):
+    """Append a traced ray and its hit to ``q`` (counter ``counts[slot]``); counted if full."""
+    n = wp.atomic_add(counts, slot, 1)
+    if n >= q.o.shape[0]:
+        wp.atomic_add(counts, COUNT_OVERFLOW, 1)
+        return
+    q.o[n] = o
+    q.d[n] = d
+    q.w[n] = tr.w
+    q.pix[n] = pix
+    q.flags[n] = flags
+    q.t[n] = tr.hit.t
+    q.mesh[n] = tr.hit.mesh
+    q.face[n] = tr.hit.face
+    q.uv[n] = wp.vec2(tr.hit.u, tr.hit.v)
+    q.normal[n] = tr.hit.normal
+
+
+@wp.kernel
+def wavefront_trace(cam: Camera, scene: SceneArgs, env: Environment, env_reflected: Environment,
+                    opts: RenderOptions, camera_medium: wp.array(dtype=wp.int32), level: int,
+                    rays: RayQueue, water: HitQueue, opaque: HitQueue, counts: wp.array(dtype=wp.int32),
+                    color: wp.array2d(dtype=wp.vec3)):
+    """Wavefront, one thread per ray of ``level`` (level 0: the camera rays, which set their
+    pixel): :func:`trace_ray`, then the water and opaque hits into their queues."""
+    k = wp.tid()
+    o = wp.vec3()
+    d = wp.vec3()
+    w = wp.vec3(1.0)
+    flags = int(0)
+    pix = k
+    if level == 0:
+        o, d = camera_ray(cam, k // cam.width, k % cam.width)
+        flags = pack_flags(camera_medium[0], 1, opts.max_bounces)
+    else:
+        if k >= wp.min(counts[level], rays.o.shape[0]):
+            return
+        o = rays.o[k]
+        d = rays.d[k]
+        w = rays.w[k]
+        flags = rays.flags[k]
+        pix = rays.pix[k]
+    tr = trace_ray(scene, env, env_reflected, opts, o, d, w, flags)
+    if tr.kind == TRACE_WATER:
+        enqueue_hit(water, counts, COUNT_WATER + level, o, d, tr, flags, pix)
+    elif tr.kind == TRACE_OPAQUE:
+        enqueue_hit(opaque, counts, COUNT_SHADE + level, o, d, tr, flags, pix)
+    i = pix // cam.width
+    j = pix % cam.width
+    if level == 0:
+        color[i, j] = tr.radiance
+    else:
+        wp.atomic_add(color, i, j, tr.radiance)
+
+
+@wp.kernel
+def wavefront_shade(scene: SceneArgs, env: Environment, opts: RenderOptions, level: int, width: int,
+                    opaque: HitQueue, counts: wp.array(dtype=wp.int32), color: wp.array2d(dtype=wp.vec3)):
+    """Wavefront: shade the opaque hits of ``level`` (:func:`shade_surface_in`), add w L to their pixels."""
+    k = wp.tid()
+    if k >= wp.min(counts[COUNT_SHADE + level], opaque.o.shape[0]):
+        return
+    hit = Hit()
+    hit.t = opaque.t[k]
+    hit.normal = opaque.normal[k]
+    d = opaque.d[k]
+    p, n = opaque_point(opaque.o[k], d, hit)
+    uv = opaque.uv[k]
+    radiance = shade_surface_in(scene, env, opts, p, n, opaque.mesh[k], opaque.face[k], uv[0], uv[1],
+                                opaque.flags[k] & 1)
+    pix = opaque.pix[k]
+    wp.atomic_add(color, pix // width, pix % width, wp.cw_mul(opaque.w[k], radiance))
+
+
+class RenderKernels(NamedTuple):
+    """The kernels of one water shading (:func:`render_kernels`); the wavefront's trace and
+    shade kernels do not depend on it (``wavefront_trace``, ``wavefront_shade``)."""
+
+    buffers: wp.Kernel
+    color: wp.Kernel
+    wavefront_water: wp.Kernel
 
 
 @functools.cache
@@ -707,6 +1013,59 @@ def render_kernels(params_type=None, sample_func=None):
                     water_refracted_position[i, j] = s.p + s.refracted * hr.t
                     water_refracted_distance[i, j] = hr.t
 
+    def water_segment(scene: SceneArgs, wave: WaterWaveArgs, params: params_type, env: Environment,
+                      env_reflected: Environment, opts: RenderOptions, o: wp.vec3, d: wp.vec3, w: wp.vec3,
+                      flags: int, hw: Hit) -> Segment:
+        """A path-tree node at the water: ray (o, d) with weight ``w`` (after the segment's
+        attenuation) and ``flags`` meets the water at ``hw``: the sun lobe and foam (seen from
+        above), then the split into refraction and reflection children, or, with no bounces
+        left, their leaf estimates (``Segment.leaf``)."""
+        seg = Segment()
+        seg.count = 0
+        bounces = flags >> 2
+        radiance = wp.vec3(0.0)
+        ww = w
+        s = water_interface(scene, opts, o, d, hw, shading_normal(scene, wave, params, opts, hw, o, d))
+        if s.entering != 0:
+            # foam: a Lambertian layer covering a fraction phi of the surface seen from above
+            phi = water_foam_at(scene, hw.face, hw.u, hw.v)
+            if phi > 0.0:
+                e = sun_in_air(scene, opts, s.p, s.n) + environment_irradiance(env, s.n) * opts.ambient
+                radiance = radiance + wp.cw_mul(ww, wp.cw_mul(scene.foam_albedo, e)) * (phi / wp.pi)
+                ww = ww * (1.0 - phi)
+            if opts.reflection != 0:
+                radiance = radiance + wp.cw_mul(ww, sun_specular(scene, opts, s.p, s.n, s.ng, -d))
+        f = s.fresnel
+        scale = (s.n1 / s.n2) * (s.n1 / s.n2)
+        if opts.refraction != 0 and s.refract_ok != 0 and f < 1.0:
+            seg.o0 = offset_origin(s.p, -s.ng, opts.ray_epsilon)
+            seg.d0 = s.refracted
+            seg.w0 = ww * ((1.0 - f) * scale)
+            seg.f0 = pack_flags(s.entering, 1, bounces - 1)
+            seg.count = 1
+        if opts.reflection != 0 and f > 0.0:
+            ro = offset_origin(s.p, s.ng, opts.ray_epsilon)
+            rw = ww * f
+            rf = pack_flags(1 - s.entering, 1 - s.entering, bounces - 1)
+            if seg.count == 0:
+                seg.o0 = ro
+                seg.d0 = s.reflected
+                seg.w0 = rw
+                seg.f0 = rf
+            else:
+                seg.o1 = ro
+                seg.d1 = s.reflected
+                seg.w1 = rw
+                seg.f1 = rf
+            seg.count += 1
+        seg.leaf = int(bounces <= 0)  # no bounces left: the children get their leaf estimate
+        seg.radiance = radiance
+        return seg
+
+    water_segment.__name__ = f"water_segment_{key}"
+    water_segment.__qualname__ = water_segment.__name__
+    water_segment = wp.func(water_segment)
+
     def render_color(
         cam: Camera,
         scene: SceneArgs,
@@ -718,7 +1077,9 @@ def render_kernels(params_type=None, sample_func=None):
         camera_medium: wp.array(dtype=wp.int32),
         color: wp.array2d(dtype=wp.vec3),
     ):
-        """Linear radiance per pixel: depth-first split tree of reflection/refraction rays."""
+        """Linear radiance per pixel, one thread per pixel ("megakernel"): the path tree
+        (:func:`trace_ray`, then ``water_segment`` or :func:`shade_surface_in`) walked depth
+        first with an explicit stack."""
         i, j = wp.tid()
         o0, d0 = camera_ray(cam, i, j)
         st_o = stack_vec3()
@@ -731,86 +1092,76 @@ def render_kernels(params_type=None, sample_func=None):
         st_f[0] = pack_flags(camera_medium[0], 1, opts.max_bounces)
         sp = int(1)
         radiance = wp.vec3(0.0)
-        sigma = scene.water_absorption
-        scatter = scene.water_scatter
         while sp > 0:
             sp -= 1
             o = st_o[sp]
             d = st_d[sp]
-            w = st_w[sp]
             flags = st_f[sp]
-            medium = flags & 1
-            disc = (flags >> 1) & 1
-            bounces = flags >> 2
-
-            hs = trace_scene(scene, o, d, opts.max_distance)
-            hw = trace_water(scene, o, d, hs.t)
-            seg = hs.t
-            if hw.mesh >= 0:
-                seg = hw.t
-            if medium != 0:
-                if hs.mesh < 0 and hw.mesh < 0:
-                    radiance = radiance + wp.cw_mul(w, scatter)  # endless water: T = 0
-                    continue
-                tr = beer_lambert(sigma, seg)
-                radiance = radiance + wp.cw_mul(w, wp.cw_mul(scatter, wp.vec3(1.0) - tr))
-                w = wp.cw_mul(w, tr)
-
-            if hw.mesh >= 0:
-                s = water_interface(scene, opts, o, d, hw, shading_normal(scene, wave, params, opts, hw, o, d))
-                if s.entering != 0:
-                    # foam: a Lambertian layer covering a fraction phi of the surface seen from above
-                    phi = water_foam_at(scene, hw.face, hw.u, hw.v)
-                    if phi > 0.0:
-                        e = sun_irradiance_at(scene, opts, s.p, s.n, 0, 0.0) + environment_irradiance(env, s.n) * opts.ambient
-                        radiance = radiance + wp.cw_mul(w, wp.cw_mul(scene.foam_albedo, e)) * (phi / wp.pi)
-                        w = w * (1.0 - phi)
-                f = s.fresnel
-                scale = (s.n1 / s.n2) * (s.n1 / s.n2)
-                if s.entering != 0 and opts.reflection != 0:
-                    radiance = radiance + wp.cw_mul(w, sun_specular(scene, opts, s.p, s.n, s.ng, -d))
-                if bounces <= 0:
-                    # leaf: distant estimate of both branches
-                    lr = scatter
-                    lt = scatter
-                    if s.entering != 0:
-                        lr = environment_lookup(env_reflected, s.reflected)
+            tr = trace_ray(scene, env, env_reflected, opts, o, d, st_w[sp], flags)
+            radiance = radiance + tr.radiance
+            if tr.kind == TRACE_OPAQUE:
+                p, n = opaque_point(o, d, tr.hit)
+                radiance = radiance + wp.cw_mul(tr.w, shade_surface_in(
+                    scene, env, opts, p, n, tr.hit.mesh, tr.hit.face, tr.hit.u, tr.hit.v, flags & 1))
+            elif tr.kind == TRACE_WATER:
+                seg = water_segment(scene, wave, params, env, env_reflected, opts, o, d, tr.w, flags, tr.hit)
+                radiance = radiance + seg.radiance
+                for c in range(seg.count):
+                    co, cd, cw, cf = segment_child(seg, c)
+                    if seg.leaf != 0 or sp >= STACK_SIZE:
+                        radiance = radiance + leaf_radiance(scene, env, env_reflected, cf, cd, cw)
                     else:
-                        lt = environment_lookup(env, s.refracted)
-                    est = wp.vec3(0.0)
-                    if opts.reflection != 0:
-                        est = est + f * lr
-                    if opts.refraction != 0 and s.refract_ok != 0:
-                        est = est + ((1.0 - f) * scale) * lt
-                    radiance = radiance + wp.cw_mul(w, est)
-                else:
-                    if opts.refraction != 0 and s.refract_ok != 0 and f < 1.0 and sp < STACK_SIZE:
-                        st_o[sp] = offset_origin(s.p, -s.ng, opts.ray_epsilon)
-                        st_d[sp] = s.refracted
-                        st_w[sp] = w * ((1.0 - f) * scale)
-                        st_f[sp] = pack_flags(s.entering, 1, bounces - 1)
+                        st_o[sp] = co
+                        st_d[sp] = cd
+                        st_w[sp] = cw
+                        st_f[sp] = cf
                         sp += 1
-                    if opts.reflection != 0 and f > 0.0 and sp < STACK_SIZE:
-                        st_o[sp] = offset_origin(s.p, s.ng, opts.ray_epsilon)
-                        st_d[sp] = s.reflected
-                        st_w[sp] = w * f
-                        st_f[sp] = pack_flags(1 - s.entering, 1 - s.entering, bounces - 1)
-                        sp += 1
-            elif hs.mesh >= 0:
-                p = o + d * hs.t
-                n = hs.normal
-                if wp.dot(n, d) > 0.0:
-                    n = -n
-                radiance = radiance + wp.cw_mul(w, shade_surface(scene, env, opts, p, n, hs.mesh, hs.face, hs.u, hs.v))
-            else:
-                if disc != 0:
-                    radiance = radiance + wp.cw_mul(w, environment_lookup(env, d))
-                else:
-                    radiance = radiance + wp.cw_mul(w, environment_lookup(env_reflected, d))
         color[i, j] = radiance
 
-    return (wp.kernel(render_buffers, module="unique", module_options=KERNEL_OPTIONS),
-            wp.kernel(render_color, module="unique", module_options=KERNEL_OPTIONS))
+    def wavefront_water(
+        scene: SceneArgs,
+        wave: WaterWaveArgs,
+        params: params_type,
+        env: Environment,
+        env_reflected: Environment,
+        opts: RenderOptions,
+        level: int,
+        width: int,
+        hits: HitQueue,
+        rays_out: RayQueue,
+        counts: wp.array(dtype=wp.int32),
+        color: wp.array2d(dtype=wp.vec3),
+    ):
+        """Wavefront: the water hits of ``level`` (``water_segment``); children go to level + 1."""
+        k = wp.tid()
+        if k >= wp.min(counts[COUNT_WATER + level], hits.o.shape[0]):
+            return
+        hw = Hit()
+        hw.t = hits.t[k]
+        hw.mesh = 0
+        hw.face = hits.face[k]
+        uv = hits.uv[k]
+        hw.u = uv[0]
+        hw.v = uv[1]
+        hw.normal = hits.normal[k]
+        flags = hits.flags[k]
+        seg = water_segment(scene, wave, params, env, env_reflected, opts, hits.o[k], hits.d[k], hits.w[k], flags, hw)
+        radiance = seg.radiance
+        pix = hits.pix[k]
+        for c in range(seg.count):
+            co, cd, cw, cf = segment_child(seg, c)
+            queued = bool(False)
+            if seg.leaf == 0:
+                queued = enqueue_ray(rays_out, counts, level + 1, co, cd, cw, cf, pix)
+            if not queued:
+                radiance = radiance + leaf_radiance(scene, env, env_reflected, cf, cd, cw)
+        wp.atomic_add(color, pix // width, pix % width, radiance)
+
+    return RenderKernels(
+        wp.kernel(render_buffers, module="unique", module_options=KERNEL_OPTIONS),
+        wp.kernel(render_color, module="unique", module_options=KERNEL_OPTIONS),
+        wp.kernel(wavefront_water, module="unique", module_options=KERNEL_OPTIONS),
+    )
 
 
 @wp.kernel
@@ -1205,13 +1556,24 @@ class Renderer:
         wave_refine: Newton steps (0..8) that move that rest point from the mesh hit towards
             the ray's intersection with the model's own surface (see :func:`render_kernels`);
             0 evaluates the normal at the rest point interpolated on the hit triangle.
+        schedule: colour-pass schedule, "megakernel", "wavefront" or "auto" (wavefront on CUDA,
+            megakernel on the CPU; see ``SCHEDULES``). Both trace the same path tree with the
+            same device functions; the wavefront sums a pixel's contributions with atomic adds,
+            so on a GPU the last bits of a pixel may vary run to run.
     """
 
     def __init__(self, width: int, height: int, device=None, *, fresnel: str = "exact", specular: str = "ggx",
                  max_bounces: int = 2, reflection: bool = True, refraction: bool = True, shadows: bool = True,
                  shininess: float | None = None, ambient: float = 1.0, ray_epsilon: float = 2.0e-5,
-                 max_distance: float = 1.0e6, wave_normals: bool = True, wave_refine: int = 2):
+                 max_distance: float = 1.0e6, wave_normals: bool = True, wave_refine: int = 2,
+                 schedule: str = "auto"):
         self.device = resolve_device(device)
+        check_choice("schedule", schedule, SCHEDULES)
+        if schedule == "auto":
+            schedule = "wavefront" if self.device.is_cuda else "megakernel"
+        self.schedule = schedule
+        """The colour pass's schedule ("megakernel" or "wavefront"; "auto" was resolved per device)."""
+        self._wavefront = None
         self.width = check_int("width", width, 1, 1 << 15)
         self.height = check_int("height", height, 1, 1 << 15)
         opts = RenderOptions()
@@ -1248,6 +1610,33 @@ class Renderer:
         """Output arrays, reused by every :meth:`render` (copy them to keep a frame)."""
         self._camera_medium = wp.zeros(1, dtype=wp.int32, device=dev)
 
+    def _wavefront_queues(self):
+        """(two RayQueues, water HitQueue, opaque HitQueue, counters) of the wavefront schedule,
+        allocated on first use."""
+        if self._wavefront is None:
+            pixels = self.width * self.height
+            cap = max(1, int(WAVEFRONT_QUEUE_FACTOR * pixels))
+            dev = self.device
+
+            def arrays(struct, fields, n):
+                for name, dtype in fields:
+                    setattr(struct, name, wp.empty(n, dtype=dtype, device=dev))
+                return struct
+
+            ray = [("o", wp.vec3), ("d", wp.vec3), ("w", wp.vec3), ("pix", wp.int32), ("flags", wp.int32)]
+            hit = ray + [("t", float), ("mesh", wp.int32), ("face", wp.int32), ("uv", wp.vec2), ("normal", wp.vec3)]
+            self._wavefront = ((arrays(RayQueue(), ray, cap), arrays(RayQueue(), ray, cap)),
+                               arrays(HitQueue(), hit, max(cap, pixels)), arrays(HitQueue(), hit, max(cap, pixels)),
+                               wp.zeros(3 * COUNT_LEVELS + 1, dtype=wp.int32, device=dev))
+        return self._wavefront
+
+    def queue_overflow(self) -> int:
+        """Rays (and opaque hits) the last wavefront frame could not queue (they got their leaf
+        estimate instead); 0 for the megakernel schedule. Reads one counter back from the device."""
+        if self._wavefront is None:
+            return 0
+        return int(self._wavefront[3].numpy()[COUNT_OVERFLOW])
+
     def render(self, scene: RenderScene, camera: Camera, camera_in_water: bool | None = None,
                buffers: bool = True) -> dict[str, wp.array]:
         """Render ``scene`` from ``camera``; returns :attr:`buffers` (device arrays, no readback).
@@ -1271,7 +1660,7 @@ class Renderer:
             raise WarpwaterError(f"scene.environment lives on {scene.environment.device}, the renderer on {self.device}")
         dev = self.device
         args = scene.device_args(dev)
-        (k_buffers, k_color), wave, params = scene.wave_args(dev, self.wave_normals)
+        kernels, wave, params = scene.wave_args(dev, self.wave_normals)
         env = scene.environment.struct(True)
         env_reflected = scene.environment.struct(False)
         b = self.buffers
@@ -1282,11 +1671,26 @@ class Renderer:
         else:
             self._camera_medium.fill_(int(bool(camera_in_water)))
         if buffers:
-            wp.launch(k_buffers, dim=shape, device=dev, inputs=[camera, args, wave, params, env, self.options],
+            wp.launch(kernels.buffers, dim=shape, device=dev, inputs=[camera, args, wave, params, env, self.options],
                       outputs=[b["scene_color"], b["depth"], b["position"], b["normal"], b["material_id"],
                                b["water_mask"], b["water_depth"], b["water_position"], b["water_normal"],
                                b["water_fresnel"], b["water_refracted_position"], b["water_refracted_distance"]])
-        wp.launch(k_color, dim=shape, device=dev,
-                  inputs=[camera, args, wave, params, env, env_reflected, self.options, self._camera_medium],
-                  outputs=[b["color"]])
+        common = [args, wave, params, env, env_reflected, self.options]
+        if self.schedule == "megakernel":
+            wp.launch(kernels.color, dim=shape, device=dev, inputs=[camera, *common, self._camera_medium],
+                      outputs=[b["color"]])
+            return b
+        queues, water, opaque, counts = self._wavefront_queues()
+        counts.zero_()
+        pixels = shape[0] * shape[1]
+        hit_cap = water.o.shape[0]
+        for level in range(self.options.max_bounces + 1):
+            rays = queues[level % 2]
+            wp.launch(wavefront_trace, dim=pixels if level == 0 else rays.o.shape[0], device=dev,
+                      inputs=[camera, args, env, env_reflected, self.options, self._camera_medium, level, rays,
+                              water, opaque, counts], outputs=[b["color"]])
+            wp.launch(kernels.wavefront_water, dim=pixels if level == 0 else hit_cap, device=dev,
+                      inputs=[*common, level, self.width, water, queues[(level + 1) % 2], counts], outputs=[b["color"]])
+            wp.launch(wavefront_shade, dim=pixels if level == 0 else hit_cap, device=dev,
+                      inputs=[args, env, self.options, level, self.width, opaque, counts], outputs=[b["color"]])
         return b

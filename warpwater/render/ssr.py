@@ -58,7 +58,7 @@ import numpy as np
 import warp as wp
 
 from ..core import KERNEL_OPTIONS, WarpwaterError, check_choice, check_int, check_positive, check_range, resolve_device
-from .camera import Camera, camera_project
+from .camera import Camera, camera_project, camera_ray
 from .environment import Environment
 from .optics import reflect
 from .probes import ProbeArgs, ReflectionProbe, probe_lookup
@@ -186,11 +186,27 @@ def view_reflection(cam: Camera, p: wp.vec3, n: wp.vec3) -> wp.vec3:
 
 
 @wp.func
-def march_point(cam: Camera, p0: wp.vec3, p1: wp.vec3, iz0: float, iz1: float, s: float) -> float:
-    """Camera distance of the perspective-correct ray point at screen parameter s."""
+def march_xyz(p0: wp.vec3, p1: wp.vec3, iz0: float, iz1: float, s: float) -> wp.vec3:
+    """The perspective-correct ray point X(s) at screen parameter s."""
     iz = (1.0 - s) * iz0 + s * iz1
-    x = ((1.0 - s) * iz0) * p0 + (s * iz1) * p1
-    return wp.length(x / iz - cam.position)
+    return (((1.0 - s) * iz0) * p0 + (s * iz1) * p1) / iz
+
+
+@wp.func
+def march_point(cam: Camera, p0: wp.vec3, p1: wp.vec3, iz0: float, iz1: float, s: float) -> float:
+    """Camera distance |X(s) - c| of the perspective-correct ray point at screen parameter s."""
+    return wp.length(march_xyz(p0, p1, iz0, iz1, s) - cam.position)
+
+
+@wp.func
+def above_water(cam: Camera, x: wp.vec3, water_top: float, pixel_angle: float) -> bool:
+    """True if no pixel can see water in front of X: the camera and X are above the highest
+    water point seen (``water_top``), X by a margin of 2 |X - c| x the pixel angle (pixel-centre
+    vs exact view ray). Along a view ray from a camera above all visible water the height falls,
+    so a point higher than the water seen at its pixel lies in front of it."""
+    if cam.position[1] <= water_top:
+        return False
+    return x[1] > water_top + 2.0 * pixel_angle * wp.length(x - cam.position)
 
 
 @wp.func
@@ -273,13 +289,15 @@ def linear_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.ar
 @wp.func
 def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array2d(dtype=float),
               hiz: wp.array(dtype=wp.vec2), hiz_offset: wp.array(dtype=int), hiz_width: wp.array(dtype=int),
-              opts: SSROptions, p0: wp.vec3, p1: wp.vec3, iz0: float, iz1: float, q0: wp.vec3,
+              water_top: float, opts: SSROptions, p0: wp.vec3, p1: wp.vec3, iz0: float, iz1: float, q0: wp.vec3,
               dr: float, dc: float, ds: float) -> MarchResult:
     """Hierarchical march: at level L the ray's screen cell of 2^L x 2^L pixels is skipped when
     the ray's distance over it (largest at an end: |X - c| is convex along the ray) stays below
-    the cell's minimum depth and minimum water distance, since then no pixel of the cell can
-    pass the hit test or the under-water test; the level then goes up one, else down one; at
-    level 0 the pixel gets the linear march's tests. Reach: s <= max_steps x ds."""
+    the cell's minimum depth, and below its minimum water distance unless the ray is
+    :func:`above_water` at both ends of the cell (its height is linear and the margin convex
+    along the ray, so then it is above over the whole cell): no pixel of the cell can then pass
+    the hit test or the under-water test; the level then goes up one, else down one; at level 0
+    the pixel gets the linear march's tests. Reach: s <= max_steps x ds."""
     h = cam.height
     w = cam.width
     s_end = wp.min(float(opts.max_steps) * ds, 1.0)
@@ -292,6 +310,7 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
     top = opts.hiz_levels - 1
     cap = (int(s_end / px) + 2) * (opts.hiz_levels + 2)
     count = int(0)
+    pixel_angle = 2.0 * cam.tan_half_fov_y / float(h)
     while s <= s_end and count < cap:
         count += 1
         row = q0[0] + s * dr
@@ -314,11 +333,13 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
             s_exit = wp.min(s_exit, (float(cc * size) - q0[1]) / dc)
         s_exit = wp.max(s_exit, s)
         # the ray's camera distance where it enters (rd_a) and leaves (rd_b) this cell
-        rd_a = march_point(cam, p0, p1, iz0, iz1, s)
-        rd_b = march_point(cam, p0, p1, iz0, iz1, s_exit)
+        x_a = march_xyz(p0, p1, iz0, iz1, s)
+        x_b = march_xyz(p0, p1, iz0, iz1, s_exit)
+        rd_a = wp.length(x_a - cam.position)
+        rd_b = wp.length(x_b - cam.position)
         if level == 0:
             # a hit when [rd_a, rd_b] meets [depth, depth + thickness], also when it crosses mid-pixel
-            if rd_a > water_depth[ri, ci]:
+            if rd_a > water_depth[ri, ci] and not above_water(cam, x_a, water_top, pixel_angle):
                 return _march_miss(STATUS_MISS)  # under the water seen there
             sd = depth[ri, ci]
             lo_rd = wp.min(rd_a, rd_b)
@@ -340,7 +361,10 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
         else:
             v = hiz[hiz_offset[level] + cr * hiz_width[level] + cc]
             rmax = wp.max(rd_a, rd_b)
-            if rmax < v[0] and rmax <= v[1]:
+            dry = rmax <= v[1]
+            if not dry:
+                dry = above_water(cam, x_a, water_top, pixel_angle) and above_water(cam, x_b, water_top, pixel_angle)
+            if rmax < v[0] and dry:
                 s_prev = s_exit
                 rd_prev = rd_b
                 s = s_exit + eps
@@ -351,11 +375,16 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
 
 
 @wp.kernel
-def hiz_base_kernel(depth: wp.array2d(dtype=float), water_depth: wp.array2d(dtype=float),
-                    out: wp.array(dtype=wp.vec2)):
-    """Level 0 of the pyramid: (depth, water distance) per pixel."""
+def hiz_base_kernel(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array2d(dtype=float),
+                    out: wp.array(dtype=wp.vec2), water_top: wp.array(dtype=float)):
+    """Level 0 of the pyramid: (depth, water distance) per pixel; ``water_top`` (set to -inf
+    before) gets the height of the highest water point seen, c_y + t d_y of the pixel ray."""
     i, j = wp.tid()
-    out[i * depth.shape[1] + j] = wp.vec2(depth[i, j], water_depth[i, j])
+    wd = water_depth[i, j]
+    out[i * depth.shape[1] + j] = wp.vec2(depth[i, j], wd)
+    if wd < wp.inf:
+        o, d = camera_ray(cam, i, j)
+        wp.atomic_max(water_top, 0, o[1] + wd * d[1])
 
 
 @wp.kernel
@@ -373,9 +402,11 @@ def hiz_reduce_kernel(data: wp.array(dtype=wp.vec2), src: int, src_w: int, src_h
     data[dst + i * dst_w + j] = m
 
 
-def build_hiz(depth: wp.array, water_depth: wp.array, device, reuse=None):
-    """(pyramid, offsets, widths, levels) of min (depth, water distance) over 2^L blocks;
-    ``reuse``: a previous result for the same size, refilled in place (kernel launches only)."""
+def build_hiz(depth: wp.array, water_depth: wp.array, device, reuse=None, camera=None):
+    """(pyramid, offsets, widths, levels, water_top) of min (depth, water distance) over 2^L
+    blocks, and a 1-element array with the height of the highest water point the ``camera``
+    (default: a camera at the origin looking down -Z of the buffers' size) sees; ``reuse``: a
+    previous result for the same size, refilled in place (kernel launches only)."""
     h, w = depth.shape
     dims = [(h, w)]
     while dims[-1] != (1, 1):
@@ -383,17 +414,23 @@ def build_hiz(depth: wp.array, water_depth: wp.array, device, reuse=None):
         dims.append(((ph + 1) // 2, (pw + 1) // 2))
     offsets = np.concatenate([[0], np.cumsum([a * b for a, b in dims])]).astype(np.int32)
     if reuse is not None and reuse[3] == len(dims) and reuse[0].shape[0] == int(offsets[-1]):
-        data, offsets_dev, widths = reuse[0], reuse[1], reuse[2]
+        data, offsets_dev, widths, top = reuse[0], reuse[1], reuse[2], reuse[4]
     else:
         data = wp.empty(int(offsets[-1]), dtype=wp.vec2, device=device)
         offsets_dev = wp.array(offsets[:-1], dtype=int, device=device)
         widths = wp.array(np.array([d[1] for d in dims], dtype=np.int32), dtype=int, device=device)
-    wp.launch(hiz_base_kernel, dim=(h, w), inputs=[depth, water_depth], outputs=[data], device=device)
+        top = wp.empty(1, dtype=float, device=device)
+    if camera is None:
+        from .camera import make_camera
+
+        camera = make_camera((0.0, 0.0, 0.0), (0.0, 0.0, -1.0), width=w, height=h)
+    top.fill_(-float("inf"))
+    wp.launch(hiz_base_kernel, dim=(h, w), inputs=[camera, depth, water_depth], outputs=[data, top], device=device)
     for lv in range(1, len(dims)):
         (sh, sw), (dh, dw) = dims[lv - 1], dims[lv]
         wp.launch(hiz_reduce_kernel, dim=(dh, dw), inputs=[data, int(offsets[lv - 1]), sw, sh, int(offsets[lv]), dw],
                   device=device)
-    return data, offsets_dev, widths, len(dims)
+    return data, offsets_dev, widths, len(dims), top
 
 
 @wp.kernel
@@ -401,7 +438,7 @@ def ssr_kernel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(
                position: wp.array2d(dtype=wp.vec3), normal: wp.array2d(dtype=wp.vec3),
                mask: wp.array2d(dtype=wp.int32), water_depth: wp.array2d(dtype=float), opts: SSROptions,
                hiz: wp.array(dtype=wp.vec2), hiz_offset: wp.array(dtype=int), hiz_width: wp.array(dtype=int),
-               ssr_color: wp.array2d(dtype=wp.vec3), confidence: wp.array2d(dtype=float),
+               water_top: wp.array(dtype=float), ssr_color: wp.array2d(dtype=wp.vec3), confidence: wp.array2d(dtype=float),
                status: wp.array2d(dtype=wp.int32)):
     """Algorithm 1 per pixel (module docstring): SSR colour, confidence and status."""
     i, j = wp.tid()
@@ -434,7 +471,8 @@ def ssr_kernel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(
     w = cam.width
     m = MarchResult()
     if opts.hiz_levels > 0:
-        m = hiz_march(cam, depth, water_depth, hiz, hiz_offset, hiz_width, opts, p0, p1, iz0, iz1, q0, dr, dc, ds)
+        m = hiz_march(cam, depth, water_depth, hiz, hiz_offset, hiz_width, water_top[0], opts, p0, p1, iz0, iz1, q0,
+                      dr, dc, ds)
     else:
         m = linear_march(cam, depth, water_depth, opts, p0, p1, iz0, iz1, q0, dr, dc, ds)
     if m.s_hit < 0.0:
@@ -588,14 +626,14 @@ def screen_space_reflections(buffers: dict, camera: Camera, fallback=None, setti
             wdepth = wp.full(shape, float("inf"), dtype=float, device=device)
     hiz = keep.get("hiz")
     if settings.method == "hiz":
-        hiz = build_hiz(b["depth"], wdepth, device, hiz)
+        hiz = build_hiz(b["depth"], wdepth, device, hiz, camera)
         opts.hiz_levels = hiz[3]
     elif hiz is None:
         hiz = (wp.zeros(1, dtype=wp.vec2, device=device), wp.zeros(1, dtype=int, device=device),
-               wp.zeros(1, dtype=int, device=device), 0)
+               wp.zeros(1, dtype=int, device=device), 0, wp.full(1, float("inf"), dtype=float, device=device))
     wp.launch(ssr_kernel, dim=shape, device=device,
               inputs=[camera, b["color"], b["depth"], b["position"], b["normal"], b["mask"], wdepth, opts,
-                      hiz[0], hiz[1], hiz[2]],
+                      hiz[0], hiz[1], hiz[2], hiz[4]],
               outputs=[ssr, conf, status])
     if isinstance(fallback, EnvironmentMap):
         fallback = ReflectionProbe.from_environment(fallback, resolution=64, levels=1)
