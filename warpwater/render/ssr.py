@@ -52,6 +52,7 @@ ray-traced frame is the technique's alone. Pixels whose mirror ray meets the wat
 models) keep the ray tracer's value (``single`` mask of :func:`traced_reflection`).
 """
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -199,14 +200,14 @@ def march_point(cam: Camera, p0: wp.vec3, p1: wp.vec3, iz0: float, iz1: float, s
 
 
 @wp.func
-def above_water(cam: Camera, x: wp.vec3, water_top: float, pixel_angle: float) -> bool:
-    """True if no pixel can see water in front of X: the camera and X are above the highest
-    water point seen (``water_top``), X by a margin of 2 |X - c| x the pixel angle (pixel-centre
-    vs exact view ray). Along a view ray from a camera above all visible water the height falls,
+def above_water(cam: Camera, x: wp.vec3, rd: float, water_top: float, pixel_angle: float) -> bool:
+    """True if no pixel can see water in front of X (camera distance ``rd``): the camera and X
+    are above the highest water point seen (``water_top``), X by a margin of 2 |X - c| x the
+    pixel angle (pixel-centre vs exact view ray). Along a view ray from a camera above all visible water the height falls,
     so a point higher than the water seen at its pixel lies in front of it."""
     if cam.position[1] <= water_top:
         return False
-    return x[1] > water_top + 2.0 * pixel_angle * wp.length(x - cam.position)
+    return x[1] > water_top + 2.0 * pixel_angle * rd
 
 
 @wp.func
@@ -311,10 +312,14 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
     cap = (int(s_end / px) + 2) * (opts.hiz_levels + 2)
     count = int(0)
     pixel_angle = 2.0 * cam.tan_half_fov_y / float(h)
-    while s <= s_end and count < cap:
+    # the ray where it enters the current cell (s); the cell is the one holding s + eps
+    x_a = march_xyz(p0, p1, iz0, iz1, s)
+    rd_a = wp.length(x_a - cam.position)
+    dry_a = above_water(cam, x_a, rd_a, water_top, pixel_angle)
+    while s < s_end and count < cap:
         count += 1
-        row = q0[0] + s * dr
-        col = q0[1] + s * dc
+        row = q0[0] + (s + eps) * dr
+        col = q0[1] + (s + eps) * dc
         if row < 0.0 or col < 0.0 or row >= float(h) or col >= float(w):
             return _march_miss(STATUS_OFFSCREEN)
         ri = int(row)
@@ -331,15 +336,15 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
             s_exit = wp.min(s_exit, (float((cc + 1) * size) - q0[1]) / dc)
         elif dc < 0.0:
             s_exit = wp.min(s_exit, (float(cc * size) - q0[1]) / dc)
-        s_exit = wp.max(s_exit, s)
-        # the ray's camera distance where it enters (rd_a) and leaves (rd_b) this cell
-        x_a = march_xyz(p0, p1, iz0, iz1, s)
+        s_exit = wp.max(s_exit, s + eps)
+        # the ray's camera distance where it leaves this cell (rd_b; rd_a: where it enters)
         x_b = march_xyz(p0, p1, iz0, iz1, s_exit)
-        rd_a = wp.length(x_a - cam.position)
         rd_b = wp.length(x_b - cam.position)
+        dry_b = above_water(cam, x_b, rd_b, water_top, pixel_angle)
+        advance = bool(False)
         if level == 0:
             # a hit when [rd_a, rd_b] meets [depth, depth + thickness], also when it crosses mid-pixel
-            if rd_a > water_depth[ri, ci] and not above_water(cam, x_a, water_top, pixel_angle):
+            if rd_a > water_depth[ri, ci] and not dry_a:
                 return _march_miss(STATUS_MISS)  # under the water seen there
             sd = depth[ri, ci]
             lo_rd = wp.min(rd_a, rd_b)
@@ -348,29 +353,30 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
                 m = _march_miss(STATUS_HIT)
                 m.slack = opts.thickness + (hi_rd - lo_rd) + wp.max(rd_a - rd_prev, 0.0)
                 if rd_a >= sd:
-                    m.s_hit = s
+                    m.s_hit = s + eps  # inside this pixel (s itself lies on its edge)
                     m.s_prev = s_prev
                 else:
                     m.s_hit = s_exit
-                    m.s_prev = s
+                    m.s_prev = s + eps
                 return m
-            s_prev = s
+            s_prev = s + eps
             rd_prev = rd_a
-            s = s_exit + eps
-            level = wp.min(level + 1, top)
+            advance = True
         else:
             v = hiz[hiz_offset[level] + cr * hiz_width[level] + cc]
             rmax = wp.max(rd_a, rd_b)
-            dry = rmax <= v[1]
-            if not dry:
-                dry = above_water(cam, x_a, water_top, pixel_angle) and above_water(cam, x_b, water_top, pixel_angle)
-            if rmax < v[0] and dry:
+            if rmax < v[0] and (rmax <= v[1] or (dry_a and dry_b)):
                 s_prev = s_exit
                 rd_prev = rd_b
-                s = s_exit + eps
-                level = wp.min(level + 1, top)
+                advance = True
             else:
                 level -= 1
+        if advance:
+            s = s_exit
+            x_a = x_b
+            rd_a = rd_b
+            dry_a = dry_b
+            level = wp.min(level + 1, top)
     return _march_miss(STATUS_MISS)
 
 
@@ -433,51 +439,43 @@ def build_hiz(depth: wp.array, water_depth: wp.array, device, reuse=None, camera
     return data, offsets_dev, widths, len(dims), top
 
 
-@wp.kernel
-def ssr_kernel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(dtype=float),
-               position: wp.array2d(dtype=wp.vec3), normal: wp.array2d(dtype=wp.vec3),
-               mask: wp.array2d(dtype=wp.int32), water_depth: wp.array2d(dtype=float), opts: SSROptions,
-               hiz: wp.array(dtype=wp.vec2), hiz_offset: wp.array(dtype=int), hiz_width: wp.array(dtype=int),
-               water_top: wp.array(dtype=float), ssr_color: wp.array2d(dtype=wp.vec3), confidence: wp.array2d(dtype=float),
-               status: wp.array2d(dtype=wp.int32)):
-    """Algorithm 1 per pixel (module docstring): SSR colour, confidence and status."""
-    i, j = wp.tid()
-    ssr_color[i, j] = wp.vec3(0.0)
-    confidence[i, j] = 0.0
-    status[i, j] = STATUS_NONE
-    if mask[i, j] == 0:
-        return
-    p0 = position[i, j]
-    r = view_reflection(cam, p0, normal[i, j])
+FALLBACK_NONE = wp.constant(0)
+FALLBACK_PROBE = wp.constant(1)
+FALLBACK_BUFFER = wp.constant(2)
+
+
+@wp.func
+def ssr_pixel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(dtype=float),
+              p0: wp.vec3, r: wp.vec3, water_depth: wp.array2d(dtype=float), opts: SSROptions,
+              hiz: wp.array(dtype=wp.vec2), hiz_offset: wp.array(dtype=int), hiz_width: wp.array(dtype=int),
+              water_top: float):
+    """Algorithm 1 for one reflective pixel at ``p0`` with mirror direction ``r`` (module
+    docstring): (SSR colour, confidence, status)."""
     if wp.dot(r, cam.forward) <= 1.0e-4:
-        status[i, j] = STATUS_TOWARD_CAMERA
-        return
+        return wp.vec3(0.0), 0.0, STATUS_TOWARD_CAMERA
     p1 = p0 + r * opts.max_distance
     q0 = camera_project(cam, p0)
     q1 = camera_project(cam, p1)
     if q0[2] <= 0.0:
-        status[i, j] = STATUS_OFFSCREEN
-        return
+        return wp.vec3(0.0), 0.0, STATUS_OFFSCREEN
     iz0 = 1.0 / q0[2]
     iz1 = 1.0 / q1[2]
     dr = q1[0] - q0[0]
     dc = q1[1] - q0[1]
     npix = wp.max(wp.abs(dr), wp.abs(dc))
     if npix < 1.0e-3:
-        status[i, j] = STATUS_MISS
-        return
+        return wp.vec3(0.0), 0.0, STATUS_MISS
     ds = opts.stride / npix
     h = cam.height
     w = cam.width
     m = MarchResult()
     if opts.hiz_levels > 0:
-        m = hiz_march(cam, depth, water_depth, hiz, hiz_offset, hiz_width, water_top[0], opts, p0, p1, iz0, iz1, q0,
+        m = hiz_march(cam, depth, water_depth, hiz, hiz_offset, hiz_width, water_top, opts, p0, p1, iz0, iz1, q0,
                       dr, dc, ds)
     else:
         m = linear_march(cam, depth, water_depth, opts, p0, p1, iz0, iz1, q0, dr, dc, ds)
     if m.s_hit < 0.0:
-        status[i, j] = m.status
-        return
+        return wp.vec3(0.0), 0.0, m.status
     s_hit = m.s_hit
     slack = m.slack
     lo = m.s_prev
@@ -503,9 +501,40 @@ def ssr_kernel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(
         ci = wp.clamp(int(q0[1] + s_hit * dc), 0, w - 1)
         row = q0[0] + s_hit * dr
         col = q0[1] + s_hit * dc
-    ssr_color[i, j] = color[ri, ci]
-    confidence[i, j] = edge_weight(row, col, h, w, opts.edge_fade)
-    status[i, j] = STATUS_HIT
+    return color[ri, ci], edge_weight(row, col, h, w, opts.edge_fade), STATUS_HIT
+
+
+@wp.kernel
+def ssr_kernel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(dtype=float),
+               position: wp.array2d(dtype=wp.vec3), normal: wp.array2d(dtype=wp.vec3),
+               mask: wp.array2d(dtype=wp.int32), water_depth: wp.array2d(dtype=float), opts: SSROptions,
+               hiz: wp.array(dtype=wp.vec2), hiz_offset: wp.array(dtype=int), hiz_width: wp.array(dtype=int),
+               water_top: wp.array(dtype=float), fallback_mode: int, probe: ProbeArgs, roughness: float,
+               ssr_color: wp.array2d(dtype=wp.vec3), confidence: wp.array2d(dtype=float),
+               status: wp.array2d(dtype=wp.int32), fallback: wp.array2d(dtype=wp.vec3),
+               reflection: wp.array2d(dtype=wp.vec3)):
+    """One pass per pixel: :func:`ssr_pixel`, the fallback where its confidence w < 1 (probe
+    lookup along r, a given buffer, or black) and the blend w L_ssr + (1 - w) L_fallback.
+    ``fallback`` is written unless it is the caller's buffer (FALLBACK_BUFFER)."""
+    i, j = wp.tid()
+    c = wp.vec3(0.0)
+    w = float(0.0)
+    st = STATUS_NONE
+    fb = wp.vec3(0.0)
+    if mask[i, j] != 0:
+        p0 = position[i, j]
+        r = view_reflection(cam, p0, normal[i, j])
+        c, w, st = ssr_pixel(cam, color, depth, p0, r, water_depth, opts, hiz, hiz_offset, hiz_width, water_top[0])
+        if fallback_mode == FALLBACK_PROBE:
+            fb = probe_lookup(probe, p0, r, roughness)
+    if fallback_mode == FALLBACK_BUFFER:
+        fb = fallback[i, j]
+    else:
+        fallback[i, j] = fb
+    ssr_color[i, j] = c
+    confidence[i, j] = w
+    status[i, j] = st
+    reflection[i, j] = w * c + (1.0 - w) * fb
 
 
 @wp.kernel
@@ -519,15 +548,6 @@ def probe_reflection_kernel(cam: Camera, position: wp.array2d(dtype=wp.vec3), no
         return
     p = position[i, j]
     out[i, j] = probe_lookup(probe, p, view_reflection(cam, p, normal[i, j]), roughness)
-
-
-@wp.kernel
-def blend_kernel(ssr_color: wp.array2d(dtype=wp.vec3), confidence: wp.array2d(dtype=float),
-                 fallback: wp.array2d(dtype=wp.vec3), out: wp.array2d(dtype=wp.vec3)):
-    """out = w L_ssr + (1 - w) L_fallback."""
-    i, j = wp.tid()
-    c = confidence[i, j]
-    out[i, j] = c * ssr_color[i, j] + (1.0 - c) * fallback[i, j]
 
 
 @wp.kernel
@@ -631,26 +651,44 @@ def screen_space_reflections(buffers: dict, camera: Camera, fallback=None, setti
     elif hiz is None:
         hiz = (wp.zeros(1, dtype=wp.vec2, device=device), wp.zeros(1, dtype=int, device=device),
                wp.zeros(1, dtype=int, device=device), 0, wp.full(1, float("inf"), dtype=float, device=device))
-    wp.launch(ssr_kernel, dim=shape, device=device,
-              inputs=[camera, b["color"], b["depth"], b["position"], b["normal"], b["mask"], wdepth, opts,
-                      hiz[0], hiz[1], hiz[2], hiz[4]],
-              outputs=[ssr, conf, status])
     if isinstance(fallback, EnvironmentMap):
         fallback = ReflectionProbe.from_environment(fallback, resolution=64, levels=1)
     own = keep.get("own_fallback")  # a buffer this function allocated (never the caller's)
+    probe = _no_probe(device) if not isinstance(fallback, ReflectionProbe) else None
     if isinstance(fallback, ReflectionProbe):
-        fb = own = probe_reflection(b, camera, fallback, roughness=roughness, device=device, out=own)
-    elif fallback is None:
+        if fallback.device != device:
+            raise WarpwaterError(f"the probe lives on {fallback.device}, the pass on {device}")
+        mode, probe = FALLBACK_PROBE, fallback.struct()
         fb = own = _kept(keep, "own_fallback", shape, wp.vec3, device)
-        fb.zero_()
+    elif fallback is None:
+        mode = FALLBACK_NONE
+        fb = own = _kept(keep, "own_fallback", shape, wp.vec3, device)
     else:
+        mode = FALLBACK_BUFFER
         fb = as_buffer("fallback", fallback, "vec3", shape, device)
-    wp.launch(blend_kernel, dim=shape, inputs=[ssr, conf, fb], outputs=[refl], device=device)
+    rough = float(check_range("roughness", roughness, 0.0, 1.0))
+    wp.launch(ssr_kernel, dim=shape, device=device,
+              inputs=[camera, b["color"], b["depth"], b["position"], b["normal"], b["mask"], wdepth, opts,
+                      hiz[0], hiz[1], hiz[2], hiz[4], int(mode), probe, rough],
+              outputs=[ssr, conf, status, fb, refl])
     result = {"reflection": refl, "ssr": ssr, "confidence": conf, "status": status, "fallback": fb, "hiz": hiz,
               "own_fallback": own, "shape": shape, "device": device}
     if "water_depth" not in buffers:
         result["no_water"] = wdepth
     return result
+
+
+def _no_probe(device):
+    """A 2^2-texel probe, the unused ProbeArgs of a pass without a probe fallback."""
+    return _no_probe_on(str(device))
+
+
+@functools.cache
+def _no_probe_on(device: str):
+    from .environment import EnvironmentMap
+
+    sky = EnvironmentMap.constant((0.0, 0.0, 0.0), device=device)
+    return ReflectionProbe.from_environment(sky, resolution=2, levels=1).struct()
 
 
 def _kept(keep: dict, key: str, shape, dtype, device) -> wp.array:
