@@ -75,6 +75,10 @@ def wave_models(assets: Path) -> list:
     return models
 
 
+TUNED_BLOCK_KERNELS = ("wavefront_", "ssr_kernel")
+TUNED_BLOCK_DIMS = (64, 128)
+
+
 def instantiate_factories(models) -> None:
     """Build the per-model kernels (meshing, evaluation, rendering, buoyancy, height queries)."""
     from warpwater.bodies.buoyancy import water_wrench_kernel
@@ -145,6 +149,9 @@ def main(argv=None) -> int:
     jobs = [(m, 256) for m in list(user_modules.values())
             if m.kernels and m not in tile_modules and not all(k.is_generic for k in m.kernels.values())]
     jobs += [(k.module, bd) for k, bd in tile]
+    # kernels whose block size the GPU sweep (examples/gpu_sweep.py) varies
+    tuned = [m for m, _ in jobs if any(t in k.key for t in TUNED_BLOCK_KERNELS for k in m.kernels.values())]
+    jobs += [(m, bd) for m in tuned for bd in TUNED_BLOCK_DIMS]
     print(f"compiling {len(jobs)} module variants for sm_{args.arch} with {args.workers} workers -> {args.out}")
     args.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()

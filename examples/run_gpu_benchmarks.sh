@@ -5,9 +5,10 @@
 # Results go to ${RESULTS:-${OUT:-gpu_out}}/.
 #
 # Usage (repository root, warp importable):
-#   bash examples/run_gpu_benchmarks.sh [bench|rest|all|profile] [AREA ...]
+#   bash examples/run_gpu_benchmarks.sh [bench|rest|all|profile|sweep] [AREA ...]
 #     bench: the bench areas (default: fft ocean bodies render waves flow); rest: tuning, tables,
-#     stability, CUDA tests; all: both; profile: the render bench and examples/profile_render.py.
+#     stability, CUDA tests; all: both; profile: the render bench and examples/profile_render.py;
+#     sweep: examples/gpu_sweep.py, then profile, the planner table and the CUDA tests.
 # Environment: BUDGET (seconds for the whole call, default 560; each step gets what is left),
 # KCACHE (a folder from examples/precompile_cuda.py: its CUBINs are copied into Warp's kernel
 # cache and CUBIN output is selected, so nothing compiles on the GPU machine), BUNDLE (a .tgz path:
@@ -42,7 +43,10 @@ step() {
 { nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
   python -c "import warp, torch; print('warp', warp.__version__, 'torch', torch.__version__)"; } >> "$out/device.txt" 2>&1
 
-if [ "$phase" = profile ]; then
+if [ "$phase" = sweep ]; then
+  step gpu_sweep 150 python examples/gpu_sweep.py --device cuda:0 --json "$out/gpu_sweep.json"
+fi
+if [ "$phase" = profile ] || [ "$phase" = sweep ]; then
   step bench_render 300 python -m warpwater bench render --device cuda:0 --repeats 20 --json "$out/bench_render.json"
   step profile_render 120 python examples/profile_render.py --device cuda:0 --width 1920 --height 1080
 fi
@@ -51,6 +55,10 @@ if [ "$phase" = bench ] || [ "$phase" = all ]; then
   for area in $areas; do
     step "bench_$area" 240 python -m warpwater bench "$area" --device cuda:0 --repeats 20 --json "$out/bench_$area.json"
   done
+fi
+if [ "$phase" = sweep ]; then
+  step tables 150 python -m warpwater.bench.tables --device cuda:0 --out "$out/gpu_table.json" --rows "$out/bench_render.json"
+  step pytest_cuda 240 python -m pytest -q -k "cuda" -p no:cacheprovider --continue-on-collection-errors -n 6 tests
 fi
 if [ "$phase" = rest ] || [ "$phase" = all ]; then
   step profile_render 120 python examples/profile_render.py --device cuda:0 --width 1920 --height 1080

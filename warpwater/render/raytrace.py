@@ -643,6 +643,10 @@ TRACE_DONE = wp.constant(0)
 TRACE_WATER = wp.constant(1)
 TRACE_OPAQUE = wp.constant(2)
 
+WAVEFRONT_BLOCK_DIM = 128
+"""CUDA threads per block of the wavefront kernels (120-140 registers a thread: smaller blocks
+let more warps share an SM)."""
+
 WAVEFRONT_QUEUE_FACTOR = 2
 """Ray-queue slots per pixel and level (a level holds at most twice the rays of the one before,
 so max_bounces <= 1 never fills it; a child that finds it full gets its leaf estimate). The
@@ -809,7 +813,7 @@ def enqueue_hit(q: HitQueue, counts: wp.array(dtype=wp.int32), slot: int, o: wp.
     q.normal[n] = tr.hit.normal
 
 
-@wp.kernel
+@wp.kernel(module="unique", module_options=KERNEL_OPTIONS)
 def wavefront_trace(cam: Camera, scene: SceneArgs, env: Environment, env_reflected: Environment,
                     opts: RenderOptions, camera_medium: wp.array(dtype=wp.int32), level: int,
                     rays: RayQueue, water: HitQueue, opaque: HitQueue, counts: wp.array(dtype=wp.int32),
@@ -846,7 +850,7 @@ def wavefront_trace(cam: Camera, scene: SceneArgs, env: Environment, env_reflect
         wp.atomic_add(color, i, j, tr.radiance)
 
 
-@wp.kernel
+@wp.kernel(module="unique", module_options=KERNEL_OPTIONS)
 def wavefront_shade(scene: SceneArgs, env: Environment, opts: RenderOptions, level: int, width: int,
                     opaque: HitQueue, counts: wp.array(dtype=wp.int32), color: wp.array2d(dtype=wp.vec3)):
     """Wavefront: shade the opaque hits of ``level`` (:func:`shade_surface_in`), add w L to their pixels."""
@@ -1684,13 +1688,14 @@ class Renderer:
         counts.zero_()
         pixels = shape[0] * shape[1]
         hit_cap = water.o.shape[0]
+        bd = WAVEFRONT_BLOCK_DIM
         for level in range(self.options.max_bounces + 1):
             rays = queues[level % 2]
-            wp.launch(wavefront_trace, dim=pixels if level == 0 else rays.o.shape[0], device=dev,
+            wp.launch(wavefront_trace, dim=pixels if level == 0 else rays.o.shape[0], device=dev, block_dim=bd,
                       inputs=[camera, args, env, env_reflected, self.options, self._camera_medium, level, rays,
                               water, opaque, counts], outputs=[b["color"]])
-            wp.launch(kernels.wavefront_water, dim=pixels if level == 0 else hit_cap, device=dev,
+            wp.launch(kernels.wavefront_water, dim=pixels if level == 0 else hit_cap, device=dev, block_dim=bd,
                       inputs=[*common, level, self.width, water, queues[(level + 1) % 2], counts], outputs=[b["color"]])
-            wp.launch(wavefront_shade, dim=pixels if level == 0 else hit_cap, device=dev,
+            wp.launch(wavefront_shade, dim=pixels if level == 0 else hit_cap, device=dev, block_dim=bd,
                       inputs=[args, env, self.options, level, self.width, opaque, counts], outputs=[b["color"]])
         return b

@@ -75,6 +75,9 @@ STATUS_TOWARD_CAMERA = 4
 
 SSR_METHODS = ("hiz", "linear")
 
+SSR_BLOCK_DIM = 128
+"""CUDA threads per block of the SSR pass (about 130 registers a thread)."""
+
 
 @wp.struct
 class SSROptions:
@@ -504,7 +507,7 @@ def ssr_pixel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(d
     return color[ri, ci], edge_weight(row, col, h, w, opts.edge_fade), STATUS_HIT
 
 
-@wp.kernel
+@wp.kernel(module="unique", module_options=KERNEL_OPTIONS)
 def ssr_kernel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(dtype=float),
                position: wp.array2d(dtype=wp.vec3), normal: wp.array2d(dtype=wp.vec3),
                mask: wp.array2d(dtype=wp.int32), water_depth: wp.array2d(dtype=float), opts: SSROptions,
@@ -667,7 +670,7 @@ def screen_space_reflections(buffers: dict, camera: Camera, fallback=None, setti
         mode = FALLBACK_BUFFER
         fb = as_buffer("fallback", fallback, "vec3", shape, device)
     rough = float(check_range("roughness", roughness, 0.0, 1.0))
-    wp.launch(ssr_kernel, dim=shape, device=device,
+    wp.launch(ssr_kernel, dim=shape, device=device, block_dim=SSR_BLOCK_DIM,
               inputs=[camera, b["color"], b["depth"], b["position"], b["normal"], b["mask"], wdepth, opts,
                       hiz[0], hiz[1], hiz[2], hiz[4], int(mode), probe, rough],
               outputs=[ssr, conf, status, fb, refl])

@@ -1,0 +1,138 @@
+"""Launch-configuration sweep for the GPU render passes, one call: the ray-traced ocean frame of
+`warpwater bench render` (0.5M-triangle sine ocean refit per frame, colour pass only) under both
+colour-pass schedules and several CUDA block sizes, and the SSR pass at several block sizes;
+each timed wall-clock (device-synchronised) and replayed from a CUDA graph, with a per-kernel
+breakdown (CUDA events, ``wp.timing_begin``) and the image difference to the megakernel.
+
+    python examples/gpu_sweep.py --device cuda:0 --width 1920 --height 1080 --json sweep.json
+"""
+
+import argparse
+import json
+import logging
+
+import numpy as np
+import warp as wp
+
+from warpwater.bench.render_bench import (
+    REFLECTION_BOX,
+    REFLECTION_CAMERA,
+    _camera,
+    _ocean,
+    flat_scene,
+    graph_ms,
+)
+from warpwater.bench.timing import time_ms
+from warpwater.render import Material, Renderer, RenderScene, RenderWater, make_camera
+from warpwater.render import raytrace, ssr
+from warpwater.render.demo import box_mesh
+from warpwater.render.hybrid import ReflectionPass
+
+BLOCK_DIMS = (256, 128, 64)
+
+
+def kernel_breakdown(fn, device) -> list[tuple[str, float]]:
+    """(kernel name, ms) summed per kernel over one call of ``fn`` (CUDA events)."""
+    fn()
+    wp.synchronize_device(device)
+    wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)
+    fn()
+    wp.synchronize_device(device)
+    results = wp.timing_end()
+    total: dict[str, float] = {}
+    for r in results:
+        name = r.name.split("(")[0].replace("forward kernel ", "")
+        total[name] = total.get(name, 0.0) + r.elapsed
+    return sorted(total.items(), key=lambda kv: -kv[1])
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--device", default="cuda:0")
+    p.add_argument("--width", type=int, default=1920)
+    p.add_argument("--height", type=int, default=1080)
+    p.add_argument("--repeats", type=int, default=20)
+    p.add_argument("--json", default=None)
+    args = p.parse_args(argv)
+    wp.config.log_level = logging.WARNING
+    wp.init()
+    dev = wp.get_device(args.device)
+    w, h, n = args.width, args.height, args.repeats
+    rows = []
+    print(f"device {dev} ({dev.name}), {w} x {h}", flush=True)
+
+    # ray-traced ocean frame (colour only, max_bounces 1), surface displaced and refit per frame
+    base = flat_scene(dev)
+    surf = _ocean(dev, 513)
+    water = RenderWater(surf.mesh, surf.normals, model=surf.model, rest=surf.rest)
+    ocean = RenderScene([base.meshes[0]], water, base.sun, base.environment)
+    cam = _camera(w, h)
+    clock = {"t": 0.0}
+    ref = None
+    configs = [("megakernel", 256)] + [("wavefront", bd) for bd in BLOCK_DIMS]
+    for schedule, bd in configs:
+        raytrace.WAVEFRONT_BLOCK_DIM = bd
+        r = Renderer(w, h, dev, max_bounces=1, schedule=schedule)
+
+        def frame(r=r):
+            clock["t"] += 1.0 / 30.0
+            surf.update(clock["t"])
+            water.time = clock["t"]
+            r.render(ocean, cam, buffers=False)
+
+        ms = time_ms(frame, dev, n)
+        g = graph_ms(frame, dev, n)
+        clock["t"] = 1.0
+        surf.update(clock["t"])
+        water.time = clock["t"]
+        img = r.render(ocean, cam, buffers=False)["color"].numpy().astype(np.float64)
+        if ref is None:
+            ref = img
+        diff = float(np.abs(img - ref).max() / ref.mean())
+        parts = kernel_breakdown(frame, dev)
+        rows.append({"case": "ocean_color", "schedule": schedule, "block_dim": bd, "ms": ms, "graph_ms": g,
+                     "max_rel_diff_vs_megakernel": diff, "kernels": parts,
+                     "overflow": r.queue_overflow()})
+        print(f"ocean frame {schedule:10s} block {bd:3d}: {ms:7.3f} ms wall, {g:7.3f} ms graph, "
+              f"diff {diff:.1e}", flush=True)
+        for name, t in parts[:8]:
+            print(f"    {t:7.3f} ms  {name}")
+    raytrace.WAVEFRONT_BLOCK_DIM = 128
+
+    # SSR pass of the reflection scene (flat water, box ahead), sky-cubemap fallback
+    box = box_mesh(REFLECTION_BOX[0], REFLECTION_BOX[1], Material(diffuse=(0.7, 0.3, 0.15)), device=dev)
+    scene = RenderScene([base.meshes[0], box], base.water, base.sun, base.environment)
+    rcam = make_camera(REFLECTION_CAMERA["position"], REFLECTION_CAMERA["target"],
+                       focal_length=REFLECTION_CAMERA["focal_length"],
+                       horizontal_aperture=REFLECTION_CAMERA["horizontal_aperture"], width=w, height=h)
+    renderer = Renderer(w, h, dev, max_bounces=2)
+    b = renderer.render(scene, rcam)
+    rp = ReflectionPass("ssr")
+    probe = rp._probe(scene)
+    first = None
+    for bd in BLOCK_DIMS:
+        ssr.SSR_BLOCK_DIM = bd
+        state = {}
+
+        def run(state=state):
+            state["out"] = ssr.screen_space_reflections(b, rcam, probe, rp.ssr, dev, out=state.get("out"))
+
+        ms = time_ms(run, dev, n)
+        g = graph_ms(run, dev, n)
+        refl = state["out"]["reflection"].numpy()
+        if first is None:
+            first = refl
+        parts = kernel_breakdown(run, dev)
+        rows.append({"case": "ssr", "block_dim": bd, "ms": ms, "graph_ms": g,
+                     "max_abs_diff_vs_first": float(np.abs(refl - first).max()), "kernels": parts})
+        print(f"ssr block {bd:3d}: {ms:7.3f} ms wall, {g:7.3f} ms graph", flush=True)
+        for name, t in parts[:4]:
+            print(f"    {t:7.3f} ms  {name}")
+    ssr.SSR_BLOCK_DIM = 128
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"device": dev.name, "width": w, "height": h, "rows": rows}, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
