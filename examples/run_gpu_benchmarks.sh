@@ -8,7 +8,8 @@
 #   bash examples/run_gpu_benchmarks.sh [bench|rest|all|profile|sweep] [AREA ...]
 #     bench: the bench areas (default: fft ocean bodies render waves flow); rest: tuning, tables,
 #     stability, CUDA tests; all: both; profile: the render bench and examples/profile_render.py;
-#     sweep: examples/gpu_sweep.py, then profile, the planner table and the CUDA tests.
+#     sweep: examples/gpu_sweep.py, then profile and the CUDA tests (fit the planner table from
+#     bench_render.json elsewhere: python -m warpwater.bench.tables --rows ... --measure-on cpu).
 # Environment: BUDGET (seconds for the whole call, default 560; each step gets what is left),
 # KCACHE (a folder from examples/precompile_cuda.py: its CUBINs are copied into Warp's kernel
 # cache and CUBIN output is selected, so nothing compiles on the GPU machine), BUNDLE (a .tgz path:
@@ -57,8 +58,7 @@ if [ "$phase" = bench ] || [ "$phase" = all ]; then
   done
 fi
 if [ "$phase" = sweep ]; then
-  step tables 150 python -m warpwater.bench.tables --device cuda:0 --out "$out/gpu_table.json" --rows "$out/bench_render.json"
-  step pytest_cuda 240 python -m pytest -q -k "cuda" -p no:cacheprovider --continue-on-collection-errors -n 6 tests
+  step pytest_cuda 180 python -m pytest -q -k "cuda" -p no:cacheprovider --continue-on-collection-errors -n 6 tests
 fi
 if [ "$phase" = rest ] || [ "$phase" = all ]; then
   step profile_render 120 python examples/profile_render.py --device cuda:0 --width 1920 --height 1080
