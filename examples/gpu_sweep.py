@@ -32,13 +32,18 @@ BLOCK_DIMS = (256, 128, 64)
 
 
 def kernel_breakdown(fn, device) -> list[tuple[str, float]]:
-    """(kernel name, ms) summed per kernel over one call of ``fn`` (CUDA events)."""
+    """(kernel name, ms) summed per kernel over one call of ``fn`` (CUDA events); [] where
+    Warp's timing is unavailable."""
     fn()
     wp.synchronize_device(device)
-    wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)
-    fn()
-    wp.synchronize_device(device)
-    results = wp.timing_end()
+    try:
+        wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)
+        fn()
+        wp.synchronize_device(device)
+        results = wp.timing_end()
+    except Exception as exc:  # keep the sweep going
+        print(f"    (no kernel timing: {exc})")
+        return []
     total: dict[str, float] = {}
     for r in results:
         name = r.name.split("(")[0].replace("forward kernel ", "")
