@@ -29,6 +29,7 @@ from warpwater.render.demo import box_mesh
 from warpwater.render.hybrid import ReflectionPass
 
 BLOCK_DIMS = (256, 128, 64)
+MAX_REGISTERS = (None, 96, 80)
 
 
 def kernel_breakdown(fn, device) -> list[tuple[str, float]]:
@@ -64,6 +65,8 @@ def main(argv=None):
     dev = wp.get_device(args.device)
     w, h, n = args.width, args.height, args.repeats
     rows = []
+    defaults = ((raytrace.WAVEFRONT_BLOCK_DIM, raytrace.WAVEFRONT_MAX_REGISTERS),
+                (ssr.SSR_BLOCK_DIM, ssr.SSR_MAX_REGISTERS))
     print(f"device {dev} ({dev.name}), {w} x {h}", flush=True)
 
     # ray-traced ocean frame (colour only, max_bounces 1), surface displaced and refit per frame
@@ -74,9 +77,11 @@ def main(argv=None):
     cam = _camera(w, h)
     clock = {"t": 0.0}
     ref = None
-    configs = [("megakernel", 256)] + [("wavefront", bd) for bd in BLOCK_DIMS]
-    for schedule, bd in configs:
+    configs = [("megakernel", 256, None)] + [("wavefront", bd, None) for bd in BLOCK_DIMS]
+    configs += [("wavefront", bd, r) for bd in (128, 64) for r in MAX_REGISTERS[1:]]
+    for schedule, bd, regs in configs:
         raytrace.WAVEFRONT_BLOCK_DIM = bd
+        raytrace.WAVEFRONT_MAX_REGISTERS = regs
         r = Renderer(w, h, dev, max_bounces=1, schedule=schedule)
 
         def frame(r=r):
@@ -95,14 +100,15 @@ def main(argv=None):
             ref = img
         diff = float(np.abs(img - ref).max() / ref.mean())
         parts = kernel_breakdown(frame, dev)
-        rows.append({"case": "ocean_color", "schedule": schedule, "block_dim": bd, "ms": ms, "graph_ms": g,
+        rows.append({"case": "ocean_color", "schedule": schedule, "block_dim": bd, "max_registers": regs,
+                     "ms": ms, "graph_ms": g,
                      "max_rel_diff_vs_megakernel": diff, "kernels": parts,
                      "overflow": r.queue_overflow()})
-        print(f"ocean frame {schedule:10s} block {bd:3d}: {ms:7.3f} ms wall, {g:7.3f} ms graph, "
+        print(f"ocean frame {schedule:10s} block {bd:3d} regs {regs!s:4s}: {ms:7.3f} ms wall, {g:7.3f} ms graph, "
               f"diff {diff:.1e}", flush=True)
         for name, t in parts[:8]:
             print(f"    {t:7.3f} ms  {name}")
-    raytrace.WAVEFRONT_BLOCK_DIM = 128
+    raytrace.WAVEFRONT_BLOCK_DIM, raytrace.WAVEFRONT_MAX_REGISTERS = defaults[0]
 
     # SSR pass of the reflection scene (flat water, box ahead), sky-cubemap fallback
     box = box_mesh(REFLECTION_BOX[0], REFLECTION_BOX[1], Material(diffuse=(0.7, 0.3, 0.15)), device=dev)
@@ -115,8 +121,9 @@ def main(argv=None):
     rp = ReflectionPass("ssr")
     probe = rp._probe(scene)
     first = None
-    for bd in BLOCK_DIMS:
+    for bd, regs in [(bd, None) for bd in BLOCK_DIMS] + [(bd, r) for bd in (128, 64) for r in MAX_REGISTERS[1:]]:
         ssr.SSR_BLOCK_DIM = bd
+        ssr.SSR_MAX_REGISTERS = regs
         state = {}
 
         def run(state=state):
@@ -128,12 +135,12 @@ def main(argv=None):
         if first is None:
             first = refl
         parts = kernel_breakdown(run, dev)
-        rows.append({"case": "ssr", "block_dim": bd, "ms": ms, "graph_ms": g,
+        rows.append({"case": "ssr", "block_dim": bd, "max_registers": regs, "ms": ms, "graph_ms": g,
                      "max_abs_diff_vs_first": float(np.abs(refl - first).max()), "kernels": parts})
-        print(f"ssr block {bd:3d}: {ms:7.3f} ms wall, {g:7.3f} ms graph", flush=True)
+        print(f"ssr block {bd:3d} regs {regs!s:4s}: {ms:7.3f} ms wall, {g:7.3f} ms graph", flush=True)
         for name, t in parts[:4]:
             print(f"    {t:7.3f} ms  {name}")
-    ssr.SSR_BLOCK_DIM = 128
+    ssr.SSR_BLOCK_DIM, ssr.SSR_MAX_REGISTERS = defaults[1]
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"device": dev.name, "width": w, "height": h, "rows": rows}, f, indent=1)

@@ -77,6 +77,7 @@ def wave_models(assets: Path) -> list:
 
 TUNED_BLOCK_KERNELS = ("wavefront_", "ssr_kernel")
 TUNED_BLOCK_DIMS = (64, 128)
+TUNED_MAX_REGISTERS = (96, 80)
 
 
 def instantiate_factories(models) -> None:
@@ -87,7 +88,11 @@ def instantiate_factories(models) -> None:
     from warpwater.surface.surface import displace_surface_kernel
     from warpwater.waves.base import eval_points_kernel, min_jacobian_kernel
 
-    render_kernels(None, None)
+    from warpwater.core import with_max_registers
+    from warpwater.render.raytrace import wavefront_shade, wavefront_trace
+    from warpwater.render.ssr import ssr_kernel
+
+    tuned = [wavefront_trace, wavefront_shade, ssr_kernel, render_kernels(None, None).wavefront_water]
     seen = set()
     for m in models:
         key = (m.Params, m.sample)
@@ -97,6 +102,10 @@ def instantiate_factories(models) -> None:
         for factory in (eval_points_kernel, min_jacobian_kernel, render_kernels, water_wrench_kernel,
                         query_water_kernel, displace_surface_kernel):
             factory(m.Params, m.sample)
+        tuned.append(render_kernels(m.Params, m.sample).wavefront_water)
+    for k in tuned:  # the register caps the GPU sweep tries
+        for r in TUNED_MAX_REGISTERS:
+            with_max_registers(k, r)
 
 
 def fft_variants(sm_count: int) -> list[tuple[wp.Kernel, int]]:

@@ -198,3 +198,20 @@ def write_atomic(path: str | os.PathLike, writer: Callable[[str], None], name: s
     with atomic_output(path, name) as tmp:
         writer(tmp)
     return os.fspath(path)
+
+
+_REGISTER_VARIANTS: dict = {}
+
+
+def with_max_registers(kernel: wp.Kernel, max_registers: int | None) -> wp.Kernel:
+    """``kernel`` built again with at most ``max_registers`` registers a CUDA thread (``__maxnreg__``:
+    more warps per SM, some values spilled to local memory); None returns ``kernel`` itself.
+    Variants are cached, so a launch configuration can be chosen per call."""
+    if max_registers is None:
+        return kernel
+    key = (id(kernel), int(max_registers))
+    if key not in _REGISTER_VARIANTS:
+        _REGISTER_VARIANTS[key] = (kernel, wp.kernel(
+            kernel.func, name=f"{kernel.key}_r{int(max_registers)}", module="unique",
+            module_options=KERNEL_OPTIONS, cuda_max_registers=int(max_registers)))
+    return _REGISTER_VARIANTS[key][1]

@@ -60,6 +60,7 @@ from ..core import (
     check_positive,
     check_range,
     resolve_device,
+    with_max_registers,
 )
 from ..waves.base import WaveModel, wave_normal
 from .camera import Camera, camera_ray
@@ -642,10 +643,16 @@ COUNT_OVERFLOW = wp.constant(3 * COUNT_LEVELS)
 TRACE_DONE = wp.constant(0)
 TRACE_WATER = wp.constant(1)
 TRACE_OPAQUE = wp.constant(2)
+TRACE_MISS = wp.constant(3)
 
-WAVEFRONT_BLOCK_DIM = 128
-"""CUDA threads per block of the wavefront kernels (120-140 registers a thread: smaller blocks
-let more warps share an SM)."""
+WAVEFRONT_BLOCK_DIM = 64
+"""CUDA threads per block of the wavefront kernels (about 110-140 registers a thread: smaller
+blocks let more warps share an SM; H100 sweep, ocean frame at 1080p: 4.63 / 3.45 / 3.36 ms at
+256 / 128 / 64 threads)."""
+
+WAVEFRONT_MAX_REGISTERS = None
+"""Register cap a thread of the wavefront kernels (None: the compiler's choice; see
+``warpwater.core.with_max_registers`` and examples/gpu_sweep.py)."""
 
 WAVEFRONT_QUEUE_FACTOR = 2
 """Ray-queue slots per pixel and level (a level holds at most twice the rays of the one before,
@@ -657,7 +664,7 @@ hit queues hold max(slots, pixels): a level never has more hits than rays."""
 class Trace:
     """A ray to its first hit (:func:`trace_ray`): radiance gathered on the way (in-scatter, or
     the environment on a miss), the weight left after Beer-Lambert, and what it hit
-    (``kind``: TRACE_DONE, TRACE_WATER or TRACE_OPAQUE, then ``hit``)."""
+    (``kind``: TRACE_DONE, TRACE_WATER, TRACE_OPAQUE or TRACE_MISS, then ``hit``)."""
 
     radiance: wp.vec3
     w: wp.vec3
@@ -719,8 +726,8 @@ def trace_ray(scene: SceneArgs, env: Environment, env_reflected: Environment, op
               d: wp.vec3, w: wp.vec3, flags: int) -> Trace:
     """Ray (o, d) with weight ``w`` and ``flags`` (medium, disc, bounces left) to its first hit:
     under water, Beer-Lambert T = exp(-sigma_a t) and in-scatter (1 - T) scatter_color along the
-    segment (no hit: endless water, T = 0); a miss sees the environment (with the sun disc for
-    ``disc`` rays only)."""
+    segment (no hit: endless water, T = 0); a miss in air is TRACE_MISS, for the caller to look
+    up the environment (:func:`leaf_radiance`: with the sun disc for ``disc`` rays only)."""
     tr = Trace()
     tr.radiance = wp.vec3(0.0)
     tr.w = w
@@ -744,7 +751,8 @@ def trace_ray(scene: SceneArgs, env: Environment, env_reflected: Environment, op
         tr.kind = TRACE_OPAQUE
         tr.hit = hs
     else:
-        tr.radiance = tr.radiance + leaf_radiance(scene, env, env_reflected, flags & 2, d, w)
+        tr.kind = TRACE_MISS
+        tr.hit = hs
     return tr
 
 
@@ -819,7 +827,8 @@ def wavefront_trace(cam: Camera, scene: SceneArgs, env: Environment, env_reflect
                     rays: RayQueue, water: HitQueue, opaque: HitQueue, counts: wp.array(dtype=wp.int32),
                     color: wp.array2d(dtype=wp.vec3)):
     """Wavefront, one thread per ray of ``level`` (level 0: the camera rays, which set their
-    pixel): :func:`trace_ray`, then the water and opaque hits into their queues."""
+    pixel): :func:`trace_ray`, then the water hits and misses, and the opaque hits, into their
+    queues (the environment lookup of a miss waits for ``wavefront_water``, which has one)."""
     k = wp.tid()
     o = wp.vec3()
     d = wp.vec3()
@@ -838,7 +847,7 @@ def wavefront_trace(cam: Camera, scene: SceneArgs, env: Environment, env_reflect
         flags = rays.flags[k]
         pix = rays.pix[k]
     tr = trace_ray(scene, env, env_reflected, opts, o, d, w, flags)
-    if tr.kind == TRACE_WATER:
+    if tr.kind == TRACE_WATER or tr.kind == TRACE_MISS:  # a miss (hit.mesh -1): its sky in wavefront_water
         enqueue_hit(water, counts, COUNT_WATER + level, o, d, tr, flags, pix)
     elif tr.kind == TRACE_OPAQUE:
         enqueue_hit(opaque, counts, COUNT_SHADE + level, o, d, tr, flags, pix)
@@ -1103,7 +1112,9 @@ def render_kernels(params_type=None, sample_func=None):
             flags = st_f[sp]
             tr = trace_ray(scene, env, env_reflected, opts, o, d, st_w[sp], flags)
             radiance = radiance + tr.radiance
-            if tr.kind == TRACE_OPAQUE:
+            if tr.kind == TRACE_MISS:
+                radiance = radiance + leaf_radiance(scene, env, env_reflected, flags & 2, d, tr.w)
+            elif tr.kind == TRACE_OPAQUE:
                 p, n = opaque_point(o, d, tr.hit)
                 radiance = radiance + wp.cw_mul(tr.w, shade_surface_in(
                     scene, env, opts, p, n, tr.hit.mesh, tr.hit.face, tr.hit.u, tr.hit.v, flags & 1))
@@ -1136,22 +1147,34 @@ def render_kernels(params_type=None, sample_func=None):
         counts: wp.array(dtype=wp.int32),
         color: wp.array2d(dtype=wp.vec3),
     ):
-        """Wavefront: the water hits of ``level`` (``water_segment``); children go to level + 1."""
+        """Wavefront: the water hits of ``level`` (``water_segment``; children go to level + 1)
+        and the misses (the environment)."""
         k = wp.tid()
         if k >= wp.min(counts[COUNT_WATER + level], hits.o.shape[0]):
             return
-        hw = Hit()
-        hw.t = hits.t[k]
-        hw.mesh = 0
-        hw.face = hits.face[k]
-        uv = hits.uv[k]
-        hw.u = uv[0]
-        hw.v = uv[1]
-        hw.normal = hits.normal[k]
         flags = hits.flags[k]
-        seg = water_segment(scene, wave, params, env, env_reflected, opts, hits.o[k], hits.d[k], hits.w[k], flags, hw)
-        radiance = seg.radiance
         pix = hits.pix[k]
+        seg = Segment()
+        if hits.mesh[k] < 0:
+            # a miss, queued by wavefront_trace: one leaf "child", the environment along d
+            seg.radiance = wp.vec3(0.0)
+            seg.count = 1
+            seg.leaf = 1
+            seg.d0 = hits.d[k]
+            seg.w0 = hits.w[k]
+            seg.f0 = flags & 2
+        else:
+            hw = Hit()
+            hw.t = hits.t[k]
+            hw.mesh = 0
+            hw.face = hits.face[k]
+            uv = hits.uv[k]
+            hw.u = uv[0]
+            hw.v = uv[1]
+            hw.normal = hits.normal[k]
+            seg = water_segment(scene, wave, params, env, env_reflected, opts, hits.o[k], hits.d[k], hits.w[k],
+                                flags, hw)
+        radiance = seg.radiance
         for c in range(seg.count):
             co, cd, cw, cf = segment_child(seg, c)
             queued = bool(False)
@@ -1689,13 +1712,15 @@ class Renderer:
         pixels = shape[0] * shape[1]
         hit_cap = water.o.shape[0]
         bd = WAVEFRONT_BLOCK_DIM
+        k_trace, k_water, k_shade = (with_max_registers(k, WAVEFRONT_MAX_REGISTERS)
+                                     for k in (wavefront_trace, kernels.wavefront_water, wavefront_shade))
         for level in range(self.options.max_bounces + 1):
             rays = queues[level % 2]
-            wp.launch(wavefront_trace, dim=pixels if level == 0 else rays.o.shape[0], device=dev, block_dim=bd,
+            wp.launch(k_trace, dim=pixels if level == 0 else rays.o.shape[0], device=dev, block_dim=bd,
                       inputs=[camera, args, env, env_reflected, self.options, self._camera_medium, level, rays,
                               water, opaque, counts], outputs=[b["color"]])
-            wp.launch(kernels.wavefront_water, dim=pixels if level == 0 else hit_cap, device=dev, block_dim=bd,
+            wp.launch(k_water, dim=pixels if level == 0 else hit_cap, device=dev, block_dim=bd,
                       inputs=[*common, level, self.width, water, queues[(level + 1) % 2], counts], outputs=[b["color"]])
-            wp.launch(wavefront_shade, dim=pixels if level == 0 else hit_cap, device=dev, block_dim=bd,
+            wp.launch(k_shade, dim=pixels if level == 0 else hit_cap, device=dev, block_dim=bd,
                       inputs=[args, env, self.options, level, self.width, opaque, counts], outputs=[b["color"]])
         return b

@@ -58,7 +58,16 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from ..core import KERNEL_OPTIONS, WarpwaterError, check_choice, check_int, check_positive, check_range, resolve_device
+from ..core import (
+    KERNEL_OPTIONS,
+    WarpwaterError,
+    check_choice,
+    check_int,
+    check_positive,
+    check_range,
+    resolve_device,
+    with_max_registers,
+)
 from .camera import Camera, camera_project, camera_ray
 from .environment import Environment
 from .optics import reflect
@@ -75,8 +84,12 @@ STATUS_TOWARD_CAMERA = 4
 
 SSR_METHODS = ("hiz", "linear")
 
-SSR_BLOCK_DIM = 128
-"""CUDA threads per block of the SSR pass (about 130 registers a thread)."""
+SSR_BLOCK_DIM = 64
+"""CUDA threads per block of the SSR pass (about 130 registers a thread; H100 sweep at 1080p:
+0.67 / 0.56 / 0.51 ms at 256 / 128 / 64 threads)."""
+
+SSR_MAX_REGISTERS = None
+"""Register cap a thread of the SSR pass (None: the compiler's choice)."""
 
 
 @wp.struct
@@ -393,7 +406,9 @@ def hiz_base_kernel(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp
     out[i * depth.shape[1] + j] = wp.vec2(depth[i, j], wd)
     if wd < wp.inf:
         o, d = camera_ray(cam, i, j)
-        wp.atomic_max(water_top, 0, o[1] + wd * d[1])
+        y = o[1] + wd * d[1]
+        if y > water_top[0]:  # read first: most pixels then skip the contended atomic
+            wp.atomic_max(water_top, 0, y)
 
 
 @wp.kernel
@@ -670,7 +685,7 @@ def screen_space_reflections(buffers: dict, camera: Camera, fallback=None, setti
         mode = FALLBACK_BUFFER
         fb = as_buffer("fallback", fallback, "vec3", shape, device)
     rough = float(check_range("roughness", roughness, 0.0, 1.0))
-    wp.launch(ssr_kernel, dim=shape, device=device, block_dim=SSR_BLOCK_DIM,
+    wp.launch(with_max_registers(ssr_kernel, SSR_MAX_REGISTERS), dim=shape, device=device, block_dim=SSR_BLOCK_DIM,
               inputs=[camera, b["color"], b["depth"], b["position"], b["normal"], b["mask"], wdepth, opts,
                       hiz[0], hiz[1], hiz[2], hiz[4], int(mode), probe, rough],
               outputs=[ssr, conf, status, fb, refl])
