@@ -14,18 +14,10 @@ import logging
 import numpy as np
 import warp as wp
 
-from warpwater.bench.render_bench import (
-    REFLECTION_BOX,
-    REFLECTION_CAMERA,
-    _camera,
-    _ocean,
-    flat_scene,
-    graph_ms,
-)
+from warpwater.bench.render_bench import _camera, _ocean, flat_scene, graph_ms, reflection_scene
 from warpwater.bench.timing import time_ms
-from warpwater.render import Material, Renderer, RenderScene, RenderWater, make_camera
+from warpwater.render import Renderer, RenderScene, RenderWater
 from warpwater.render import raytrace, ssr
-from warpwater.render.demo import box_mesh
 from warpwater.render.hybrid import ReflectionPass
 
 BLOCK_DIMS = (256, 128, 64)
@@ -111,11 +103,7 @@ def main(argv=None):
     raytrace.WAVEFRONT_BLOCK_DIM, raytrace.WAVEFRONT_MAX_REGISTERS = defaults[0]
 
     # SSR pass of the reflection scene (flat water, box ahead), sky-cubemap fallback
-    box = box_mesh(REFLECTION_BOX[0], REFLECTION_BOX[1], Material(diffuse=(0.7, 0.3, 0.15)), device=dev)
-    scene = RenderScene([base.meshes[0], box], base.water, base.sun, base.environment)
-    rcam = make_camera(REFLECTION_CAMERA["position"], REFLECTION_CAMERA["target"],
-                       focal_length=REFLECTION_CAMERA["focal_length"],
-                       horizontal_aperture=REFLECTION_CAMERA["horizontal_aperture"], width=w, height=h)
+    _base, scene, rcam = reflection_scene(dev, w, h)
     renderer = Renderer(w, h, dev, max_bounces=2)
     b = renderer.render(scene, rcam)
     rp = ReflectionPass("ssr")

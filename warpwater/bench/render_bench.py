@@ -256,6 +256,20 @@ REFLECTION_CAMERA = dict(position=(0.0, 1.5, 0.0), target=(0.0, 0.0, 10.0), foca
                          horizontal_aperture=36.0)
 
 
+def reflection_scene(device, width, height):
+    """(flat scene, the flat scene plus the box ahead, ``REFLECTION_CAMERA``) of the reflection rows."""
+    from ..render import Material
+    from ..render.demo import box_mesh
+
+    base = flat_scene(device)
+    box = box_mesh(REFLECTION_BOX[0], REFLECTION_BOX[1], Material(diffuse=(0.7, 0.3, 0.15)), device=device)
+    scene = RenderScene([base.meshes[0], box], base.water, base.sun, base.environment)
+    cam = make_camera(REFLECTION_CAMERA["position"], REFLECTION_CAMERA["target"],
+                      focal_length=REFLECTION_CAMERA["focal_length"],
+                      horizontal_aperture=REFLECTION_CAMERA["horizontal_aperture"], width=width, height=height)
+    return base, scene, cam
+
+
 def reflection_rows(device, width, height, repeats):
     """Rows ``refl_<technique>``: each reflection technique (SSR, planar at half resolution,
     sky cubemap, hybrid SSR + planar) swapped into the ray-traced frame of the flat scene plus a
@@ -266,17 +280,10 @@ up looking 8.5 deg down (``REFLECTION_CAMERA``). ``ms`` is the
     radiance), ``psnr`` [dB] (peak = max L_rt), ``fallback_fraction`` = share of reflective
     pixels not served by the technique itself (SSR: misses / off screen / toward the camera;
     planar: outside the texture; cubemap: 0)."""
-    from ..render import Material
-    from ..render.demo import box_mesh
     from ..render.hybrid import REFLECTION_TECHNIQUES, ReflectionPass
     from ..render.ssr import fallback_fraction, image_errors
 
-    base = flat_scene(device)
-    box = box_mesh(REFLECTION_BOX[0], REFLECTION_BOX[1], Material(diffuse=(0.7, 0.3, 0.15)), device=device)
-    scene = RenderScene([base.meshes[0], box], base.water, base.sun, base.environment)
-    cam = make_camera(REFLECTION_CAMERA["position"], REFLECTION_CAMERA["target"],
-                      focal_length=REFLECTION_CAMERA["focal_length"],
-                      horizontal_aperture=REFLECTION_CAMERA["horizontal_aperture"], width=width, height=height)
+    base, scene, cam = reflection_scene(device, width, height)
     renderer = Renderer(width, height, device, max_bounces=2)
     rt_ms = time_ms(lambda: renderer.render(scene, cam), device, repeats)
     b = renderer.render(scene, cam)
