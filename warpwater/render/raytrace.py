@@ -722,8 +722,7 @@ class HitQueue:
 
 
 @wp.func
-def trace_ray(scene: SceneArgs, env: Environment, env_reflected: Environment, opts: RenderOptions, o: wp.vec3,
-              d: wp.vec3, w: wp.vec3, flags: int) -> Trace:
+def trace_ray(scene: SceneArgs, opts: RenderOptions, o: wp.vec3, d: wp.vec3, w: wp.vec3, flags: int) -> Trace:
     """Ray (o, d) with weight ``w`` and ``flags`` (medium, disc, bounces left) to its first hit:
     under water, Beer-Lambert T = exp(-sigma_a t) and in-scatter (1 - T) scatter_color along the
     segment (no hit: endless water, T = 0); a miss in air is TRACE_MISS, for the caller to look
@@ -822,9 +821,8 @@ def enqueue_hit(q: HitQueue, counts: wp.array(dtype=wp.int32), slot: int, o: wp.
 
 
 @wp.kernel(module="unique", module_options=KERNEL_OPTIONS)
-def wavefront_trace(cam: Camera, scene: SceneArgs, env: Environment, env_reflected: Environment,
-                    opts: RenderOptions, camera_medium: wp.array(dtype=wp.int32), level: int,
-                    rays: RayQueue, water: HitQueue, opaque: HitQueue, counts: wp.array(dtype=wp.int32),
+def wavefront_trace(cam: Camera, scene: SceneArgs, opts: RenderOptions, camera_medium: wp.array(dtype=wp.int32),
+                    level: int, rays: RayQueue, water: HitQueue, opaque: HitQueue, counts: wp.array(dtype=wp.int32),
                     color: wp.array2d(dtype=wp.vec3)):
     """Wavefront, one thread per ray of ``level`` (level 0: the camera rays, which set their
     pixel): :func:`trace_ray`, then the water hits and misses, and the opaque hits, into their
@@ -846,7 +844,7 @@ def wavefront_trace(cam: Camera, scene: SceneArgs, env: Environment, env_reflect
         w = rays.w[k]
         flags = rays.flags[k]
         pix = rays.pix[k]
-    tr = trace_ray(scene, env, env_reflected, opts, o, d, w, flags)
+    tr = trace_ray(scene, opts, o, d, w, flags)
     if tr.kind == TRACE_WATER or tr.kind == TRACE_MISS:  # a miss (hit.mesh -1): its sky in wavefront_water
         enqueue_hit(water, counts, COUNT_WATER + level, o, d, tr, flags, pix)
     elif tr.kind == TRACE_OPAQUE:
@@ -1110,7 +1108,7 @@ def render_kernels(params_type=None, sample_func=None):
             o = st_o[sp]
             d = st_d[sp]
             flags = st_f[sp]
-            tr = trace_ray(scene, env, env_reflected, opts, o, d, st_w[sp], flags)
+            tr = trace_ray(scene, opts, o, d, st_w[sp], flags)
             radiance = radiance + tr.radiance
             if tr.kind == TRACE_MISS:
                 radiance = radiance + leaf_radiance(scene, env, env_reflected, flags & 2, d, tr.w)
@@ -1717,7 +1715,7 @@ class Renderer:
         for level in range(self.options.max_bounces + 1):
             rays = queues[level % 2]
             wp.launch(k_trace, dim=pixels if level == 0 else rays.o.shape[0], device=dev, block_dim=bd,
-                      inputs=[camera, args, env, env_reflected, self.options, self._camera_medium, level, rays,
+                      inputs=[camera, args, self.options, self._camera_medium, level, rays,
                               water, opaque, counts], outputs=[b["color"]])
             wp.launch(k_water, dim=pixels if level == 0 else hit_cap, device=dev, block_dim=bd,
                       inputs=[*common, level, self.width, water, queues[(level + 1) % 2], counts], outputs=[b["color"]])
