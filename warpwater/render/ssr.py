@@ -219,8 +219,9 @@ def march_point(cam: Camera, p0: wp.vec3, p1: wp.vec3, iz0: float, iz1: float, s
 def above_water(cam: Camera, x: wp.vec3, rd: float, water_top: float, pixel_angle: float) -> bool:
     """True if no pixel can see water in front of X (camera distance ``rd``): the camera and X
     are above the highest water point seen (``water_top``), X by a margin of 2 |X - c| x the
-    pixel angle (pixel-centre vs exact view ray). Along a view ray from a camera above all visible water the height falls,
-    so a point higher than the water seen at its pixel lies in front of it."""
+    pixel angle (pixel-centre vs exact view ray). Along a view ray from a camera above all
+    visible water the height falls, so a point higher than the water seen at its pixel lies in
+    front of it."""
     if cam.position[1] <= water_top:
         return False
     return x[1] > water_top + 2.0 * pixel_angle * rd
