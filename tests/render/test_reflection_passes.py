@@ -343,3 +343,35 @@ def test_cli_passes(tmp_path):
     assert img.shape == (16, 24, 3) and np.all(np.isfinite(img))
     with pytest.raises(WarpwaterError, match="--reflections"):
         frame_passes(None, reflections="mirror")
+
+
+def test_hiz_water_clearance_on_ripples():
+    """On rippled water seen at a grazing angle (mirror rays dip under the crests), the Hi-Z march
+    drops the water test only above the highest visible water point: it finds what the per-pixel
+    linear march finds (>= 99 % of the reflective pixels), where the water test does change the
+    outcome; the recorded water top is the float64 maximum of the visible water heights."""
+    from warpwater.render.demo import RippleWater
+    from warpwater.render.ssr import build_hiz
+
+    water = RippleWater((30.0, 30.0), (120, 120), ripples=((0.12, 1.7, 0.4, 0.0), (0.07, 0.9, 2.1, 1.0)),
+                        device="cpu")
+    rng = np.random.default_rng(23)
+    base = _scene(rng)
+    scene = RenderScene(list(base.meshes), water.body, base.sun, base.environment)
+    cam = _camera(target_y=0.2, y=0.45)
+    r = Renderer(W, H, "cpu", max_bounces=1)
+    b = {k: wp.clone(v) for k, v in r.render(scene, cam).items()}
+    wd = b["water_depth"].numpy()
+    top = build_hiz(b["depth"], b["water_depth"], "cpu", camera=cam)[4].numpy()[0]
+    heights = b["water_position"].numpy()[..., 1].astype(np.float64)
+    assert np.isfinite(wd).any()
+    np.testing.assert_allclose(top, heights[np.isfinite(wd)].max(), atol=1e-5)
+    probe = ReflectionProbe.from_environment(scene.environment, resolution=16, levels=1)
+    mask = b["water_mask"].numpy() == 1
+    settings = dict(max_steps=256, stride=1.0, edge_fade=0.0)
+    st = {m: screen_space_reflections(b, cam, probe, SSRSettings(method=m, **settings), "cpu")["status"].numpy()[mask]
+          for m in ("linear", "hiz")}
+    dry = {k: v for k, v in b.items() if k != "water_depth"}  # no water test at all
+    st_dry = screen_space_reflections(dry, cam, probe, SSRSettings(method="linear", **settings), "cpu")["status"]
+    assert np.count_nonzero(st_dry.numpy()[mask] != st["linear"]) >= 20  # the water test matters here
+    assert np.mean(st["linear"] == st["hiz"]) >= 0.99
