@@ -25,8 +25,10 @@ def test_quick_rows():
 
 def test_reference_wrench_on_a_steep_sea(rng):
     """Boxes at random poses across a steep Gerstner sea (sum Q k A = 0.9): the float32 wrench
-    vs the float64 reference, |dF| / (rho g V) < 2e-5 (measured <= 2.5e-6 over 6 seeds: float32
-    positions to 20 m and the float32 height inversion near steep crests)."""
+    vs the float64 reference, per body |dF| / (rho g V) and |dtau| / (rho g V) [1/m] < 2e-5
+    (measured <= 3.9e-6 over 3000 seeds: float32 positions to 20 m and the float32 height
+    inversion near steep crests; normalising by the smallest body's rho g V instead, as this
+    test once did, scales that by up to 27x and failed about once in 10^4 runs)."""
     water = GerstnerWaves.from_wind(wind_speed=rng.uniform(6, 12), count=6, seed=int(rng.integers(1000)),
                                     steepness=0.9)
     b = BodyBuilder()
@@ -42,7 +44,7 @@ def test_reference_wrench_on_a_steep_sea(rng):
     BodySolver().eval_forces(model, water, state, t)
     got = state.body_f.numpy().astype(np.float64)
     force, torque = bodies_bench.reference_wrench(model, water, state.body_q.numpy(), state.body_qd.numpy(), t)
-    scale = 1000.0 * 9.81 * model.host_volume[:, None]
-    assert np.abs(got[:, :3] - force).max() / scale.min() < 2e-5
-    assert np.abs(got[:, 3:] - torque).max() / scale.min() < 2e-5
+    scale = 1000.0 * 9.81 * model.host_volume[:, None]  # each body's own rho g V
+    assert (np.abs(got[:, :3] - force) / scale).max() < 2e-5
+    assert (np.abs(got[:, 3:] - torque) / scale).max() < 2e-5
     assert np.abs(force[:, 1]).max() > 0.0
