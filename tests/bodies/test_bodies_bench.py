@@ -27,8 +27,8 @@ def test_reference_wrench_on_a_steep_sea(rng):
     """Boxes at random poses across a steep Gerstner sea (sum Q k A = 0.9): the float32 wrench
     vs the float64 reference, per body |dF| / (rho g V) and |dtau| / (rho g V) [1/m] < 2e-5
     (measured <= 3.9e-6 over 3000 seeds: float32 positions to 20 m and the float32 height
-    inversion near steep crests; normalising by the smallest body's rho g V instead, as this
-    test once did, scales that by up to 27x and failed about once in 10^4 runs)."""
+    inversion near steep crests; normalised by the smallest body's rho g V instead, as this test
+    once was, the same errors reach 1.8e-5 over 8300 seeds, and a CI run failed)."""
     water = GerstnerWaves.from_wind(wind_speed=rng.uniform(6, 12), count=6, seed=int(rng.integers(1000)),
                                     steepness=0.9)
     b = BodyBuilder()
