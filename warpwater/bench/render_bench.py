@@ -16,7 +16,9 @@ it at one size and bounce limit on the device:
   reference, so the error is float32 rounding; ``max_bounces = 0`` estimates the refracted
   branch by the in-scatter colour and shows the cost of cutting the path tree;
 * ``floor_ms``: a bare ``wp.mesh_query_ray`` primary-ray pass over the same rays (water and
-  floor), the lower bound for any ray-traced frame; ``mpix_per_s``: pixels per second / 1e6.
+  floor), the lower bound for any ray-traced frame; ``mpix_per_s``: pixels per second / 1e6;
+* ``graph_ms`` (ocean and reflection rows, CUDA only): the same work recorded once in a CUDA
+  graph and replayed, the GPU's own time without Python's launch overhead (NaN on a CPU).
 
 Rows with case "ocean" render a sum-of-sines sea (``SineWaves``, 4 waves) whose mesh is
 displaced and refit **every frame** (the time includes ``WaterSurface.update`` + copy +
@@ -240,12 +242,13 @@ def run(device=None, repeats=10, quick=False):
             img = renderer.buffers["color"].numpy().astype(np.float64)
             ref_img = ref_r.render(ocean, cam)["color"].numpy().astype(np.float64)
             err = float(np.abs(img - ref_img).max() / max(ref_img.mean(), 1e-12))
+            g_ms = graph_ms(frame, device, repeats)
             rows.append({"area": "render", "case": case, "quality": b, "quality_name": "max_bounces",
                          "size": w * h, "width": w, "height": h, "device": str(device), "ms": ms,
                          "baseline": "numpy float64 analytic flat-water image", "baseline_ms": base_ms,
                          "speedup": base_ms / ms, "error": err,
                          "error_metric": "max |L - L(max_bounces=7)| / mean(L(max_bounces=7))",
-                         "floor_ms": floor_ms, "mpix_per_s": w * h / ms * 1e-3,
+                         "floor_ms": floor_ms, "mpix_per_s": w * h / ms * 1e-3, "graph_ms": g_ms,
                          "triangles": surf.face_count})
         rows += reflection_rows(device, w, h, repeats)
     return rows
