@@ -416,6 +416,12 @@ def hiz_base_kernel(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp
 def hiz_reduce_kernel(data: wp.array(dtype=wp.vec2), src: int, src_w: int, src_h: int, dst: int, dst_w: int):
     """Level L + 1 from level L: the minimum of each 2 x 2 block (edges: what exists)."""
     i, j = wp.tid()
+    data[dst + i * dst_w + j] = hiz_block_min(data, src, src_w, src_h, i, j)
+
+
+@wp.func
+def hiz_block_min(data: wp.array(dtype=wp.vec2), src: int, src_w: int, src_h: int, i: int, j: int) -> wp.vec2:
+    """Minimum of the 2 x 2 block (2i.., 2j..) of the level at ``src`` (edges: what exists)."""
     m = wp.vec2(wp.inf, wp.inf)
     for di in range(2):
         for dj in range(2):
@@ -423,6 +429,24 @@ def hiz_reduce_kernel(data: wp.array(dtype=wp.vec2), src: int, src_w: int, src_h
             sj = 2 * j + dj
             if si < src_h and sj < src_w:
                 v = data[src + si * src_w + sj]
+                m = wp.vec2(wp.min(m[0], v[0]), wp.min(m[1], v[1]))
+    return m
+
+
+@wp.kernel
+def hiz_reduce2_kernel(data: wp.array(dtype=wp.vec2), src: int, src_w: int, src_h: int, mid: int, mid_w: int,
+                       mid_h: int, dst: int, dst_w: int):
+    """Levels L + 1 and L + 2 from level L in one launch: each thread writes its 2 x 2 cells of
+    L + 1 and their minimum to L + 2."""
+    i, j = wp.tid()
+    m = wp.vec2(wp.inf, wp.inf)
+    for di in range(2):
+        for dj in range(2):
+            mi = 2 * i + di
+            mj = 2 * j + dj
+            if mi < mid_h and mj < mid_w:
+                v = hiz_block_min(data, src, src_w, src_h, mi, mj)
+                data[mid + mi * mid_w + mj] = v
                 m = wp.vec2(wp.min(m[0], v[0]), wp.min(m[1], v[1]))
     data[dst + i * dst_w + j] = m
 
@@ -451,10 +475,18 @@ def build_hiz(depth: wp.array, water_depth: wp.array, device, reuse=None, camera
         camera = make_camera((0.0, 0.0, 0.0), (0.0, 0.0, -1.0), width=w, height=h)
     top.fill_(-float("inf"))
     wp.launch(hiz_base_kernel, dim=(h, w), inputs=[camera, depth, water_depth], outputs=[data, top], device=device)
-    for lv in range(1, len(dims)):
-        (sh, sw), (dh, dw) = dims[lv - 1], dims[lv]
-        wp.launch(hiz_reduce_kernel, dim=(dh, dw), inputs=[data, int(offsets[lv - 1]), sw, sh, int(offsets[lv]), dw],
-                  device=device)
+    lv = 1
+    while lv < len(dims):  # two levels a launch where two are left
+        (sh, sw), (mh, mw) = dims[lv - 1], dims[lv]
+        if lv + 1 < len(dims):
+            dh, dw = dims[lv + 1]
+            wp.launch(hiz_reduce2_kernel, dim=(dh, dw), device=device,
+                      inputs=[data, int(offsets[lv - 1]), sw, sh, int(offsets[lv]), mw, mh, int(offsets[lv + 1]), dw])
+            lv += 2
+        else:
+            wp.launch(hiz_reduce_kernel, dim=(mh, mw), inputs=[data, int(offsets[lv - 1]), sw, sh, int(offsets[lv]), mw],
+                      device=device)
+            lv += 1
     return data, offsets_dev, widths, len(dims), top
 
 
