@@ -405,7 +405,7 @@ def hiz_base_kernel(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp
     i, j = wp.tid()
     wd = water_depth[i, j]
     out[i * depth.shape[1] + j] = wp.vec2(depth[i, j], wd)
-    if wd < wp.inf:
+    if wd < wp.inf and water_top[0] < wp.inf:  # +inf: no camera given, no water top
         o, d = camera_ray(cam, i, j)
         y = o[1] + wd * d[1]
         if y > water_top[0]:  # read first: most pixels then skip the contended atomic
@@ -453,9 +453,9 @@ def hiz_reduce2_kernel(data: wp.array(dtype=wp.vec2), src: int, src_w: int, src_
 
 def build_hiz(depth: wp.array, water_depth: wp.array, device, reuse=None, camera=None):
     """(pyramid, offsets, widths, levels, water_top) of min (depth, water distance) over 2^L
-    blocks, and a 1-element array with the height of the highest water point the ``camera``
-    (default: a camera at the origin looking down -Z of the buffers' size) sees; ``reuse``: a
-    previous result for the same size, refilled in place (kernel launches only)."""
+    blocks, and a 1-element array with the height of the highest water point the frame's
+    ``camera`` sees (+inf without a camera: the march then never drops its water test);
+    ``reuse``: a previous result for the same size, refilled in place (kernel launches only)."""
     h, w = depth.shape
     dims = [(h, w)]
     while dims[-1] != (1, 1):
@@ -469,11 +469,10 @@ def build_hiz(depth: wp.array, water_depth: wp.array, device, reuse=None, camera
         offsets_dev = wp.array(offsets[:-1], dtype=int, device=device)
         widths = wp.array(np.array([d[1] for d in dims], dtype=np.int32), dtype=int, device=device)
         top = wp.empty(1, dtype=float, device=device)
+    # without the frame's camera the water top is unknown: +inf turns the march's clearance off
+    top.fill_(float("inf") if camera is None else -float("inf"))
     if camera is None:
-        from .camera import make_camera
-
-        camera = make_camera((0.0, 0.0, 0.0), (0.0, 0.0, -1.0), width=w, height=h)
-    top.fill_(-float("inf"))
+        camera = Camera()
     wp.launch(hiz_base_kernel, dim=(h, w), inputs=[camera, depth, water_depth], outputs=[data, top], device=device)
     lv = 1
     while lv < len(dims):  # two levels a launch where two are left
