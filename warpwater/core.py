@@ -203,11 +203,12 @@ def write_atomic(path: str | os.PathLike, writer: Callable[[str], None], name: s
 _REGISTER_VARIANTS: dict = {}
 
 
-def with_max_registers(kernel: wp.Kernel, max_registers: int | None) -> wp.Kernel:
+def with_max_registers(kernel: wp.Kernel, max_registers: int | None, device=None) -> wp.Kernel:
     """``kernel`` built again with at most ``max_registers`` registers a CUDA thread (``__maxnreg__``:
-    more warps per SM, some values spilled to local memory); None returns ``kernel`` itself.
-    Variants are cached, so a launch configuration can be chosen per call."""
-    if max_registers is None:
+    more warps per SM, some values spilled to local memory); None, or a CPU ``device``, returns
+    ``kernel`` itself (no second CPU build). Variants are cached, so a launch configuration can
+    be chosen per call."""
+    if max_registers is None or (device is not None and not wp.get_device(device).is_cuda):
         return kernel
     key = (id(kernel), int(max_registers))
     if key not in _REGISTER_VARIANTS:

@@ -34,6 +34,16 @@ def _scene(rng, box_z=-6.0):
     return RenderScene([floor, box], RenderWater(mesh, normals), sun, env)
 
 
+def _pinhole_rays(cam):
+    """(origin, unit directions (H, W, 3)) of the pixel-centre rays, float64 from the camera's
+    basis: d = f + x tan_x r + y tan_y u, x = 2 (j + 0.5) / W - 1, y = 1 - 2 (i + 0.5) / H."""
+    f, r, u = (np.array(list(v), np.float64) for v in (cam.forward, cam.right, cam.up))
+    x = 2.0 * (np.arange(cam.width) + 0.5) / cam.width - 1.0
+    y = 1.0 - 2.0 * (np.arange(cam.height) + 0.5) / cam.height
+    d = f + (x[None, :, None] * cam.tan_half_fov_x) * r + (y[:, None, None] * cam.tan_half_fov_y) * u
+    return np.array(list(cam.position), np.float64), d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
 def _camera(target_y=0.3, y=1.2):
     return make_camera((0.0, y, 4.0), (0.0, target_y, -6.0), focal_length=24.0, horizontal_aperture=36.0,
                        width=W, height=H)
@@ -72,26 +82,42 @@ def test_ssr_reproduces_on_screen_reflection(frame):
 
 
 def test_hiz_pyramid_is_the_block_minimum(rng):
-    """Each level L of the pyramid holds the minimum (depth, water distance) over its 2^L x 2^L
-    block of pixels (float64 numpy reference; blocks cut by the odd edges take what exists)."""
+    """Each level L >= 1 of the pyramid holds the minimum (depth, water distance) over its
+    2^L x 2^L block of pixels and the maximum height of the water seen there, c_y + t d_y along
+    the pixel-centre rays of the float64 pinhole model (blocks cut by the odd edges take what
+    exists; no camera: heights +inf, the clearance off)."""
     from warpwater.render.ssr import build_hiz
 
     h, w = int(rng.integers(5, 40)), int(rng.integers(5, 40))
     depth = rng.uniform(0.5, 50.0, (h, w))
     depth[rng.random((h, w)) < 0.2] = np.inf
     wdepth = np.where(rng.random((h, w)) < 0.5, rng.uniform(0.5, 50.0, (h, w)), np.inf)
-    data, offsets, widths, levels, _top = build_hiz(wp.array(depth, dtype=float), wp.array(wdepth, dtype=float), "cpu")
-    flat, offs = data.numpy(), offsets.numpy()
-    assert levels == int(np.ceil(np.log2(max(h, w)))) + 1
-    for lv in range(levels):
-        k = 1 << lv
-        hh, ww = -(-h // k), -(-w // k)
-        assert widths.numpy()[lv] == ww
-        got = flat[offs[lv]:offs[lv] + hh * ww].reshape(hh, ww, 2)
-        pad = lambda a: np.pad(a, ((0, hh * k - h), (0, ww * k - w)), constant_values=np.inf)  # noqa: E731
-        for c, ref in enumerate((depth, wdepth)):
-            expect = pad(ref).reshape(hh, k, ww, k).min(axis=(1, 3))
-            np.testing.assert_array_equal(got[..., c], expect.astype(np.float32))
+    cam = make_camera(rng.uniform(-2, 2, 3) + (0, 3, 0), (0.0, 0.0, 10.0), width=w, height=h)
+    o, d = _pinhole_rays(cam)
+    height = np.where(np.isfinite(wdepth), o[1] + wdepth * d[..., 1], -np.inf)
+    for camera in (cam, None):
+        hz = build_hiz(wp.array(depth, dtype=float), wp.array(wdepth, dtype=float), "cpu", camera=camera)
+        assert hz.levels == int(np.ceil(np.log2(max(h, w)))) + 1
+        for lv in range(1, hz.levels):
+            k = 1 << lv
+            hh, ww = -(-h // k), -(-w // k)
+            assert hz.widths.numpy()[lv] == ww
+            got = hz.level(lv)
+            assert got.shape == (hh, ww, 3)
+
+            def block(a, fill, op, k=k, hh=hh, ww=ww):
+                a = np.pad(a, ((0, hh * k - h), (0, ww * k - w)), constant_values=fill)
+                return op(a.reshape(hh, k, ww, k), axis=(1, 3))
+
+            for c, ref in enumerate((depth, wdepth)):
+                np.testing.assert_array_equal(got[..., c], block(ref, np.inf, np.min).astype(np.float32))
+            if camera is None:
+                assert np.all(got[..., 2] == np.inf)
+            else:
+                # float32 camera basis and ray: 1e-5 relative of the distances (<= 50 m) covers it
+                np.testing.assert_allclose(got[..., 2], block(height, -np.inf, np.max), rtol=0, atol=1e-4)
+        if camera is not None:
+            assert hz.water_top() == pytest.approx(height[np.isfinite(height)].max(), abs=1e-4)
 
 
 def test_hiz_march_matches_the_per_pixel_march(frame):
@@ -362,7 +388,7 @@ def test_hiz_water_clearance_on_ripples():
     r = Renderer(W, H, "cpu", max_bounces=1)
     b = {k: wp.clone(v) for k, v in r.render(scene, cam).items()}
     wd = b["water_depth"].numpy()
-    top = build_hiz(b["depth"], b["water_depth"], "cpu", camera=cam)[4].numpy()[0]
+    top = build_hiz(b["depth"], b["water_depth"], "cpu", camera=cam).water_top()
     heights = b["water_position"].numpy()[..., 1].astype(np.float64)
     assert np.isfinite(wd).any()
     np.testing.assert_allclose(top, heights[np.isfinite(wd)].max(), atol=1e-5)

@@ -650,9 +650,10 @@ WAVEFRONT_BLOCK_DIM = 64
 blocks let more warps share an SM; H100 sweep, ocean frame at 1080p: 4.63 / 3.45 / 3.36 ms at
 256 / 128 / 64 threads)."""
 
-WAVEFRONT_MAX_REGISTERS = None
-"""Register cap a thread of the wavefront kernels (None: the compiler's choice; see
-``warpwater.core.with_max_registers`` and examples/gpu_sweep.py)."""
+WAVEFRONT_MAX_REGISTERS = 80
+"""Register cap a thread of the wavefront kernels on CUDA (None: the compiler's choice, 107-139;
+see ``warpwater.core.with_max_registers`` and examples/gpu_sweep.py). H100 sweep, ocean frame at
+1080p, 64 threads a block: 3.08 / 2.79 / 2.71 ms (CUDA graph) uncapped / 96 / 80 registers."""
 
 WAVEFRONT_QUEUE_FACTOR = 2
 """Ray-queue slots per pixel and level (a level holds at most twice the rays of the one before,
@@ -731,8 +732,11 @@ def trace_ray(scene: SceneArgs, opts: RenderOptions, o: wp.vec3, d: wp.vec3, w: 
     tr.radiance = wp.vec3(0.0)
     tr.w = w
     tr.kind = TRACE_DONE
-    hs = trace_scene(scene, o, d, opts.max_distance)
-    hw = trace_water(scene, o, d, hs.t)
+    # water first: an opaque mesh behind the water (the floor under it) is then culled by t
+    hw = trace_water(scene, o, d, opts.max_distance)
+    hs = trace_scene(scene, o, d, hw.t)
+    if hs.mesh >= 0:
+        hw.mesh = -1  # the opaque hit is nearer
     t = hs.t
     if hw.mesh >= 0:
         t = hw.t
@@ -1710,7 +1714,7 @@ class Renderer:
         pixels = shape[0] * shape[1]
         hit_cap = water.o.shape[0]
         bd = WAVEFRONT_BLOCK_DIM
-        k_trace, k_water, k_shade = (with_max_registers(k, WAVEFRONT_MAX_REGISTERS)
+        k_trace, k_water, k_shade = (with_max_registers(k, WAVEFRONT_MAX_REGISTERS, dev)
                                      for k in (wavefront_trace, kernels.wavefront_water, wavefront_shade))
         for level in range(self.options.max_bounces + 1):
             rays = queues[level % 2]

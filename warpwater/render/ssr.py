@@ -54,6 +54,7 @@ models) keep the ray tracer's value (``single`` mask of :func:`traced_reflection
 
 import functools
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import warp as wp
@@ -306,16 +307,18 @@ def linear_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.ar
 
 @wp.func
 def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array2d(dtype=float),
-              hiz: wp.array(dtype=wp.vec2), hiz_offset: wp.array(dtype=int), hiz_width: wp.array(dtype=int),
-              water_top: float, opts: SSROptions, p0: wp.vec3, p1: wp.vec3, iz0: float, iz1: float, q0: wp.vec3,
+              hiz: wp.array(dtype=wp.vec3), hiz_offset: wp.array(dtype=int), hiz_width: wp.array(dtype=int),
+              opts: SSROptions, p0: wp.vec3, p1: wp.vec3, iz0: float, iz1: float, q0: wp.vec3,
               dr: float, dc: float, ds: float) -> MarchResult:
     """Hierarchical march: at level L the ray's screen cell of 2^L x 2^L pixels is skipped when
     the ray's distance over it (largest at an end: |X - c| is convex along the ray) stays below
     the cell's minimum depth, and below its minimum water distance unless the ray is
-    :func:`above_water` at both ends of the cell (its height is linear and the margin convex
-    along the ray, so then it is above over the whole cell): no pixel of the cell can then pass
-    the hit test or the under-water test; the level then goes up one, else down one; at level 0
-    the pixel gets the linear march's tests. Reach: s <= max_steps x ds."""
+    :func:`above_water` of the cell's highest water point at both ends of the cell (its height
+    is linear and the margin convex along the ray, so then it is above over the whole cell): no
+    pixel of the cell can then pass the hit test or the under-water test; the level then goes
+    up one, else down one; at level 0 the pixel gets the linear march's tests (its under-water
+    test waived where the ray is above the water of the pixel's level-1 cell). Reach:
+    s <= max_steps x ds."""
     h = cam.height
     w = cam.width
     s_end = wp.min(float(opts.max_steps) * ds, 1.0)
@@ -332,7 +335,6 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
     # the ray where it enters the current cell (s); the cell is the one holding s + eps
     x_a = march_xyz(p0, p1, iz0, iz1, s)
     rd_a = wp.length(x_a - cam.position)
-    dry_a = above_water(cam, x_a, rd_a, water_top, pixel_angle)
     while s < s_end and count < cap:
         count += 1
         row = q0[0] + (s + eps) * dr
@@ -357,12 +359,15 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
         # the ray's camera distance where it leaves this cell (rd_b; rd_a: where it enters)
         x_b = march_xyz(p0, p1, iz0, iz1, s_exit)
         rd_b = wp.length(x_b - cam.position)
-        dry_b = above_water(cam, x_b, rd_b, water_top, pixel_angle)
         advance = bool(False)
         if level == 0:
             # a hit when [rd_a, rd_b] meets [depth, depth + thickness], also when it crosses mid-pixel
-            if rd_a > water_depth[ri, ci] and not dry_a:
-                return _march_miss(STATUS_MISS)  # under the water seen there
+            if rd_a > water_depth[ri, ci]:
+                wtop = float(wp.inf)
+                if top > 0:
+                    wtop = hiz[hiz_offset[1] + (ri >> 1) * hiz_width[1] + (ci >> 1)][2]
+                if not above_water(cam, x_a, rd_a, wtop, pixel_angle):
+                    return _march_miss(STATUS_MISS)  # under the water seen there
             sd = depth[ri, ci]
             lo_rd = wp.min(rd_a, rd_b)
             hi_rd = wp.max(rd_a, rd_b)
@@ -382,111 +387,189 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
         else:
             v = hiz[hiz_offset[level] + cr * hiz_width[level] + cc]
             rmax = wp.max(rd_a, rd_b)
-            if rmax < v[0] and (rmax <= v[1] or (dry_a and dry_b)):
+            if rmax < v[0]:
+                if rmax <= v[1]:
+                    advance = True
+                elif above_water(cam, x_a, rd_a, v[2], pixel_angle):
+                    advance = above_water(cam, x_b, rd_b, v[2], pixel_angle)
+            if advance:
                 s_prev = s_exit
                 rd_prev = rd_b
-                advance = True
             else:
                 level -= 1
         if advance:
             s = s_exit
             x_a = x_b
             rd_a = rd_b
-            dry_a = dry_b
             level = wp.min(level + 1, top)
     return _march_miss(STATUS_MISS)
 
 
-@wp.kernel
-def hiz_base_kernel(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array2d(dtype=float),
-                    out: wp.array(dtype=wp.vec2), water_top: wp.array(dtype=float)):
-    """Level 0 of the pyramid: (depth, water distance) per pixel; ``water_top`` (set to -inf
-    before) gets the height of the highest water point seen, c_y + t d_y of the pixel ray."""
-    i, j = wp.tid()
-    wd = water_depth[i, j]
-    out[i * depth.shape[1] + j] = wp.vec2(depth[i, j], wd)
-    if wd < wp.inf and water_top[0] < wp.inf:  # +inf: no camera given, no water top
-        o, d = camera_ray(cam, i, j)
-        y = o[1] + wd * d[1]
-        if y > water_top[0]:  # read first: most pixels then skip the contended atomic
-            wp.atomic_max(water_top, 0, y)
-
-
-@wp.kernel
-def hiz_reduce_kernel(data: wp.array(dtype=wp.vec2), src: int, src_w: int, src_h: int, dst: int, dst_w: int):
-    """Level L + 1 from level L: the minimum of each 2 x 2 block (edges: what exists)."""
-    i, j = wp.tid()
-    data[dst + i * dst_w + j] = hiz_block_min(data, src, src_w, src_h, i, j)
+@wp.func
+def pixel_water_height(cam: Camera, measure: int, wd: float, i: int, j: int) -> float:
+    """Height c_y + t d_y of the water seen at pixel (i, j) at distance ``wd`` along its centre
+    ray; -inf where none (``wd`` = +inf), +inf when ``measure`` is 0 (no camera: unknown)."""
+    if measure == 0:
+        return wp.inf
+    if wd == wp.inf:
+        return -wp.inf
+    o, d = camera_ray(cam, i, j)
+    return o[1] + wd * d[1]
 
 
 @wp.func
-def hiz_block_min(data: wp.array(dtype=wp.vec2), src: int, src_w: int, src_h: int, i: int, j: int) -> wp.vec2:
-    """Minimum of the 2 x 2 block (2i.., 2j..) of the level at ``src`` (edges: what exists)."""
-    m = wp.vec2(wp.inf, wp.inf)
+def hiz_merge(a: wp.vec3, b: wp.vec3) -> wp.vec3:
+    """Pyramid cells merged: (min depth, min water distance, max water height)."""
+    return wp.vec3(wp.min(a[0], b[0]), wp.min(a[1], b[1]), wp.max(a[2], b[2]))
+
+
+@wp.func
+def hiz_empty() -> wp.vec3:
+    """The merge's identity (no pixel): (+inf, +inf, -inf)."""
+    return wp.vec3(wp.inf, wp.inf, -wp.inf)
+
+
+@wp.kernel
+def hiz_base_kernel(cam: Camera, measure: int, depth: wp.array2d(dtype=float), water_depth: wp.array2d(dtype=float),
+                    data: wp.array(dtype=wp.vec3), l1_w: int, l1_h: int, l2: int, l2_w: int):
+    """Levels 1 and 2 of the pyramid straight from the buffers (level 0 is the buffers
+    themselves), one thread per level-2 cell (4 x 4 pixels); ``l2`` < 0: level 1 only, one
+    thread per level-1 cell. A cell holds (min depth, min water distance, max height of the
+    water seen, :func:`pixel_water_height`)."""
+    i, j = wp.tid()
+    h = depth.shape[0]
+    w = depth.shape[1]
+    n = 2
+    if l2 < 0:
+        n = 1
+    m2 = hiz_empty()
+    for a in range(n):
+        for b in range(n):
+            ci = n * i + a
+            cj = n * j + b
+            if ci < l1_h and cj < l1_w:
+                m1 = hiz_empty()
+                for di in range(2):
+                    for dj in range(2):
+                        pi = 2 * ci + di
+                        pj = 2 * cj + dj
+                        if pi < h and pj < w:
+                            wd = water_depth[pi, pj]
+                            m1 = hiz_merge(m1, wp.vec3(depth[pi, pj], wd, pixel_water_height(cam, measure, wd, pi, pj)))
+                data[ci * l1_w + cj] = m1
+                m2 = hiz_merge(m2, m1)
+    if l2 >= 0:
+        data[l2 + i * l2_w + j] = m2
+
+
+@wp.func
+def hiz_block(data: wp.array(dtype=wp.vec3), src: int, src_w: int, src_h: int, i: int, j: int) -> wp.vec3:
+    """The 2 x 2 block (2i.., 2j..) of the level at ``src`` merged (edges: what exists)."""
+    m = hiz_empty()
     for di in range(2):
         for dj in range(2):
             si = 2 * i + di
             sj = 2 * j + dj
             if si < src_h and sj < src_w:
-                v = data[src + si * src_w + sj]
-                m = wp.vec2(wp.min(m[0], v[0]), wp.min(m[1], v[1]))
+                m = hiz_merge(m, data[src + si * src_w + sj])
     return m
 
 
 @wp.kernel
-def hiz_reduce2_kernel(data: wp.array(dtype=wp.vec2), src: int, src_w: int, src_h: int, mid: int, mid_w: int,
+def hiz_reduce_kernel(data: wp.array(dtype=wp.vec3), src: int, src_w: int, src_h: int, dst: int, dst_w: int):
+    """Level L + 1 from level L (:func:`hiz_block`)."""
+    i, j = wp.tid()
+    data[dst + i * dst_w + j] = hiz_block(data, src, src_w, src_h, i, j)
+
+
+@wp.kernel
+def hiz_reduce2_kernel(data: wp.array(dtype=wp.vec3), src: int, src_w: int, src_h: int, mid: int, mid_w: int,
                        mid_h: int, dst: int, dst_w: int):
     """Levels L + 1 and L + 2 from level L in one launch: each thread writes its 2 x 2 cells of
-    L + 1 and their minimum to L + 2."""
+    L + 1 and their merge to L + 2."""
     i, j = wp.tid()
-    m = wp.vec2(wp.inf, wp.inf)
+    m = hiz_empty()
     for di in range(2):
         for dj in range(2):
             mi = 2 * i + di
             mj = 2 * j + dj
             if mi < mid_h and mj < mid_w:
-                v = hiz_block_min(data, src, src_w, src_h, mi, mj)
+                v = hiz_block(data, src, src_w, src_h, mi, mj)
                 data[mid + mi * mid_w + mj] = v
-                m = wp.vec2(wp.min(m[0], v[0]), wp.min(m[1], v[1]))
+                m = hiz_merge(m, v)
     data[dst + i * dst_w + j] = m
 
 
-def build_hiz(depth: wp.array, water_depth: wp.array, device, reuse=None, camera=None):
-    """(pyramid, offsets, widths, levels, water_top) of min (depth, water distance) over 2^L
-    blocks, and a 1-element array with the height of the highest water point the frame's
-    ``camera`` sees (+inf without a camera: the march then never drops its water test);
-    ``reuse``: a previous result for the same size, refilled in place (kernel launches only)."""
+class HiZ(NamedTuple):
+    """Min-depth pyramid of a frame (:func:`build_hiz`): ``data`` holds levels 1 .. levels - 1
+    (level L at ``offsets[L]``, ``widths[L]`` cells a row; level 0 is the depth and water
+    buffers themselves), each cell (min depth, min water distance, max water height)."""
+
+    data: wp.array
+    offsets: wp.array
+    widths: wp.array
+    levels: int
+    host_offsets: tuple
+
+    def level(self, lv: int) -> np.ndarray:
+        """Level ``lv`` >= 1 as an (h, w, 3) numpy array (readback)."""
+        if not 1 <= lv < self.levels:
+            raise WarpwaterError(f"level must be in [1, {self.levels - 1}], got {lv}")
+        n = self.host_offsets[lv + 1] - self.host_offsets[lv]
+        w = int(self.widths.numpy()[lv])
+        return self.data.numpy()[self.host_offsets[lv]:self.host_offsets[lv] + n].reshape(n // w, w, 3)
+
+    def water_top(self) -> float:
+        """Height of the highest water point the frame's camera sees (the top cell; readback)."""
+        if self.levels < 2:
+            return float("inf")
+        return float(self.level(self.levels - 1)[0, 0, 2])
+
+
+def build_hiz(depth: wp.array, water_depth: wp.array, device, reuse: HiZ | None = None, camera=None) -> HiZ:
+    """The :class:`HiZ` pyramid of min (depth, water distance) and max water height over 2^L
+    blocks; the heights need the frame's ``camera`` (without one they are +inf and the march
+    never drops its water test); ``reuse``: a previous result for the same size, refilled in
+    place (kernel launches only, no atomics)."""
     h, w = depth.shape
     dims = [(h, w)]
     while dims[-1] != (1, 1):
         ph, pw = dims[-1]
         dims.append(((ph + 1) // 2, (pw + 1) // 2))
-    offsets = np.concatenate([[0], np.cumsum([a * b for a, b in dims])]).astype(np.int32)
-    if reuse is not None and reuse[3] == len(dims) and reuse[0].shape[0] == int(offsets[-1]):
-        data, offsets_dev, widths, top = reuse[0], reuse[1], reuse[2], reuse[4]
+    sizes = [0] + [a * b for a, b in dims[1:]]
+    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int32)  # offsets[L]: level L (L >= 1)
+    if reuse is not None and reuse.levels == len(dims) and reuse.data.shape[0] == max(int(offsets[-1]), 1):
+        data, offsets_dev, widths = reuse.data, reuse.offsets, reuse.widths
     else:
-        data = wp.empty(int(offsets[-1]), dtype=wp.vec2, device=device)
+        data = wp.empty(max(int(offsets[-1]), 1), dtype=wp.vec3, device=device)
         offsets_dev = wp.array(offsets[:-1], dtype=int, device=device)
         widths = wp.array(np.array([d[1] for d in dims], dtype=np.int32), dtype=int, device=device)
-        top = wp.empty(1, dtype=float, device=device)
-    # without the frame's camera the water top is unknown: +inf turns the march's clearance off
-    top.fill_(float("inf") if camera is None else -float("inf"))
-    if camera is None:
-        camera = Camera()
-    wp.launch(hiz_base_kernel, dim=(h, w), inputs=[camera, depth, water_depth], outputs=[data, top], device=device)
-    lv = 1
-    while lv < len(dims):  # two levels a launch where two are left
-        (sh, sw), (mh, mw) = dims[lv - 1], dims[lv]
-        if lv + 1 < len(dims):
-            dh, dw = dims[lv + 1]
-            wp.launch(hiz_reduce2_kernel, dim=(dh, dw), device=device,
-                      inputs=[data, int(offsets[lv - 1]), sw, sh, int(offsets[lv]), mw, mh, int(offsets[lv + 1]), dw])
-            lv += 2
+    measure = 0 if camera is None else 1
+    cam = Camera() if camera is None else camera
+    if len(dims) > 1:
+        (h1, w1) = dims[1]
+        if len(dims) > 2:
+            (h2, w2) = dims[2]
+            wp.launch(hiz_base_kernel, dim=(h2, w2), device=device,
+                      inputs=[cam, measure, depth, water_depth, data, w1, h1, int(offsets[2]), w2])
+            lv = 3
         else:
-            wp.launch(hiz_reduce_kernel, dim=(mh, mw), inputs=[data, int(offsets[lv - 1]), sw, sh, int(offsets[lv]), mw],
-                      device=device)
-            lv += 1
-    return data, offsets_dev, widths, len(dims), top
+            wp.launch(hiz_base_kernel, dim=(h1, w1), device=device,
+                      inputs=[cam, measure, depth, water_depth, data, w1, h1, -1, 0])
+            lv = 2
+        while lv < len(dims):  # two levels a launch where two are left
+            (sh, sw), (mh, mw) = dims[lv - 1], dims[lv]
+            if lv + 1 < len(dims):
+                dh, dw = dims[lv + 1]
+                wp.launch(hiz_reduce2_kernel, dim=(dh, dw), device=device,
+                          inputs=[data, int(offsets[lv - 1]), sw, sh, int(offsets[lv]), mw, mh, int(offsets[lv + 1]),
+                                  dw])
+                lv += 2
+            else:
+                wp.launch(hiz_reduce_kernel, dim=(mh, mw), device=device,
+                          inputs=[data, int(offsets[lv - 1]), sw, sh, int(offsets[lv]), mw])
+                lv += 1
+    return HiZ(data, offsets_dev, widths, len(dims), tuple(int(x) for x in offsets))
 
 
 FALLBACK_NONE = wp.constant(0)
@@ -497,8 +580,7 @@ FALLBACK_BUFFER = wp.constant(2)
 @wp.func
 def ssr_pixel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(dtype=float),
               p0: wp.vec3, r: wp.vec3, water_depth: wp.array2d(dtype=float), opts: SSROptions,
-              hiz: wp.array(dtype=wp.vec2), hiz_offset: wp.array(dtype=int), hiz_width: wp.array(dtype=int),
-              water_top: float):
+              hiz: wp.array(dtype=wp.vec3), hiz_offset: wp.array(dtype=int), hiz_width: wp.array(dtype=int)):
     """Algorithm 1 for one reflective pixel at ``p0`` with mirror direction ``r`` (module
     docstring): (SSR colour, confidence, status)."""
     if wp.dot(r, cam.forward) <= 1.0e-4:
@@ -520,8 +602,7 @@ def ssr_pixel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(d
     w = cam.width
     m = MarchResult()
     if opts.hiz_levels > 0:
-        m = hiz_march(cam, depth, water_depth, hiz, hiz_offset, hiz_width, water_top, opts, p0, p1, iz0, iz1, q0,
-                      dr, dc, ds)
+        m = hiz_march(cam, depth, water_depth, hiz, hiz_offset, hiz_width, opts, p0, p1, iz0, iz1, q0, dr, dc, ds)
     else:
         m = linear_march(cam, depth, water_depth, opts, p0, p1, iz0, iz1, q0, dr, dc, ds)
     if m.s_hit < 0.0:
@@ -558,8 +639,8 @@ def ssr_pixel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(d
 def ssr_kernel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(dtype=float),
                position: wp.array2d(dtype=wp.vec3), normal: wp.array2d(dtype=wp.vec3),
                mask: wp.array2d(dtype=wp.int32), water_depth: wp.array2d(dtype=float), opts: SSROptions,
-               hiz: wp.array(dtype=wp.vec2), hiz_offset: wp.array(dtype=int), hiz_width: wp.array(dtype=int),
-               water_top: wp.array(dtype=float), fallback_mode: int, probe: ProbeArgs, roughness: float,
+               hiz: wp.array(dtype=wp.vec3), hiz_offset: wp.array(dtype=int), hiz_width: wp.array(dtype=int),
+               fallback_mode: int, probe: ProbeArgs, roughness: float,
                ssr_color: wp.array2d(dtype=wp.vec3), confidence: wp.array2d(dtype=float),
                status: wp.array2d(dtype=wp.int32), fallback: wp.array2d(dtype=wp.vec3),
                reflection: wp.array2d(dtype=wp.vec3)):
@@ -574,7 +655,7 @@ def ssr_kernel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(
     if mask[i, j] != 0:
         p0 = position[i, j]
         r = view_reflection(cam, p0, normal[i, j])
-        c, w, st = ssr_pixel(cam, color, depth, p0, r, water_depth, opts, hiz, hiz_offset, hiz_width, water_top[0])
+        c, w, st = ssr_pixel(cam, color, depth, p0, r, water_depth, opts, hiz, hiz_offset, hiz_width)
         if fallback_mode == FALLBACK_PROBE:
             fb = probe_lookup(probe, p0, r, roughness)
     if fallback_mode == FALLBACK_BUFFER:
@@ -697,10 +778,10 @@ def screen_space_reflections(buffers: dict, camera: Camera, fallback=None, setti
     hiz = keep.get("hiz")
     if settings.method == "hiz":
         hiz = build_hiz(b["depth"], wdepth, device, hiz, camera)
-        opts.hiz_levels = hiz[3]
+        opts.hiz_levels = hiz.levels
     elif hiz is None:
-        hiz = (wp.zeros(1, dtype=wp.vec2, device=device), wp.zeros(1, dtype=int, device=device),
-               wp.zeros(1, dtype=int, device=device), 0, wp.full(1, float("inf"), dtype=float, device=device))
+        hiz = HiZ(wp.zeros(1, dtype=wp.vec3, device=device), wp.zeros(1, dtype=int, device=device),
+                  wp.zeros(1, dtype=int, device=device), 0, (0,))
     if isinstance(fallback, EnvironmentMap):
         fallback = ReflectionProbe.from_environment(fallback, resolution=64, levels=1)
     own = keep.get("own_fallback")  # a buffer this function allocated (never the caller's)
@@ -717,9 +798,9 @@ def screen_space_reflections(buffers: dict, camera: Camera, fallback=None, setti
         mode = FALLBACK_BUFFER
         fb = as_buffer("fallback", fallback, "vec3", shape, device)
     rough = float(check_range("roughness", roughness, 0.0, 1.0))
-    wp.launch(with_max_registers(ssr_kernel, SSR_MAX_REGISTERS), dim=shape, device=device, block_dim=SSR_BLOCK_DIM,
+    wp.launch(with_max_registers(ssr_kernel, SSR_MAX_REGISTERS, device), dim=shape, device=device, block_dim=SSR_BLOCK_DIM,
               inputs=[camera, b["color"], b["depth"], b["position"], b["normal"], b["mask"], wdepth, opts,
-                      hiz[0], hiz[1], hiz[2], hiz[4], int(mode), probe, rough],
+                      hiz.data, hiz.offsets, hiz.widths, int(mode), probe, rough],
               outputs=[ssr, conf, status, fb, refl])
     result = {"reflection": refl, "ssr": ssr, "confidence": conf, "status": status, "fallback": fb, "hiz": hiz,
               "own_fallback": own, "shape": shape, "device": device}
