@@ -217,15 +217,24 @@ def march_point(cam: Camera, p0: wp.vec3, p1: wp.vec3, iz0: float, iz1: float, s
 
 
 @wp.func
-def above_water(cam: Camera, x: wp.vec3, rd: float, water_top: float, pixel_angle: float) -> bool:
-    """True if no pixel can see water in front of X (camera distance ``rd``): the camera and X
-    are above the highest water point seen (``water_top``), X by a margin of 2 |X - c| x the
-    pixel angle (pixel-centre vs exact view ray). Along a view ray from a camera above all
-    visible water the height falls, so a point higher than the water seen at its pixel lies in
-    front of it."""
+def march_distance_height(a: wp.vec3, e: wp.vec3, iz0: float, diz: float, cy: float, s: float):
+    """(|X(s) - c|, X(s)_y) with one division: X(s) - c = (a + s e) / (iz0 + s diz), where
+    a = (p0 - c) / z0, e = (p1 - c) / z1 - a and diz = 1 / z1 - 1 / z0 (:func:`march_xyz`)."""
+    u = a + s * e
+    inv = 1.0 / (iz0 + s * diz)
+    return wp.length(u) * inv, cy + u[1] * inv
+
+
+@wp.func
+def above_water(cam: Camera, y: float, rd: float, water_top: float, pixel_angle: float) -> bool:
+    """True if no pixel can see water in front of X (height ``y``, camera distance ``rd``): the
+    camera and X are above the highest water point seen (``water_top``), X by a margin of
+    2 |X - c| x the pixel angle (pixel-centre vs exact view ray). Along a view ray from a camera
+    above all visible water the height falls, so a point higher than the water seen at its
+    pixel lies in front of it."""
     if cam.position[1] <= water_top:
         return False
-    return x[1] > water_top + 2.0 * pixel_angle * rd
+    return y > water_top + 2.0 * pixel_angle * rd
 
 
 @wp.func
@@ -332,9 +341,18 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
     cap = (int(s_end / px) + 2) * (opts.hiz_levels + 2)
     count = int(0)
     pixel_angle = 2.0 * cam.tan_half_fov_y / float(h)
+    a = iz0 * (p0 - cam.position)
+    e = iz1 * (p1 - cam.position) - a
+    diz = iz1 - iz0
+    cy = cam.position[1]
+    inv_dr = float(0.0)
+    inv_dc = float(0.0)
+    if dr != 0.0:
+        inv_dr = 1.0 / dr
+    if dc != 0.0:
+        inv_dc = 1.0 / dc
     # the ray where it enters the current cell (s); the cell is the one holding s + eps
-    x_a = march_xyz(p0, p1, iz0, iz1, s)
-    rd_a = wp.length(x_a - cam.position)
+    rd_a, y_a = march_distance_height(a, e, iz0, diz, cy, s)
     while s < s_end and count < cap:
         count += 1
         row = q0[0] + (s + eps) * dr
@@ -348,17 +366,16 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
         size = 1 << level
         s_exit = s_end
         if dr > 0.0:
-            s_exit = wp.min(s_exit, (float((cr + 1) * size) - q0[0]) / dr)
+            s_exit = wp.min(s_exit, (float((cr + 1) * size) - q0[0]) * inv_dr)
         elif dr < 0.0:
-            s_exit = wp.min(s_exit, (float(cr * size) - q0[0]) / dr)
+            s_exit = wp.min(s_exit, (float(cr * size) - q0[0]) * inv_dr)
         if dc > 0.0:
-            s_exit = wp.min(s_exit, (float((cc + 1) * size) - q0[1]) / dc)
+            s_exit = wp.min(s_exit, (float((cc + 1) * size) - q0[1]) * inv_dc)
         elif dc < 0.0:
-            s_exit = wp.min(s_exit, (float(cc * size) - q0[1]) / dc)
+            s_exit = wp.min(s_exit, (float(cc * size) - q0[1]) * inv_dc)
         s_exit = wp.max(s_exit, s + eps)
         # the ray's camera distance where it leaves this cell (rd_b; rd_a: where it enters)
-        x_b = march_xyz(p0, p1, iz0, iz1, s_exit)
-        rd_b = wp.length(x_b - cam.position)
+        rd_b, y_b = march_distance_height(a, e, iz0, diz, cy, s_exit)
         advance = bool(False)
         if level == 0:
             # a hit when [rd_a, rd_b] meets [depth, depth + thickness], also when it crosses mid-pixel
@@ -366,7 +383,7 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
                 wtop = float(wp.inf)
                 if top > 0:
                     wtop = hiz[hiz_offset[1] + (ri >> 1) * hiz_width[1] + (ci >> 1)][2]
-                if not above_water(cam, x_a, rd_a, wtop, pixel_angle):
+                if not above_water(cam, y_a, rd_a, wtop, pixel_angle):
                     return _march_miss(STATUS_MISS)  # under the water seen there
             sd = depth[ri, ci]
             lo_rd = wp.min(rd_a, rd_b)
@@ -390,8 +407,8 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
             if rmax < v[0]:
                 if rmax <= v[1]:
                     advance = True
-                elif above_water(cam, x_a, rd_a, v[2], pixel_angle):
-                    advance = above_water(cam, x_b, rd_b, v[2], pixel_angle)
+                elif above_water(cam, y_a, rd_a, v[2], pixel_angle):
+                    advance = above_water(cam, y_b, rd_b, v[2], pixel_angle)
             if advance:
                 s_prev = s_exit
                 rd_prev = rd_b
@@ -399,7 +416,7 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
                 level -= 1
         if advance:
             s = s_exit
-            x_a = x_b
+            y_a = y_b
             rd_a = rd_b
             level = wp.min(level + 1, top)
     return _march_miss(STATUS_MISS)
