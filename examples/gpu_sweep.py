@@ -21,7 +21,7 @@ from warpwater.render import raytrace, ssr
 from warpwater.render.hybrid import ReflectionPass
 
 BLOCK_DIMS = (256, 128, 64)
-MAX_REGISTERS = (None, 96, 80)
+MAX_REGISTERS = (None, 96, 80, 64)
 
 
 def kernel_breakdown(fn, device) -> list[tuple[str, float]]:
@@ -109,13 +109,16 @@ def main(argv=None):
     rp = ReflectionPass("ssr")
     probe = rp._probe(scene)
     first = None
-    for bd, regs in [(bd, None) for bd in BLOCK_DIMS] + [(bd, r) for bd in (128, 64) for r in MAX_REGISTERS[1:]]:
+    ssr_configs = [(bd, None, probe) for bd in BLOCK_DIMS] + [(bd, r, probe) for bd in (128, 64)
+                                                               for r in MAX_REGISTERS[1:]]
+    ssr_configs += [(defaults[1][0], defaults[1][1], None)]  # no fallback lookup: the march alone
+    for bd, regs, fb in ssr_configs:
         ssr.SSR_BLOCK_DIM = bd
         ssr.SSR_MAX_REGISTERS = regs
         state = {}
 
-        def run(state=state):
-            state["out"] = ssr.screen_space_reflections(b, rcam, probe, rp.ssr, dev, out=state.get("out"))
+        def run(state=state, fb=fb):
+            state["out"] = ssr.screen_space_reflections(b, rcam, fb, rp.ssr, dev, out=state.get("out"))
 
         ms = time_ms(run, dev, n)
         g = graph_ms(run, dev, n)
@@ -123,9 +126,12 @@ def main(argv=None):
         if first is None:
             first = refl
         parts = kernel_breakdown(run, dev)
-        rows.append({"case": "ssr", "block_dim": bd, "max_registers": regs, "ms": ms, "graph_ms": g,
-                     "max_abs_diff_vs_first": float(np.abs(refl - first).max()), "kernels": parts})
-        print(f"ssr block {bd:3d} regs {regs!s:4s}: {ms:7.3f} ms wall, {g:7.3f} ms graph", flush=True)
+        fallback = "sky cubemap" if fb is not None else "none"
+        rows.append({"case": "ssr", "block_dim": bd, "max_registers": regs, "fallback": fallback, "ms": ms,
+                     "graph_ms": g, "max_abs_diff_vs_first": float(np.abs(refl - first).max()) if fb else None,
+                     "kernels": parts})
+        print(f"ssr block {bd:3d} regs {regs!s:4s} fallback {fallback}: {ms:7.3f} ms wall, {g:7.3f} ms graph",
+              flush=True)
         for name, t in parts[:4]:
             print(f"    {t:7.3f} ms  {name}")
     ssr.SSR_BLOCK_DIM, ssr.SSR_MAX_REGISTERS = defaults[1]

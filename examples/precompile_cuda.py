@@ -77,7 +77,7 @@ def wave_models(assets: Path) -> list:
 
 TUNED_BLOCK_KERNELS = ("wavefront_", "ssr_kernel")
 TUNED_BLOCK_DIMS = (64, 128)
-TUNED_MAX_REGISTERS = (96, 80)
+TUNED_MAX_REGISTERS = (96, 80, 64)
 
 
 def instantiate_factories(models) -> None:

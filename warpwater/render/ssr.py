@@ -89,8 +89,9 @@ SSR_BLOCK_DIM = 64
 """CUDA threads per block of the SSR pass (about 130 registers a thread; H100 sweep at 1080p:
 0.67 / 0.56 / 0.51 ms at 256 / 128 / 64 threads)."""
 
-SSR_MAX_REGISTERS = None
-"""Register cap a thread of the SSR pass (None: the compiler's choice)."""
+SSR_MAX_REGISTERS = 80
+"""Register cap a thread of the SSR pass on CUDA (None: the compiler's choice, about 130; H100
+sweep at 1080p, 64 threads a block: SSR kernel 0.385 / 0.344 / 0.332 ms uncapped / 96 / 80)."""
 
 
 @wp.struct
