@@ -8,6 +8,7 @@ breakdown (CUDA events, ``wp.timing_begin``) and the image difference to the meg
 """
 
 import argparse
+import dataclasses
 import json
 import logging
 
@@ -109,16 +110,17 @@ def main(argv=None):
     rp = ReflectionPass("ssr")
     probe = rp._probe(scene)
     first = None
-    ssr_configs = [(bd, None, probe) for bd in BLOCK_DIMS] + [(bd, r, probe) for bd in (128, 64)
-                                                               for r in MAX_REGISTERS[1:]]
-    ssr_configs += [(defaults[1][0], defaults[1][1], None)]  # no fallback lookup: the march alone
-    for bd, regs, fb in ssr_configs:
+    ssr_configs = [(bd, None, probe, rp.ssr) for bd in BLOCK_DIMS]
+    ssr_configs += [(bd, r, probe, rp.ssr) for bd in (128, 64) for r in MAX_REGISTERS[1:]]
+    # the default launch without the fallback lookup, and with a reach of 8 steps (setup and I/O)
+    ssr_configs += [(*defaults[1], None, rp.ssr), (*defaults[1], probe, dataclasses.replace(rp.ssr, max_steps=8))]
+    for bd, regs, fb, settings in ssr_configs:
         ssr.SSR_BLOCK_DIM = bd
         ssr.SSR_MAX_REGISTERS = regs
         state = {}
 
-        def run(state=state, fb=fb):
-            state["out"] = ssr.screen_space_reflections(b, rcam, fb, rp.ssr, dev, out=state.get("out"))
+        def run(state=state, fb=fb, settings=settings):
+            state["out"] = ssr.screen_space_reflections(b, rcam, fb, settings, dev, out=state.get("out"))
 
         ms = time_ms(run, dev, n)
         g = graph_ms(run, dev, n)
@@ -127,11 +129,12 @@ def main(argv=None):
             first = refl
         parts = kernel_breakdown(run, dev)
         fallback = "sky cubemap" if fb is not None else "none"
-        rows.append({"case": "ssr", "block_dim": bd, "max_registers": regs, "fallback": fallback, "ms": ms,
-                     "graph_ms": g, "max_abs_diff_vs_first": float(np.abs(refl - first).max()) if fb else None,
-                     "kernels": parts})
-        print(f"ssr block {bd:3d} regs {regs!s:4s} fallback {fallback}: {ms:7.3f} ms wall, {g:7.3f} ms graph",
-              flush=True)
+        same = fb is not None and settings is rp.ssr
+        rows.append({"case": "ssr", "block_dim": bd, "max_registers": regs, "fallback": fallback,
+                     "max_steps": settings.max_steps, "ms": ms, "graph_ms": g,
+                     "max_abs_diff_vs_first": float(np.abs(refl - first).max()) if same else None, "kernels": parts})
+        print(f"ssr block {bd:3d} regs {regs!s:4s} fallback {fallback} steps {settings.max_steps}: {ms:7.3f} ms wall, "
+              f"{g:7.3f} ms graph", flush=True)
         for name, t in parts[:4]:
             print(f"    {t:7.3f} ms  {name}")
     ssr.SSR_BLOCK_DIM, ssr.SSR_MAX_REGISTERS = defaults[1]

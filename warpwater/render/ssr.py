@@ -399,7 +399,7 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
             if rd_a > water_depth[ri, ci]:
                 wtop = float(wp.inf)
                 if top > 0:
-                    wtop = hiz[hiz_offset[1] + (ri >> 1) * hiz_width[1] + (ci >> 1)][2]
+                    wtop = hiz[hiz_offset[1] + (ri >> 1) * ((w + 1) >> 1) + (ci >> 1)][2]
                 if not above_water(cam, y_a, rd_a, wtop, pixel_angle):
                     return _march_miss(STATUS_MISS)  # under the water seen there
             sd = depth[ri, ci]
@@ -419,7 +419,7 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
             rd_prev = rd_a
             advance = True
         else:
-            v = hiz[hiz_offset[level] + cr * hiz_width[level] + cc]
+            v = hiz[hiz_offset[level] + cr * ((w + size - 1) >> level) + cc]  # widths halve, rounded up
             rmax = wp.max(rd_a, rd_b)
             if rmax < v[0]:
                 if rmax <= v[1]:
