@@ -31,10 +31,13 @@ surface-area-heuristic trees, built once on the host (~0.16 s for 0.5M triangles
 CPU) and refit per frame, which Warp documents as the best for queries; on a GPU Warp's own
 default is the faster-to-build LBVH."""
 
-KERNEL_OPTIONS = {"enable_backward": False}
+KERNEL_OPTIONS = {"enable_backward": False, "default_grid_stride": False}
 """Warp module options of every warpwater kernel module: forward only. No kernel is
 differentiated, and skipping the adjoint code cuts first-launch compile time ~2x on CPU and
-~7x on CUDA (the ray-tracing module: 7.5 -> 3.5 s and 22 -> 3.2 s, sm_90, 2-core machine)."""
+~7x on CUDA (the ray-tracing module: 7.5 -> 3.5 s and 22 -> 3.2 s, sm_90, 2-core machine).
+No grid-stride loop (every launch covers its domain, ``max_blocks`` is never capped): the
+compiler then keeps no loop-invariant kernel arguments in registers across it (sm_90: SSR
+kernel 150 -> 89 registers, wavefront trace / water / shade 107 / 139 / 123 -> 96 / 108 / 92)."""
 
 
 class WarpwaterError(ValueError):

@@ -270,7 +270,7 @@ def _march_miss(status: int) -> MarchResult:
 
 @wp.func
 def linear_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array2d(dtype=float),
-                 opts: SSROptions, p0: wp.vec3, p1: wp.vec3, iz0: float, iz1: float, q0: wp.vec3,
+                 opts: SSROptions, a: wp.vec3, e: wp.vec3, iz0: float, diz: float, q0: wp.vec3,
                  dr: float, dc: float, ds: float) -> MarchResult:
     """Samples every ``stride`` pixels, at most ``max_steps`` (module docstring)."""
     h = cam.height
@@ -279,7 +279,7 @@ def linear_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.ar
     s_prev = float(0.0)
     s_hit = float(-1.0)
     done = int(0)
-    rd_prev = wp.length(p0 - cam.position)
+    rd_prev = wp.length(a) / iz0
     slack = float(0.0)
     for k in range(opts.max_steps):
         if done != 0:
@@ -292,7 +292,7 @@ def linear_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.ar
             done = 1
         else:
             sd = depth[int(row), int(col)]
-            rd = march_point(cam, p0, p1, iz0, iz1, s)
+            rd, _y = march_distance_height(a, e, iz0, diz, cam.position[1], s)
             if rd > water_depth[int(row), int(col)] and s > 0.0:
                 done = 1  # the ray went under the water surface seen there: a miss
             # thickness test, widened by the depth the ray advanced in this step
@@ -323,9 +323,9 @@ climb too far costs one step back down; 1080p bench scene: 9.1 -> 7.6 steps a ra
 @wp.func
 def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array2d(dtype=float),
               hiz: wp.array(dtype=wp.vec3), hiz_offset: wp.array(dtype=int), hiz_width: wp.array(dtype=int),
-              opts: SSROptions, p0: wp.vec3, p1: wp.vec3, iz0: float, iz1: float, q0: wp.vec3,
+              opts: SSROptions, a: wp.vec3, e: wp.vec3, iz0: float, diz: float, q0: wp.vec3,
               dr: float, dc: float, ds: float) -> MarchResult:
-    """Hierarchical march: at level L the ray's screen cell of 2^L x 2^L pixels is skipped when
+    """Hierarchical march (the ray as in :func:`march_distance_height`): at level L the ray's screen cell of 2^L x 2^L pixels is skipped when
     the ray's distance over it (largest at an end: |X - c| is convex along the ray) stays below
     the cell's minimum depth, and below its minimum water distance unless the ray is
     :func:`above_water` of the cell's highest water point at both ends of the cell (its height
@@ -341,15 +341,12 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
     eps = 1.0e-3 * px
     s = ds
     s_prev = float(0.0)
-    rd_prev = wp.length(p0 - cam.position)
+    rd_prev = wp.length(a) / iz0
     level = int(0)
     top = opts.hiz_levels - 1
     cap = (int(s_end / px) + 2) * (opts.hiz_levels + 2)
     count = int(0)
     pixel_angle = 2.0 * cam.tan_half_fov_y / float(h)
-    a = iz0 * (p0 - cam.position)
-    e = iz1 * (p1 - cam.position) - a
-    diz = iz1 - iz0
     cy = cam.position[1]
     inv_dr = float(0.0)
     inv_dc = float(0.0)
@@ -631,6 +628,10 @@ def ssr_pixel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(d
         return wp.vec3(0.0), 0.0, STATUS_OFFSCREEN
     iz0 = 1.0 / q0[2]
     iz1 = 1.0 / q1[2]
+    a = iz0 * (p0 - cam.position)
+    e = iz1 * (p1 - cam.position) - a
+    diz = iz1 - iz0
+    cy = cam.position[1]
     dr = q1[0] - q0[0]
     dc = q1[1] - q0[1]
     npix = wp.max(wp.abs(dr), wp.abs(dc))
@@ -641,9 +642,9 @@ def ssr_pixel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(d
     w = cam.width
     m = MarchResult()
     if opts.hiz_levels > 0:
-        m = hiz_march(cam, depth, water_depth, hiz, hiz_offset, hiz_width, opts, p0, p1, iz0, iz1, q0, dr, dc, ds)
+        m = hiz_march(cam, depth, water_depth, hiz, hiz_offset, hiz_width, opts, a, e, iz0, diz, q0, dr, dc, ds)
     else:
-        m = linear_march(cam, depth, water_depth, opts, p0, p1, iz0, iz1, q0, dr, dc, ds)
+        m = linear_march(cam, depth, water_depth, opts, a, e, iz0, diz, q0, dr, dc, ds)
     if m.s_hit < 0.0:
         return wp.vec3(0.0), 0.0, m.status
     s_hit = m.s_hit
@@ -655,7 +656,8 @@ def ssr_pixel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(d
         row = q0[0] + mid * dr
         col = q0[1] + mid * dc
         sd = depth[int(row), int(col)]
-        if march_point(cam, p0, p1, iz0, iz1, mid) >= sd:
+        rd_mid, _y = march_distance_height(a, e, iz0, diz, cy, mid)
+        if rd_mid >= sd:
             hi = mid
         else:
             lo = mid
@@ -664,7 +666,7 @@ def ssr_pixel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(d
     ri = wp.clamp(int(row), 0, h - 1)
     ci = wp.clamp(int(col), 0, w - 1)
     # the bisection may end on a nearer surface's edge: accept only within the thickness
-    rd = march_point(cam, p0, p1, iz0, iz1, hi)
+    rd, _y = march_distance_height(a, e, iz0, diz, cy, hi)
     sd = depth[ri, ci]
     if rd < sd - slack or rd > sd + slack:
         ri = wp.clamp(int(q0[0] + s_hit * dr), 0, h - 1)
@@ -691,16 +693,21 @@ def ssr_kernel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(
     w = float(0.0)
     st = STATUS_NONE
     fb = wp.vec3(0.0)
-    if mask[i, j] != 0:
+    reflective = mask[i, j] != 0
+    p0 = wp.vec3(0.0)
+    r = wp.vec3(0.0)
+    if reflective:
         p0 = position[i, j]
         r = view_reflection(cam, p0, normal[i, j])
-        c, w, st = ssr_pixel(cam, color, depth, p0, r, water_depth, opts, hiz, hiz_offset, hiz_width)
         if fallback_mode == FALLBACK_PROBE:
             fb = probe_lookup(probe, p0, r, roughness)
+    # the fallback stored before the march: its lookup's registers are free again during it
     if fallback_mode == FALLBACK_BUFFER:
         fb = fallback[i, j]
     else:
         fallback[i, j] = fb
+    if reflective:
+        c, w, st = ssr_pixel(cam, color, depth, p0, r, water_depth, opts, hiz, hiz_offset, hiz_width)
     ssr_color[i, j] = c
     confidence[i, j] = w
     status[i, j] = st
