@@ -65,8 +65,15 @@ def test_wrench_matches_warpwater(rng):
     Tolerance: float32 sums of ~100 samples (1e-5 relative) plus the proxies' float32 poses."""
     water = GerstnerWaves.from_wind(wind_speed=rng.uniform(4.0, 8.0), count=4, seed=int(rng.integers(100)),
                                     steepness=0.6)
+    from warpwater.bodies.water_query import query_water
+
     builder = newton.ModelBuilder()
-    qb, pb = unit_quat(rng), np.array([rng.uniform(-5, 5), rng.uniform(-5, 5), rng.uniform(-0.3, 0.1)])
+    t = rng.uniform(0.0, 10.0)
+    # the body straddles the local surface (troughs reach below -0.5 m on this sea)
+    xy = rng.uniform(-5, 5, 2)
+    w = zup_to_yup([xy[0], xy[1], 0.0])
+    eta = float(query_water(water, [[w[0], w[2]]], t, "cpu").numpy()["height"][0])
+    qb, pb = unit_quat(rng), np.array([xy[0], xy[1], eta + rng.uniform(-0.3, 0.1)])
     body = builder.add_body(xform=wp.transform(wp.vec3(*pb), wp.quat(*qb)))
     he = rng.uniform(0.2, 0.6, 3)
     r, hh = rng.uniform(0.1, 0.3), rng.uniform(0.2, 0.5)
@@ -82,7 +89,6 @@ def test_wrench_matches_warpwater(rng):
     twist = np.concatenate([rng.normal(size=3) * 0.5, rng.normal(size=3) * 0.5])
     state.body_qd.assign(np.array([twist], dtype=np.float32))
     coupling = NewtonBuoyancy(model, water, samples_per_axis=4)
-    t = rng.uniform(0.0, 10.0)
     state.clear_forces()
     coupling.apply(state, t)
     got = state.body_f.numpy()[0].astype(np.float64)
