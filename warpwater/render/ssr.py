@@ -205,22 +205,11 @@ def view_reflection(cam: Camera, p: wp.vec3, n: wp.vec3) -> wp.vec3:
 
 
 @wp.func
-def march_xyz(p0: wp.vec3, p1: wp.vec3, iz0: float, iz1: float, s: float) -> wp.vec3:
-    """The perspective-correct ray point X(s) at screen parameter s."""
-    iz = (1.0 - s) * iz0 + s * iz1
-    return (((1.0 - s) * iz0) * p0 + (s * iz1) * p1) / iz
-
-
-@wp.func
-def march_point(cam: Camera, p0: wp.vec3, p1: wp.vec3, iz0: float, iz1: float, s: float) -> float:
-    """Camera distance |X(s) - c| of the perspective-correct ray point at screen parameter s."""
-    return wp.length(march_xyz(p0, p1, iz0, iz1, s) - cam.position)
-
-
-@wp.func
 def march_distance_height(a: wp.vec3, e: wp.vec3, iz0: float, diz: float, cy: float, s: float):
-    """(|X(s) - c|, X(s)_y) with one division: X(s) - c = (a + s e) / (iz0 + s diz), where
-    a = (p0 - c) / z0, e = (p1 - c) / z1 - a and diz = 1 / z1 - 1 / z0 (:func:`march_xyz`)."""
+    """(|X(s) - c|, X(s)_y) of the perspective-correct ray point at screen parameter s,
+    X(s) = ((1 - s) p0 / z0 + s p1 / z1) / ((1 - s) / z0 + s / z1), with one division:
+    X(s) - c = (a + s e) / (iz0 + s diz), a = (p0 - c) / z0, e = (p1 - c) / z1 - a,
+    diz = 1 / z1 - 1 / z0."""
     u = a + s * e
     inv = 1.0 / (iz0 + s * diz)
     return wp.length(u) * inv, cy + u[1] * inv
