@@ -1700,8 +1700,7 @@ class Renderer:
         else:
             self._camera_medium.fill_(int(bool(camera_in_water)))
         if buffers:
-            wp.launch(kernels.buffers, dim=shape, device=dev, block_dim=WAVEFRONT_BLOCK_DIM,
-                      inputs=[camera, args, wave, params, env, self.options],
+            wp.launch(kernels.buffers, dim=shape, device=dev, inputs=[camera, args, wave, params, env, self.options],
                       outputs=[b["scene_color"], b["depth"], b["position"], b["normal"], b["material_id"],
                                b["water_mask"], b["water_depth"], b["water_position"], b["water_normal"],
                                b["water_fresnel"], b["water_refracted_position"], b["water_refracted_distance"]])
