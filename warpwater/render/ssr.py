@@ -311,8 +311,7 @@ climb too far costs one step back down; 1080p bench scene: 9.1 -> 7.6 steps a ra
 
 @wp.func
 def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array2d(dtype=float),
-              hiz: wp.array(dtype=wp.vec3), hiz_offset: wp.array(dtype=int), hiz_width: wp.array(dtype=int),
-              opts: SSROptions, a: wp.vec3, e: wp.vec3, iz0: float, diz: float, q0: wp.vec3,
+              hiz: wp.array(dtype=wp.vec3), hiz_offset: wp.array(dtype=int), opts: SSROptions, a: wp.vec3, e: wp.vec3, iz0: float, diz: float, q0: wp.vec3,
               dr: float, dc: float, ds: float) -> MarchResult:
     """Hierarchical march (the ray as in :func:`march_distance_height`): at level L the ray's screen cell of 2^L x 2^L pixels is skipped when
     the ray's distance over it (largest at an end: |X - c| is convex along the ray) stays below
@@ -638,7 +637,7 @@ FALLBACK_BUFFER = wp.constant(2)
 @wp.func
 def ssr_pixel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(dtype=float),
               p0: wp.vec3, r: wp.vec3, water_depth: wp.array2d(dtype=float), opts: SSROptions,
-              hiz: wp.array(dtype=wp.vec3), hiz_offset: wp.array(dtype=int), hiz_width: wp.array(dtype=int)):
+              hiz: wp.array(dtype=wp.vec3), hiz_offset: wp.array(dtype=int)):
     """Algorithm 1 for one reflective pixel at ``p0`` with mirror direction ``r`` (module
     docstring): (SSR colour, confidence, status)."""
     if wp.dot(r, cam.forward) <= 1.0e-4:
@@ -664,7 +663,7 @@ def ssr_pixel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(d
     w = cam.width
     m = MarchResult()
     if opts.hiz_levels > 0:
-        m = hiz_march(cam, depth, water_depth, hiz, hiz_offset, hiz_width, opts, a, e, iz0, diz, q0, dr, dc, ds)
+        m = hiz_march(cam, depth, water_depth, hiz, hiz_offset, opts, a, e, iz0, diz, q0, dr, dc, ds)
     else:
         m = linear_march(cam, depth, water_depth, opts, a, e, iz0, diz, q0, dr, dc, ds)
     if m.s_hit < 0.0:
@@ -702,8 +701,7 @@ def ssr_pixel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(d
 def ssr_kernel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(dtype=float),
                position: wp.array2d(dtype=wp.vec3), normal: wp.array2d(dtype=wp.vec3),
                mask: wp.array2d(dtype=wp.int32), water_depth: wp.array2d(dtype=float), opts: SSROptions,
-               hiz: wp.array(dtype=wp.vec3), hiz_offset: wp.array(dtype=int), hiz_width: wp.array(dtype=int),
-               fallback_mode: int, probe: ProbeArgs, roughness: float,
+               hiz: wp.array(dtype=wp.vec3), hiz_offset: wp.array(dtype=int), fallback_mode: int, probe: ProbeArgs, roughness: float,
                ssr_color: wp.array2d(dtype=wp.vec3), confidence: wp.array2d(dtype=float),
                status: wp.array2d(dtype=wp.int32), fallback: wp.array2d(dtype=wp.vec3),
                reflection: wp.array2d(dtype=wp.vec3)):
@@ -729,7 +727,7 @@ def ssr_kernel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(
     else:
         fallback[i, j] = fb
     if reflective:
-        c, w, st = ssr_pixel(cam, color, depth, p0, r, water_depth, opts, hiz, hiz_offset, hiz_width)
+        c, w, st = ssr_pixel(cam, color, depth, p0, r, water_depth, opts, hiz, hiz_offset)
     ssr_color[i, j] = c
     confidence[i, j] = w
     status[i, j] = st
@@ -868,7 +866,7 @@ def screen_space_reflections(buffers: dict, camera: Camera, fallback=None, setti
     rough = float(check_range("roughness", roughness, 0.0, 1.0))
     wp.launch(with_max_registers(ssr_kernel, SSR_MAX_REGISTERS, device), dim=shape, device=device, block_dim=SSR_BLOCK_DIM,
               inputs=[camera, b["color"], b["depth"], b["position"], b["normal"], b["mask"], wdepth, opts,
-                      hiz.data, hiz.offsets, hiz.widths, int(mode), probe, rough],
+                      hiz.data, hiz.offsets, int(mode), probe, rough],
               outputs=[ssr, conf, status, fb, refl])
     result = {"reflection": refl, "ssr": ssr, "confidence": conf, "status": status, "fallback": fb, "hiz": hiz,
               "own_fallback": own, "shape": shape, "device": device}
