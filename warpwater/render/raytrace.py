@@ -646,14 +646,14 @@ TRACE_OPAQUE = wp.constant(2)
 TRACE_MISS = wp.constant(3)
 
 WAVEFRONT_BLOCK_DIM = 64
-"""CUDA threads per block of the wavefront kernels (about 110-140 registers a thread: smaller
-blocks let more warps share an SM; H100 sweep, ocean frame at 1080p: 4.63 / 3.45 / 3.36 ms at
-256 / 128 / 64 threads)."""
+"""CUDA threads per block of the wavefront kernels (H100 sweep, ocean frame at 1080p, no
+register cap: 2.94 / 2.59 / 2.56 ms at 256 / 128 / 64 threads)."""
 
 WAVEFRONT_MAX_REGISTERS = 80
-"""Register cap a thread of the wavefront kernels on CUDA (None: the compiler's choice, 107-139;
-see ``warpwater.core.with_max_registers`` and examples/gpu_sweep.py). H100 sweep, ocean frame at
-1080p, 64 threads a block: 3.08 / 2.79 / 2.71 ms (CUDA graph) uncapped / 96 / 80 registers."""
+"""Register cap a thread of the wavefront kernels on CUDA (None: the compiler's choice, 92-108 on
+sm_90; see ``warpwater.core.with_max_registers`` and examples/gpu_sweep.py). H100 sweep, ocean
+frame at 1080p, 64 threads a block: 2.56 / 2.56 / 2.46 / 2.65 ms (CUDA graph) uncapped / 96 / 80
+/ 64 registers."""
 
 WAVEFRONT_QUEUE_FACTOR = 2
 """Ray-queue slots per pixel and level (a level holds at most twice the rays of the one before,

@@ -86,12 +86,14 @@ STATUS_TOWARD_CAMERA = 4
 SSR_METHODS = ("hiz", "linear")
 
 SSR_BLOCK_DIM = 64
-"""CUDA threads per block of the SSR pass (about 130 registers a thread; H100 sweep at 1080p:
-0.67 / 0.56 / 0.51 ms at 256 / 128 / 64 threads)."""
+"""CUDA threads per block of the SSR pass (H100 sweep at 1080p, whole pass replayed: 0.321 /
+0.312 / 0.316 ms at 256 / 128 / 64 threads)."""
 
-SSR_MAX_REGISTERS = 80
-"""Register cap a thread of the SSR pass on CUDA (None: the compiler's choice, about 130; H100
-sweep at 1080p, 64 threads a block: SSR kernel 0.385 / 0.344 / 0.332 ms uncapped / 96 / 80)."""
+SSR_MAX_REGISTERS = None
+"""Register cap a thread of the SSR pass on CUDA (None: the compiler's choice, 89 on sm_90). H100
+sweep at 1080p, 64 threads a block: SSR kernel 0.277 / 0.277 / 0.277 / 0.294 ms uncapped / 96 /
+80 / 64 (with the grid-stride loop it took 150 registers, and the cap at 80 helped: 0.333 ->
+0.296 ms)."""
 
 
 @wp.struct
