@@ -114,13 +114,9 @@ def main(argv=None):
     ssr_configs += [(bd, r, probe, rp.ssr) for bd in (128, 64) for r in MAX_REGISTERS[1:]]
     # the default launch without the fallback lookup, and with a reach of 8 steps (setup and I/O)
     ssr_configs += [(*defaults[1], None, rp.ssr), (*defaults[1], probe, dataclasses.replace(rp.ssr, max_steps=8))]
-    ssr_configs = [c + (ssr.HIZ_LEVELS_PER_LAUNCH,) for c in ssr_configs]
-    ssr_configs += [(*defaults[1], probe, rp.ssr, 3)]  # the pyramid three levels a launch
-    per_launch = ssr.HIZ_LEVELS_PER_LAUNCH
-    for bd, regs, fb, settings, levels in ssr_configs:
+    for bd, regs, fb, settings in ssr_configs:
         ssr.SSR_BLOCK_DIM = bd
         ssr.SSR_MAX_REGISTERS = regs
-        ssr.HIZ_LEVELS_PER_LAUNCH = levels
         state = {}
 
         def run(state=state, fb=fb, settings=settings):
@@ -135,14 +131,13 @@ def main(argv=None):
         fallback = "sky cubemap" if fb is not None else "none"
         same = fb is not None and settings is rp.ssr
         rows.append({"case": "ssr", "block_dim": bd, "max_registers": regs, "fallback": fallback,
-                     "max_steps": settings.max_steps, "hiz_levels_per_launch": levels, "ms": ms, "graph_ms": g,
+                     "max_steps": settings.max_steps, "ms": ms, "graph_ms": g,
                      "max_abs_diff_vs_first": float(np.abs(refl - first).max()) if same else None, "kernels": parts})
-        print(f"ssr block {bd:3d} regs {regs!s:4s} fallback {fallback} steps {settings.max_steps} pyramid {levels}/launch: "
-              f"{ms:7.3f} ms wall, {g:7.3f} ms graph", flush=True)
+        print(f"ssr block {bd:3d} regs {regs!s:4s} fallback {fallback} steps {settings.max_steps}: {ms:7.3f} ms wall, "
+              f"{g:7.3f} ms graph", flush=True)
         for name, t in parts[:4]:
             print(f"    {t:7.3f} ms  {name}")
     ssr.SSR_BLOCK_DIM, ssr.SSR_MAX_REGISTERS = defaults[1]
-    ssr.HIZ_LEVELS_PER_LAUNCH = per_launch
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"device": dev.name, "width": w, "height": h, "rows": rows}, f, indent=1)

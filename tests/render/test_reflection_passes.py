@@ -81,16 +81,13 @@ def test_ssr_reproduces_on_screen_reflection(frame):
     np.testing.assert_allclose(d, expect, atol=1e-5)
 
 
-@pytest.mark.parametrize("per_launch", [2, 1, 3])
-def test_hiz_pyramid_is_the_block_minimum(rng, per_launch, monkeypatch):
+def test_hiz_pyramid_is_the_block_minimum(rng):
     """Each level L >= 1 of the pyramid holds the minimum (depth, water distance) over its
     2^L x 2^L block of pixels and the maximum height of the water seen there, c_y + t d_y along
     the pixel-centre rays of the float64 pinhole model (blocks cut by the odd edges take what
     exists; no camera: heights +inf, the clearance off)."""
-    from warpwater.render import ssr
     from warpwater.render.ssr import build_hiz
 
-    monkeypatch.setattr(ssr, "HIZ_LEVELS_PER_LAUNCH", per_launch)  # 2 / 1 / 3 levels a launch
     h, w = int(rng.integers(5, 40)), int(rng.integers(5, 40))
     depth = rng.uniform(0.5, 50.0, (h, w))
     depth[rng.random((h, w)) < 0.2] = np.inf

@@ -526,31 +526,6 @@ def hiz_reduce2_kernel(data: wp.array(dtype=wp.vec3), src: int, src_w: int, src_
     data[dst + i * dst_w + j] = m
 
 
-@wp.kernel
-def hiz_reduce_levels_kernel(data: wp.array(dtype=wp.vec3), offsets: wp.array(dtype=int), widths: wp.array(dtype=int),
-                             heights: wp.array(dtype=int), src: int, n: int):
-    """Levels src + 1 .. src + n from level ``src`` in one launch, one thread per cell of level
-    src + n: it fills its block of each level in turn from the one below (its own writes)."""
-    i, j = wp.tid()
-    for k in range(1, n + 1):
-        lv = src + k
-        side = 1 << (n - k)
-        hk = heights[lv]
-        wk = widths[lv]
-        for a in range(side):
-            for b in range(side):
-                ci = i * side + a
-                cj = j * side + b
-                if ci < hk and cj < wk:
-                    data[offsets[lv] + ci * wk + cj] = hiz_block(data, offsets[lv - 1], widths[lv - 1], heights[lv - 1],
-                                                                 ci, cj)
-
-
-HIZ_LEVELS_PER_LAUNCH = 2
-"""Pyramid levels a reduction launch builds above the base pass (2: :func:`hiz_reduce2_kernel`;
-more: :func:`hiz_reduce_levels_kernel`, fewer launches but longer chains of loads a thread)."""
-
-
 class HiZ(NamedTuple):
     """Min-depth pyramid of a frame (:func:`build_hiz`): ``data`` holds levels 1 .. levels - 1
     (level L at ``offsets[L]``, ``widths[L]`` cells a row; level 0 is the depth and water
@@ -561,7 +536,6 @@ class HiZ(NamedTuple):
     widths: wp.array
     levels: int
     host_offsets: tuple
-    heights: wp.array | None = None
 
     def level(self, lv: int) -> np.ndarray:
         """Level ``lv`` >= 1 as an (h, w, 3) numpy array (readback)."""
@@ -591,13 +565,12 @@ def build_hiz(depth: wp.array, water_depth: wp.array, device, reuse: HiZ | None 
     sizes = [0] + [a * b for a, b in dims[1:]]
     offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int32)  # offsets[L]: level L (L >= 1)
     if reuse is not None and reuse.levels == len(dims) and reuse.data.shape[0] == max(int(offsets[-1]), 1):
-        data, offsets_dev, widths, heights = reuse.data, reuse.offsets, reuse.widths, reuse.heights
+        data, offsets_dev, widths = reuse.data, reuse.offsets, reuse.widths
     else:
         data = wp.empty(max(int(offsets[-1]), 1), dtype=wp.vec3, device=device)
         offsets_dev = wp.array(offsets[:-1], dtype=int, device=device)
         widths = wp.array(np.array([d[1] for d in dims], dtype=np.int32), dtype=int, device=device)
-        heights = wp.array(np.array([d[0] for d in dims], dtype=np.int32), dtype=int, device=device)
-    per_launch = check_int("HIZ_LEVELS_PER_LAUNCH", HIZ_LEVELS_PER_LAUNCH, 1, 8)
+
     measure = 0 if camera is None else 1
     cam = Camera() if camera is None else camera
     if len(dims) > 1:
@@ -611,14 +584,9 @@ def build_hiz(depth: wp.array, water_depth: wp.array, device, reuse: HiZ | None 
             wp.launch(hiz_base_kernel, dim=(h1, w1), device=device,
                       inputs=[cam, measure, depth, water_depth, data, w1, h1, -1, 0])
             lv = 2
-        while lv < len(dims) and per_launch > 2:
-            n = min(per_launch, len(dims) - lv)
-            wp.launch(hiz_reduce_levels_kernel, dim=dims[lv - 1 + n], device=device,
-                      inputs=[data, offsets_dev, widths, heights, lv - 1, n])
-            lv += n
         while lv < len(dims):  # two levels a launch where two are left
             (sh, sw), (mh, mw) = dims[lv - 1], dims[lv]
-            if lv + 1 < len(dims) and per_launch == 2:
+            if lv + 1 < len(dims):
                 dh, dw = dims[lv + 1]
                 wp.launch(hiz_reduce2_kernel, dim=(dh, dw), device=device,
                           inputs=[data, int(offsets[lv - 1]), sw, sh, int(offsets[lv]), mw, mh, int(offsets[lv + 1]),
@@ -628,7 +596,7 @@ def build_hiz(depth: wp.array, water_depth: wp.array, device, reuse: HiZ | None 
                 wp.launch(hiz_reduce_kernel, dim=(mh, mw), device=device,
                           inputs=[data, int(offsets[lv - 1]), sw, sh, int(offsets[lv]), mw])
                 lv += 1
-    return HiZ(data, offsets_dev, widths, len(dims), tuple(int(x) for x in offsets), heights)
+    return HiZ(data, offsets_dev, widths, len(dims), tuple(int(x) for x in offsets))
 
 
 FALLBACK_NONE = wp.constant(0)
@@ -849,7 +817,7 @@ def screen_space_reflections(buffers: dict, camera: Camera, fallback=None, setti
         opts.hiz_levels = hiz.levels
     elif hiz is None:
         hiz = HiZ(wp.zeros(1, dtype=wp.vec3, device=device), wp.zeros(1, dtype=int, device=device),
-                  wp.zeros(1, dtype=int, device=device), 0, (0,), wp.zeros(1, dtype=int, device=device))
+                  wp.zeros(1, dtype=int, device=device), 0, (0,))
     if isinstance(fallback, EnvironmentMap):
         fallback = ReflectionProbe.from_environment(fallback, resolution=64, levels=1)
     own = keep.get("own_fallback")  # a buffer this function allocated (never the caller's)
