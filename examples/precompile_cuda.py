@@ -75,7 +75,7 @@ def wave_models(assets: Path) -> list:
     return models
 
 
-TUNED_BLOCK_KERNELS = ("wavefront_", "ssr_kernel", "render_buffers")
+TUNED_BLOCK_KERNELS = ("wavefront_", "ssr_kernel")
 TUNED_BLOCK_DIMS = (64, 128)
 TUNED_MAX_REGISTERS = (96, 80, 64)
 
