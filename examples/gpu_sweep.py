@@ -52,6 +52,7 @@ def main(argv=None):
     p.add_argument("--height", type=int, default=1080)
     p.add_argument("--repeats", type=int, default=20)
     p.add_argument("--json", default=None)
+    p.add_argument("--only", choices=("ocean", "ssr"), default=None, help="sweep one pass only")
     args = p.parse_args(argv)
     wp.config.log_level = logging.WARNING
     wp.init()
@@ -72,6 +73,8 @@ def main(argv=None):
     ref = None
     configs = [("megakernel", 256, None)] + [("wavefront", bd, None) for bd in BLOCK_DIMS]
     configs += [("wavefront", bd, r) for bd in (128, 64) for r in MAX_REGISTERS[1:]]
+    if args.only == "ssr":
+        configs = []
     for schedule, bd, regs in configs:
         raytrace.WAVEFRONT_BLOCK_DIM = bd
         raytrace.WAVEFRONT_MAX_REGISTERS = regs
@@ -110,13 +113,24 @@ def main(argv=None):
     rp = ReflectionPass("ssr")
     probe = rp._probe(scene)
     first = None
-    ssr_configs = [(bd, None, probe, rp.ssr) for bd in BLOCK_DIMS]
-    ssr_configs += [(bd, r, probe, rp.ssr) for bd in (128, 64) for r in MAX_REGISTERS[1:]]
-    # the default launch without the fallback lookup, and with a reach of 8 steps (setup and I/O)
-    ssr_configs += [(*defaults[1], None, rp.ssr), (*defaults[1], probe, dataclasses.replace(rp.ssr, max_steps=8))]
-    for bd, regs, fb, settings in ssr_configs:
+    # (block, register cap, fallback, settings, variant): launches, then variants at the default launch
+    ssr_configs = [(bd, None, probe, rp.ssr, "") for bd in BLOCK_DIMS]
+    ssr_configs += [(64, r, probe, rp.ssr, "") for r in (96, 88, 80)]
+    ssr_configs += [(*defaults[1], None, rp.ssr, "no fallback lookup"),
+                    (*defaults[1], probe, dataclasses.replace(rp.ssr, max_steps=8), "reach and budget 8"),
+                    (*defaults[1], probe, dataclasses.replace(rp.ssr, max_iterations=1 << 20), "no step budget"),
+                    (*defaults[1], probe, dataclasses.replace(rp.ssr, max_iterations=48), "budget 48 cells"),
+                    (*defaults[1], probe, rp.ssr, "pyramid to 1 x 1"),
+                    (*defaults[1], probe, rp.ssr, "tiles 16 x 2"),
+                    (*defaults[1], probe, rp.ssr, "tiles 8 x 4"),
+                    (*defaults[1], probe, rp.ssr, "fast math")]
+    top_level = ssr.hiz_top_level
+    for bd, regs, fb, settings, variant in ssr_configs:
         ssr.SSR_BLOCK_DIM = bd
         ssr.SSR_MAX_REGISTERS = regs
+        ssr.SSR_TILE_ROWS = {"tiles 16 x 2": 2, "tiles 8 x 4": 4}.get(variant, 1)
+        ssr.SSR_FAST_MATH = variant == "fast math"
+        ssr.hiz_top_level = (lambda s, shape: 99) if variant == "pyramid to 1 x 1" else top_level
         state = {}
 
         def run(state=state, fb=fb, settings=settings):
@@ -125,19 +139,23 @@ def main(argv=None):
         ms = time_ms(run, dev, n)
         g = graph_ms(run, dev, n)
         refl = state["out"]["reflection"].numpy()
+        status = state["out"]["status"].numpy()
+        counts = {int(k): int(v) for k, v in zip(*np.unique(status, return_counts=True))}
         if first is None:
             first = refl
         parts = kernel_breakdown(run, dev)
         fallback = "sky cubemap" if fb is not None else "none"
-        same = fb is not None and settings is rp.ssr
-        rows.append({"case": "ssr", "block_dim": bd, "max_registers": regs, "fallback": fallback,
-                     "max_steps": settings.max_steps, "ms": ms, "graph_ms": g,
+        same = fb is not None and settings.max_steps == rp.ssr.max_steps
+        rows.append({"case": "ssr", "variant": variant, "block_dim": bd, "max_registers": regs, "fallback": fallback,
+                     "max_steps": settings.max_steps, "max_iterations": settings.max_iterations, "ms": ms, "graph_ms": g,
+                     "status_counts": counts, "hiz_levels": state["out"]["hiz"].levels,
                      "max_abs_diff_vs_first": float(np.abs(refl - first).max()) if same else None, "kernels": parts})
-        print(f"ssr block {bd:3d} regs {regs!s:4s} fallback {fallback} steps {settings.max_steps}: {ms:7.3f} ms wall, "
-              f"{g:7.3f} ms graph", flush=True)
+        print(f"ssr block {bd:3d} regs {regs!s:4s} {variant or 'default':20s}: {ms:7.3f} ms wall, "
+              f"{g:7.3f} ms graph, status {counts}", flush=True)
         for name, t in parts[:4]:
             print(f"    {t:7.3f} ms  {name}")
     ssr.SSR_BLOCK_DIM, ssr.SSR_MAX_REGISTERS = defaults[1]
+    ssr.SSR_TILE_ROWS, ssr.SSR_FAST_MATH, ssr.hiz_top_level = 1, False, top_level
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"device": dev.name, "width": w, "height": h, "rows": rows}, f, indent=1)

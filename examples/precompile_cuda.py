@@ -77,7 +77,7 @@ def wave_models(assets: Path) -> list:
 
 TUNED_BLOCK_KERNELS = ("wavefront_", "ssr_kernel")
 TUNED_BLOCK_DIMS = (64, 128)
-TUNED_MAX_REGISTERS = (96, 80, 64)
+TUNED_MAX_REGISTERS = (96, 88, 80, 64)
 
 
 def instantiate_factories(models) -> None:
@@ -106,6 +106,7 @@ def instantiate_factories(models) -> None:
     for k in tuned:  # the register caps the GPU sweep tries
         for r in TUNED_MAX_REGISTERS:
             with_max_registers(k, r)
+    with_max_registers(ssr_kernel, None, fast_math=True)  # the sweep's fast-math variant
 
 
 def fft_variants(sm_count: int) -> list[tuple[wp.Kernel, int]]:

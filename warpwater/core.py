@@ -206,16 +206,20 @@ def write_atomic(path: str | os.PathLike, writer: Callable[[str], None], name: s
 _REGISTER_VARIANTS: dict = {}
 
 
-def with_max_registers(kernel: wp.Kernel, max_registers: int | None, device=None) -> wp.Kernel:
+def with_max_registers(kernel: wp.Kernel, max_registers: int | None, device=None,
+                       fast_math: bool = False) -> wp.Kernel:
     """``kernel`` built again with at most ``max_registers`` registers a CUDA thread (``__maxnreg__``:
-    more warps per SM, some values spilled to local memory); None, or a CPU ``device``, returns
-    ``kernel`` itself (no second CPU build). Variants are cached, so a launch configuration can
-    be chosen per call."""
-    if max_registers is None or (device is not None and not wp.get_device(device).is_cuda):
+    more warps per SM, some values spilled to local memory) and/or with CUDA fast math
+    (approximate division, square root and transcendentals, denormals flushed); None / False,
+    or a CPU ``device``, returns ``kernel`` itself (no second CPU build). Variants are cached, so
+    a launch configuration can be chosen per call."""
+    if (max_registers is None and not fast_math) or (device is not None and not wp.get_device(device).is_cuda):
         return kernel
-    key = (id(kernel), int(max_registers))
+    key = (id(kernel), None if max_registers is None else int(max_registers), bool(fast_math))
     if key not in _REGISTER_VARIANTS:
-        _REGISTER_VARIANTS[key] = (kernel, wp.kernel(
-            kernel.func, name=f"{kernel.key}_r{int(max_registers)}", module="unique",
-            module_options=KERNEL_OPTIONS, cuda_max_registers=int(max_registers)))
+        name = kernel.key + ("" if max_registers is None else f"_r{int(max_registers)}") + ("_fm" if fast_math else "")
+        kwargs = {} if max_registers is None else {"cuda_max_registers": int(max_registers)}
+        options = {**KERNEL_OPTIONS, "fast_math": True} if fast_math else KERNEL_OPTIONS
+        _REGISTER_VARIANTS[key] = (kernel, wp.kernel(kernel.func, name=name, module="unique",
+                                                     module_options=options, **kwargs))
     return _REGISTER_VARIANTS[key][1]

@@ -12,9 +12,11 @@ from warpwater.render.planar import PlanarReflection
 from warpwater.render.probes import ReflectionProbe
 from warpwater.render.ssr import (
     STATUS_HIT,
+    STATUS_OUT_OF_STEPS,
     SSRSettings,
     fallback_fraction,
     screen_space_reflections,
+    tile_pixel,
     traced_reflection,
 )
 
@@ -95,13 +97,15 @@ def test_hiz_pyramid_is_the_block_minimum(rng):
     cam = make_camera(rng.uniform(-2, 2, 3) + (0, 3, 0), (0.0, 0.0, 10.0), width=w, height=h)
     o, d = _pinhole_rays(cam)
     height = np.where(np.isfinite(wdepth), o[1] + wdepth * d[..., 1], -np.inf)
-    for camera in (cam, None):
-        hz = build_hiz(wp.array(depth, dtype=float), wp.array(wdepth, dtype=float), "cpu", camera=camera)
-        assert hz.levels == int(np.ceil(np.log2(max(h, w)))) + 1
+    full = int(np.ceil(np.log2(max(h, w))))
+    for camera, top in ((cam, None), (None, None), (cam, 2)):
+        hz = build_hiz(wp.array(depth, dtype=float), wp.array(wdepth, dtype=float), "cpu", camera=camera,
+                       top_level=top)
+        assert hz.levels == (full if top is None else top) + 1
         for lv in range(1, hz.levels):
             k = 1 << lv
             hh, ww = -(-h // k), -(-w // k)
-            assert hz.widths.numpy()[lv] == ww
+            assert hz.dims[lv] == (hh, ww) and hz.pitch % (1 << (hz.levels - 1)) == 0
             got = hz.level(lv)
             assert got.shape == (hh, ww, 3)
 
@@ -116,8 +120,19 @@ def test_hiz_pyramid_is_the_block_minimum(rng):
             else:
                 # float32 camera basis and ray: 1e-5 relative of the distances (<= 50 m) covers it
                 np.testing.assert_allclose(got[..., 2], block(height, -np.inf, np.max), rtol=0, atol=1e-4)
-        if camera is not None:
+        if camera is not None:  # the top level's maximum, also when it has several cells
             assert hz.water_top() == pytest.approx(height[np.isfinite(height)].max(), abs=1e-4)
+
+
+def test_hiz_top_level_covers_the_reach():
+    """The pyramid stops at the first level whose cells span the march's reach (max_steps x
+    stride pixels), and never past the 1 x 1 level; at least level 1."""
+    from warpwater.render.ssr import hiz_top_level
+
+    assert hiz_top_level(SSRSettings(max_steps=96, stride=2.0), (1080, 1920)) == 8  # 192 px -> 256
+    assert hiz_top_level(SSRSettings(max_steps=64, stride=2.0), (1080, 1920)) == 7  # 128 px -> 128
+    assert hiz_top_level(SSRSettings(max_steps=4096, stride=4.0), (40, 64)) == 6  # 64 px -> 1 x 1
+    assert hiz_top_level(SSRSettings(max_steps=1, stride=0.5), (40, 64)) == 1
 
 
 def test_hiz_march_matches_the_per_pixel_march(frame):
@@ -135,6 +150,52 @@ def test_hiz_march_matches_the_per_pixel_march(frame):
     assert (st["hiz"] == STATUS_HIT).sum() >= (st["linear"] == STATUS_HIT).sum() > 30
     err = {m: np.abs(o["reflection"].numpy() - traced)[mask].mean() for m, o in outs.items()}
     assert err["hiz"] <= err["linear"] * 1.05
+
+
+def test_hiz_step_budget(frame):
+    """The Hi-Z march visits at most ``max_iterations`` cells (default: ``max_steps``): with the
+    default every ray of this frame ends as with no budget; with 2 cells the rays that needed
+    more end with status 5 and the fallback, the hits left are hits without a budget too."""
+    scene, cam, r, b, traced = frame
+    probe = ReflectionProbe.from_environment(scene.environment, resolution=16, levels=1)
+    mask = b["water_mask"].numpy() == 1
+    run = {n: screen_space_reflections(b, cam, probe, SSRSettings(max_steps=64, stride=1.0, max_iterations=n), "cpu")
+           for n in (None, 1 << 20, 2)}
+    st = {n: o["status"].numpy() for n, o in run.items()}
+    np.testing.assert_array_equal(st[None], st[1 << 20])
+    np.testing.assert_array_equal(run[None]["reflection"].numpy(), run[1 << 20]["reflection"].numpy())
+    short = st[2] == STATUS_OUT_OF_STEPS
+    assert short[mask].mean() > 0.5 and not short[~mask].any()
+    assert np.all(st[1 << 20][st[2] == STATUS_HIT] == STATUS_HIT)
+    assert (st[2] == STATUS_HIT).sum() < (st[None] == STATUS_HIT).sum()
+    np.testing.assert_array_equal(run[2]["reflection"].numpy()[short], run[2]["fallback"].numpy()[short])
+    assert fallback_fraction(st[2], mask) > fallback_fraction(st[None], mask)
+
+
+@wp.kernel
+def _count_tile_pixels(w: int, h: int, tile_rows: int, hits: wp.array2d(dtype=int)):
+    i, j = tile_pixel(wp.tid(), w, tile_rows)
+    if i < h and j < w:
+        wp.atomic_add(hits, i, j, 1)
+
+
+@pytest.mark.parametrize("tile_rows", [1, 2, 4, 8])
+def test_tiled_ssr_launch(frame, monkeypatch, tile_rows):
+    """Warp-tile pixel orders: every pixel of a ragged image gets exactly one thread, and the
+    pass's result does not depend on the order."""
+    from warpwater.render import ssr
+
+    for h, w in ((13, 37), (40, 64)):
+        hits = wp.zeros((h, w), dtype=int, device="cpu")
+        wp.launch(_count_tile_pixels, dim=ssr.tile_launch_size(h, w, tile_rows), inputs=[w, h, tile_rows, hits],
+                  device="cpu")
+        assert np.all(hits.numpy() == 1)
+    scene, cam, r, b, traced = frame
+    base = screen_space_reflections(b, cam, None, device="cpu")
+    monkeypatch.setattr(ssr, "SSR_TILE_ROWS", tile_rows)
+    got = screen_space_reflections(b, cam, None, device="cpu")
+    for k in ("reflection", "status", "confidence"):
+        np.testing.assert_array_equal(got[k].numpy(), base[k].numpy())
 
 
 def test_ssr_reuses_its_arrays(frame):
@@ -321,6 +382,8 @@ def test_bad_input(frame):
         screen_space_reflections(b, cam, max_steps=0)
     with pytest.raises(WarpwaterError, match="stride"):
         screen_space_reflections(b, cam, stride=0.0)
+    with pytest.raises(WarpwaterError, match="max_iterations"):
+        screen_space_reflections(b, cam, max_iterations=0)
     with pytest.raises(WarpwaterError, match="method.*hiz"):
         screen_space_reflections(b, cam, method="cone")
     with pytest.raises(WarpwaterError, match="reflections"):

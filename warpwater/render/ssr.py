@@ -41,7 +41,8 @@ reflection is w L_ssr + (1 - w) L_fallback, the fallback being a probe / sky cub
 r (:mod:`warpwater.render.probes`) or any ``(H, W)`` fallback buffer (planar reflection:
 the hybrid).
 
-``status`` per pixel: 0 not reflective, 1 SSR hit, 2 miss, 3 left the screen, 4 toward camera.
+``status`` per pixel: 0 not reflective, 1 SSR hit, 2 miss, 3 left the screen, 4 toward camera,
+5 the Hi-Z march spent its ``max_iterations`` cell visits before its reach (a miss).
 
 Compositing: :func:`composite_reflection` replaces the primary mirror reflection of a frame,
 out = color + mask F (L_new - L_old); with ``L_old`` from :func:`traced_reflection` (the
@@ -82,12 +83,20 @@ STATUS_HIT = 1
 STATUS_MISS = 2
 STATUS_OFFSCREEN = 3
 STATUS_TOWARD_CAMERA = 4
+STATUS_OUT_OF_STEPS = 5
 
 SSR_METHODS = ("hiz", "linear")
 
 SSR_BLOCK_DIM = 64
 """CUDA threads per block of the SSR pass (H100 sweep at 1080p, whole pass replayed: 0.321 /
 0.312 / 0.316 ms at 256 / 128 / 64 threads)."""
+
+SSR_TILE_ROWS = 1
+"""Pixel rows a 32-thread warp of the SSR pass covers (1: 32 pixels of a row; 2, 4: 16 x 2,
+8 x 4 tiles, whose rays march more alike)."""
+
+SSR_FAST_MATH = False
+"""Compile the SSR pass on CUDA with fast math (approximate division and square root)."""
 
 SSR_MAX_REGISTERS = None
 """Register cap a thread of the SSR pass on CUDA (None: the compiler's choice, 89 on sm_90). H100
@@ -106,6 +115,12 @@ class SSROptions:
     edge_fade: float
     hiz_levels: int
     """Levels of the min-depth pyramid the march may skip through (0: the linear march)."""
+    max_iterations: int
+    """Most pyramid cells a Hi-Z march visits."""
+    hiz_pitch: int
+    """Padded pixel columns of the pyramid (:class:`HiZ`)."""
+    hiz_cells: int
+    """Padded pixels of the pyramid, pitch x rows."""
 
 
 @dataclass
@@ -114,8 +129,9 @@ class SSRSettings:
     behind the depth buffer by at most ``thickness`` [m], ``refine_steps`` bisections, world
     ray length ``max_distance`` [m], edge fade over ``edge_fade`` x min(W, H) pixels; ``method``
     "hiz" (default) skips screen cells the ray passes in front of through a min-depth pyramid
-    and tests every pixel it crosses within the same reach (max_steps x stride pixels), "linear"
-    samples every ``stride`` pixels."""
+    and tests every pixel it crosses within the same reach (max_steps x stride pixels), visiting
+    at most ``max_iterations`` cells (None: ``max_steps``, the linear march's budget; a ray that
+    spends them is a miss, status 5), "linear" samples every ``stride`` pixels."""
 
     max_steps: int = 96
     stride: float = 2.0
@@ -124,6 +140,7 @@ class SSRSettings:
     max_distance: float = 100.0
     edge_fade: float = 0.05
     method: str = "hiz"
+    max_iterations: int | None = None
 
     def struct(self) -> SSROptions:
         o = SSROptions()
@@ -135,6 +152,10 @@ class SSRSettings:
         o.edge_fade = float(check_range("edge_fade", self.edge_fade, 0.0, 0.5))
         check_choice("method", self.method, SSR_METHODS)
         o.hiz_levels = 0  # set by screen_space_reflections once the pyramid is built
+        o.hiz_pitch = 0
+        o.hiz_cells = 0
+        o.max_iterations = o.max_steps if self.max_iterations is None else check_int(
+            "max_iterations", self.max_iterations, 1, 1 << 20)
         return o
 
 
@@ -306,6 +327,19 @@ def linear_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.ar
     return m
 
 
+@wp.func
+def hiz_offset(cells: int, level: int) -> int:
+    """Start of level L >= 1 in the packed pyramid of N = ``cells`` padded pixels (each level a
+    quarter of the one below): O_L = sum_{k=1}^{L-1} N / 4^k = (N - N / 4^(L-1)) / 3."""
+    return (cells - (cells >> (2 * level - 2))) // 3
+
+
+@wp.func
+def hiz_cell(hiz: wp.array(dtype=wp.vec3), opts: SSROptions, level: int, r: int, c: int) -> wp.vec3:
+    """Cell (r, c) of pyramid level L >= 1 (rows of ``hiz_pitch`` / 2^L cells)."""
+    return hiz[hiz_offset(opts.hiz_cells, level) + r * (opts.hiz_pitch >> level) + c]
+
+
 CLIMB_STREAK = wp.constant(3)
 """After this many cells skipped in a row the Hi-Z march climbs two levels a step, not one (a
 climb too far costs one step back down; 1080p bench scene: 9.1 -> 7.6 steps a ray)."""
@@ -313,7 +347,7 @@ climb too far costs one step back down; 1080p bench scene: 9.1 -> 7.6 steps a ra
 
 @wp.func
 def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array2d(dtype=float),
-              hiz: wp.array(dtype=wp.vec3), hiz_offset: wp.array(dtype=int), opts: SSROptions, a: wp.vec3, e: wp.vec3, iz0: float, diz: float, q0: wp.vec3,
+              hiz: wp.array(dtype=wp.vec3), opts: SSROptions, a: wp.vec3, e: wp.vec3, iz0: float, diz: float, q0: wp.vec3,
               dr: float, dc: float, ds: float) -> MarchResult:
     """Hierarchical march (the ray as in :func:`march_distance_height`): at level L the ray's screen cell of 2^L x 2^L pixels is skipped when
     the ray's distance over it (largest at an end: |X - c| is convex along the ray) stays below
@@ -322,8 +356,10 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
     is linear and the margin convex along the ray, so then it is above over the whole cell): no
     pixel of the cell can then pass the hit test or the under-water test; the level then goes
     up one, else down one; at level 0 the pixel gets the linear march's tests (its under-water
-    test waived where the ray is above the water of the pixel's level-1 cell). Reach:
-    s <= max_steps x ds."""
+    test waived where the ray is above the water of the pixel's level-1 cell). No climb back
+    into a cell that failed while the ray is still in it (a cell holding it fails too: a ray
+    running beside a silhouette would otherwise go up and down every cell). Reach:
+    s <= max_steps x ds, in at most ``max_iterations`` cells (else status 5)."""
     h = cam.height
     w = cam.width
     s_end = wp.min(float(opts.max_steps) * ds, 1.0)
@@ -334,7 +370,7 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
     rd_prev = wp.length(a) / iz0
     level = int(0)
     top = opts.hiz_levels - 1
-    cap = (int(s_end / px) + 2) * (opts.hiz_levels + 2)
+    cap = opts.max_iterations
     count = int(0)
     pixel_angle = 2.0 * cam.tan_half_fov_y / float(h)
     cy = cam.position[1]
@@ -357,6 +393,9 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
     # the ray where it enters the current cell (s); the cell is the one holding s + eps
     rd_a, y_a = march_distance_height(a, e, iz0, diz, cy, s)
     streak = int(0)  # cells skipped in a row: from CLIMB_STREAK on the level climbs two at a time
+    fail_level = int(-1)  # the last cell that failed its test: no climb back into it
+    fail_r = int(0)
+    fail_c = int(0)
     while s < s_end and count < cap:
         count += 1
         row = q0[0] + (s + eps) * dr
@@ -386,7 +425,7 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
             if rd_a > water_depth[ri, ci]:
                 wtop = float(wp.inf)
                 if top > 0:
-                    wtop = hiz[hiz_offset[1] + (ri >> 1) * ((w + 1) >> 1) + (ci >> 1)][2]
+                    wtop = hiz_cell(hiz, opts, 1, ri >> 1, ci >> 1)[2]
                 if not above_water(cam, y_a, rd_a, wtop, pixel_angle):
                     return _march_miss(STATUS_MISS)  # under the water seen there
             sd = depth[ri, ci]
@@ -406,7 +445,7 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
             rd_prev = rd_a
             advance = True
         else:
-            v = hiz[hiz_offset[level] + cr * ((w + size - 1) >> level) + cc]  # widths halve, rounded up
+            v = hiz_cell(hiz, opts, level, cr, cc)
             rmax = wp.max(rd_a, rd_b)
             if rmax < v[0]:
                 if rmax <= v[1]:
@@ -417,6 +456,9 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
                 s_prev = s_exit
                 rd_prev = rd_b
             else:
+                fail_level = level
+                fail_r = cr
+                fail_c = cc
                 level -= 1
                 streak = 0
         if advance:
@@ -427,7 +469,15 @@ def hiz_march(cam: Camera, depth: wp.array2d(dtype=float), water_depth: wp.array
             up = int(1)
             if streak >= CLIMB_STREAK:
                 up = 2
-            level = wp.min(level + up, top)
+            target = wp.min(level + up, top)
+            if fail_level > level and fail_level <= target:
+                # a cell holding the failed one fails too: climb only once the ray has left it
+                if (int(q0[0] + (s + eps) * dr) >> fail_level) == fail_r and (
+                        int(q0[1] + (s + eps) * dc) >> fail_level) == fail_c:
+                    target = fail_level - 1
+            level = target
+    if s < s_end:
+        return _march_miss(STATUS_OUT_OF_STEPS)
     return _march_miss(STATUS_MISS)
 
 
@@ -457,7 +507,7 @@ def hiz_empty() -> wp.vec3:
 
 @wp.kernel
 def hiz_base_kernel(cam: Camera, measure: int, depth: wp.array2d(dtype=float), water_depth: wp.array2d(dtype=float),
-                    data: wp.array(dtype=wp.vec3), l1_w: int, l1_h: int, l2: int, l2_w: int):
+                    data: wp.array(dtype=wp.vec3), l1_pitch: int, l1_w: int, l1_h: int, l2: int, l2_pitch: int):
     """Levels 1 and 2 of the pyramid straight from the buffers (level 0 is the buffers
     themselves), one thread per level-2 cell (4 x 4 pixels); ``l2`` < 0: level 1 only, one
     thread per level-1 cell. A cell holds (min depth, min water distance, max height of the
@@ -482,14 +532,15 @@ def hiz_base_kernel(cam: Camera, measure: int, depth: wp.array2d(dtype=float), w
                         if pi < h and pj < w:
                             wd = water_depth[pi, pj]
                             m1 = hiz_merge(m1, wp.vec3(depth[pi, pj], wd, pixel_water_height(cam, measure, wd, pi, pj)))
-                data[ci * l1_w + cj] = m1
+                data[ci * l1_pitch + cj] = m1
                 m2 = hiz_merge(m2, m1)
     if l2 >= 0:
-        data[l2 + i * l2_w + j] = m2
+        data[l2 + i * l2_pitch + j] = m2
 
 
 @wp.func
-def hiz_block(data: wp.array(dtype=wp.vec3), src: int, src_w: int, src_h: int, i: int, j: int) -> wp.vec3:
+def hiz_block(data: wp.array(dtype=wp.vec3), src: int, src_pitch: int, src_w: int, src_h: int, i: int,
+              j: int) -> wp.vec3:
     """The 2 x 2 block (2i.., 2j..) of the level at ``src`` merged (edges: what exists)."""
     m = hiz_empty()
     for di in range(2):
@@ -497,20 +548,21 @@ def hiz_block(data: wp.array(dtype=wp.vec3), src: int, src_w: int, src_h: int, i
             si = 2 * i + di
             sj = 2 * j + dj
             if si < src_h and sj < src_w:
-                m = hiz_merge(m, data[src + si * src_w + sj])
+                m = hiz_merge(m, data[src + si * src_pitch + sj])
     return m
 
 
 @wp.kernel
-def hiz_reduce_kernel(data: wp.array(dtype=wp.vec3), src: int, src_w: int, src_h: int, dst: int, dst_w: int):
+def hiz_reduce_kernel(data: wp.array(dtype=wp.vec3), src: int, src_pitch: int, src_w: int, src_h: int, dst: int,
+                      dst_pitch: int):
     """Level L + 1 from level L (:func:`hiz_block`)."""
     i, j = wp.tid()
-    data[dst + i * dst_w + j] = hiz_block(data, src, src_w, src_h, i, j)
+    data[dst + i * dst_pitch + j] = hiz_block(data, src, src_pitch, src_w, src_h, i, j)
 
 
 @wp.kernel
-def hiz_reduce2_kernel(data: wp.array(dtype=wp.vec3), src: int, src_w: int, src_h: int, mid: int, mid_w: int,
-                       mid_h: int, dst: int, dst_w: int):
+def hiz_reduce2_kernel(data: wp.array(dtype=wp.vec3), src: int, src_pitch: int, src_w: int, src_h: int, mid: int,
+                       mid_pitch: int, mid_w: int, mid_h: int, dst: int, dst_pitch: int):
     """Levels L + 1 and L + 2 from level L in one launch: each thread writes its 2 x 2 cells of
     L + 1 and their merge to L + 2."""
     i, j = wp.tid()
@@ -520,56 +572,79 @@ def hiz_reduce2_kernel(data: wp.array(dtype=wp.vec3), src: int, src_w: int, src_
             mi = 2 * i + di
             mj = 2 * j + dj
             if mi < mid_h and mj < mid_w:
-                v = hiz_block(data, src, src_w, src_h, mi, mj)
-                data[mid + mi * mid_w + mj] = v
+                v = hiz_block(data, src, src_pitch, src_w, src_h, mi, mj)
+                data[mid + mi * mid_pitch + mj] = v
                 m = hiz_merge(m, v)
-    data[dst + i * dst_w + j] = m
+    data[dst + i * dst_pitch + j] = m
 
 
 class HiZ(NamedTuple):
     """Min-depth pyramid of a frame (:func:`build_hiz`): ``data`` holds levels 1 .. levels - 1
-    (level L at ``offsets[L]``, ``widths[L]`` cells a row; level 0 is the depth and water
-    buffers themselves), each cell (min depth, min water distance, max water height)."""
+    (level 0 is the depth and water buffers themselves), each cell (min depth, min water
+    distance, max water height). The image is padded to ``pitch`` x ``rows`` pixels, multiples
+    of 2^(levels - 1), so level L has rows of pitch / 2^L cells and starts at
+    :func:`hiz_offset` (no offset table to load); ``dims[L]`` is its (rows, columns) that hold
+    pixels, the rest is never read."""
 
     data: wp.array
-    offsets: wp.array
-    widths: wp.array
     levels: int
-    host_offsets: tuple
+    pitch: int
+    rows: int
+    dims: tuple
+
+    def offset(self, lv: int) -> int:
+        n = self.pitch * self.rows
+        return (n - (n >> (2 * lv - 2))) // 3
 
     def level(self, lv: int) -> np.ndarray:
         """Level ``lv`` >= 1 as an (h, w, 3) numpy array (readback)."""
         if not 1 <= lv < self.levels:
             raise WarpwaterError(f"level must be in [1, {self.levels - 1}], got {lv}")
-        n = self.host_offsets[lv + 1] - self.host_offsets[lv]
-        w = int(self.widths.numpy()[lv])
-        return self.data.numpy()[self.host_offsets[lv]:self.host_offsets[lv] + n].reshape(n // w, w, 3)
+        ph, pw = self.rows >> lv, self.pitch >> lv
+        h, w = self.dims[lv]
+        o = self.offset(lv)
+        return self.data.numpy()[o:o + ph * pw].reshape(ph, pw, 3)[:h, :w]
 
     def water_top(self) -> float:
-        """Height of the highest water point the frame's camera sees (the top cell; readback)."""
+        """Height of the highest water point the frame's camera sees (max over the top level's
+        cells; readback)."""
         if self.levels < 2:
             return float("inf")
-        return float(self.level(self.levels - 1)[0, 0, 2])
+        return float(self.level(self.levels - 1)[..., 2].max())
 
 
-def build_hiz(depth: wp.array, water_depth: wp.array, device, reuse: HiZ | None = None, camera=None) -> HiZ:
+def hiz_top_level(settings: "SSRSettings", shape: tuple[int, int]) -> int:
+    """Top pyramid level a march of ``settings`` uses: cells of at most the reach R =
+    max_steps x stride pixels (2^L <= 2^ceil(log2 R); a wider cell holds the rest of any ray
+    already at the level below), and none past the 1 x 1 level."""
+    reach = max(float(settings.max_steps) * float(settings.stride), 1.0)
+    full = int(np.ceil(np.log2(max(shape)))) if max(shape) > 1 else 0
+    return max(1, min(full, int(np.ceil(np.log2(reach)))))
+
+
+def build_hiz(depth: wp.array, water_depth: wp.array, device, reuse: HiZ | None = None, camera=None,
+              top_level: int | None = None) -> HiZ:
     """The :class:`HiZ` pyramid of min (depth, water distance) and max water height over 2^L
-    blocks; the heights need the frame's ``camera`` (without one they are +inf and the march
-    never drops its water test); ``reuse``: a previous result for the same size, refilled in
-    place (kernel launches only, no atomics)."""
+    blocks, levels 1 .. ``top_level`` (None: up to 1 x 1); the heights need the frame's
+    ``camera`` (without one they are +inf and the march never drops its water test); ``reuse``:
+    a previous result for the same size, refilled in place (kernel launches only, no atomics)."""
     h, w = depth.shape
     dims = [(h, w)]
-    while dims[-1] != (1, 1):
+    while dims[-1] != (1, 1) and (top_level is None or len(dims) <= top_level):
         ph, pw = dims[-1]
         dims.append(((ph + 1) // 2, (pw + 1) // 2))
-    sizes = [0] + [a * b for a, b in dims[1:]]
-    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int32)  # offsets[L]: level L (L >= 1)
-    if reuse is not None and reuse.levels == len(dims) and reuse.data.shape[0] == max(int(offsets[-1]), 1):
-        data, offsets_dev, widths = reuse.data, reuse.offsets, reuse.widths
+    top = len(dims) - 1
+    k = 1 << top
+    pitch, rows = -(-w // k) * k, -(-h // k) * k
+    n = pitch * rows
+    offsets = [0, 0] + [(n - (n >> (2 * lv - 2))) // 3 for lv in range(2, top + 2)]
+    pitches = [pitch >> lv for lv in range(top + 1)]
+    size = max(offsets[top + 1], 1)
+    if reuse is not None and reuse.levels == len(dims) and reuse.data.shape[0] == size and reuse.pitch == pitch \
+            and reuse.rows == rows:
+        data = reuse.data
     else:
-        data = wp.empty(max(int(offsets[-1]), 1), dtype=wp.vec3, device=device)
-        offsets_dev = wp.array(offsets[:-1], dtype=int, device=device)
-        widths = wp.array(np.array([d[1] for d in dims], dtype=np.int32), dtype=int, device=device)
+        data = wp.empty(size, dtype=wp.vec3, device=device)
 
     measure = 0 if camera is None else 1
     cam = Camera() if camera is None else camera
@@ -578,25 +653,24 @@ def build_hiz(depth: wp.array, water_depth: wp.array, device, reuse: HiZ | None 
         if len(dims) > 2:
             (h2, w2) = dims[2]
             wp.launch(hiz_base_kernel, dim=(h2, w2), device=device,
-                      inputs=[cam, measure, depth, water_depth, data, w1, h1, int(offsets[2]), w2])
+                      inputs=[cam, measure, depth, water_depth, data, pitches[1], w1, h1, offsets[2], pitches[2]])
             lv = 3
         else:
             wp.launch(hiz_base_kernel, dim=(h1, w1), device=device,
-                      inputs=[cam, measure, depth, water_depth, data, w1, h1, -1, 0])
+                      inputs=[cam, measure, depth, water_depth, data, pitches[1], w1, h1, -1, 0])
             lv = 2
         while lv < len(dims):  # two levels a launch where two are left
             (sh, sw), (mh, mw) = dims[lv - 1], dims[lv]
+            src = [data, offsets[lv - 1], pitches[lv - 1], sw, sh]
             if lv + 1 < len(dims):
                 dh, dw = dims[lv + 1]
                 wp.launch(hiz_reduce2_kernel, dim=(dh, dw), device=device,
-                          inputs=[data, int(offsets[lv - 1]), sw, sh, int(offsets[lv]), mw, mh, int(offsets[lv + 1]),
-                                  dw])
+                          inputs=src + [offsets[lv], pitches[lv], mw, mh, offsets[lv + 1], pitches[lv + 1]])
                 lv += 2
             else:
-                wp.launch(hiz_reduce_kernel, dim=(mh, mw), device=device,
-                          inputs=[data, int(offsets[lv - 1]), sw, sh, int(offsets[lv]), mw])
+                wp.launch(hiz_reduce_kernel, dim=(mh, mw), device=device, inputs=src + [offsets[lv], pitches[lv]])
                 lv += 1
-    return HiZ(data, offsets_dev, widths, len(dims), tuple(int(x) for x in offsets))
+    return HiZ(data, len(dims), pitch, rows, tuple(dims))
 
 
 FALLBACK_NONE = wp.constant(0)
@@ -607,7 +681,7 @@ FALLBACK_BUFFER = wp.constant(2)
 @wp.func
 def ssr_pixel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(dtype=float),
               p0: wp.vec3, r: wp.vec3, water_depth: wp.array2d(dtype=float), opts: SSROptions,
-              hiz: wp.array(dtype=wp.vec3), hiz_offset: wp.array(dtype=int)):
+              hiz: wp.array(dtype=wp.vec3)):
     """Algorithm 1 for one reflective pixel at ``p0`` with mirror direction ``r`` (module
     docstring): (SSR colour, confidence, status)."""
     if wp.dot(r, cam.forward) <= 1.0e-4:
@@ -633,7 +707,7 @@ def ssr_pixel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(d
     w = cam.width
     m = MarchResult()
     if opts.hiz_levels > 0:
-        m = hiz_march(cam, depth, water_depth, hiz, hiz_offset, opts, a, e, iz0, diz, q0, dr, dc, ds)
+        m = hiz_march(cam, depth, water_depth, hiz, opts, a, e, iz0, diz, q0, dr, dc, ds)
     else:
         m = linear_march(cam, depth, water_depth, opts, a, e, iz0, diz, q0, dr, dc, ds)
     if m.s_hit < 0.0:
@@ -667,18 +741,42 @@ def ssr_pixel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(d
     return color[ri, ci], edge_weight(row, col, h, w, opts.edge_fade), STATUS_HIT
 
 
+@wp.func
+def tile_pixel(tid: int, w: int, tile_rows: int):
+    """Pixel (i, j) of thread ``tid``: row-major (``tile_rows`` 1), or each 32 threads a tile of
+    ``tile_rows`` x 32 / ``tile_rows`` pixels, tiles row-major (:func:`tile_launch_size`)."""
+    if tile_rows <= 1:
+        return tid // w, tid % w
+    tw = 32 // tile_rows
+    tiles_x = (w + tw - 1) // tw
+    tile = tid // 32
+    lane = tid % 32
+    return (tile // tiles_x) * tile_rows + lane // tw, (tile % tiles_x) * tw + lane % tw
+
+
+def tile_launch_size(h: int, w: int, tile_rows: int) -> int:
+    """Threads of a :func:`tile_pixel` launch over an (h, w) image (whole tiles)."""
+    if tile_rows <= 1:
+        return h * w
+    tw = 32 // tile_rows
+    return -(-h // tile_rows) * tile_rows * -(-w // tw) * tw
+
+
 @wp.kernel(module="unique", module_options=KERNEL_OPTIONS)
 def ssr_kernel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(dtype=float),
                position: wp.array2d(dtype=wp.vec3), normal: wp.array2d(dtype=wp.vec3),
                mask: wp.array2d(dtype=wp.int32), water_depth: wp.array2d(dtype=float), opts: SSROptions,
-               hiz: wp.array(dtype=wp.vec3), hiz_offset: wp.array(dtype=int), fallback_mode: int, probe: ProbeArgs, roughness: float,
-               ssr_color: wp.array2d(dtype=wp.vec3), confidence: wp.array2d(dtype=float),
+               hiz: wp.array(dtype=wp.vec3), fallback_mode: int, probe: ProbeArgs, roughness: float,
+               tile_rows: int, ssr_color: wp.array2d(dtype=wp.vec3), confidence: wp.array2d(dtype=float),
                status: wp.array2d(dtype=wp.int32), fallback: wp.array2d(dtype=wp.vec3),
                reflection: wp.array2d(dtype=wp.vec3)):
-    """One pass per pixel: :func:`ssr_pixel`, the fallback where its confidence w < 1 (probe
-    lookup along r, a given buffer, or black) and the blend w L_ssr + (1 - w) L_fallback.
-    ``fallback`` is written unless it is the caller's buffer (FALLBACK_BUFFER)."""
-    i, j = wp.tid()
+    """One pass per pixel (a 1-D launch, :func:`tile_pixel`): :func:`ssr_pixel`, the fallback
+    where its confidence w < 1 (probe lookup along r, a given buffer, or black) and the blend
+    w L_ssr + (1 - w) L_fallback. ``fallback`` is written unless it is the caller's buffer
+    (FALLBACK_BUFFER)."""
+    i, j = tile_pixel(wp.tid(), cam.width, tile_rows)
+    if i >= cam.height or j >= cam.width:
+        return
     c = wp.vec3(0.0)
     w = float(0.0)
     st = STATUS_NONE
@@ -697,7 +795,7 @@ def ssr_kernel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(
     else:
         fallback[i, j] = fb
     if reflective:
-        c, w, st = ssr_pixel(cam, color, depth, p0, r, water_depth, opts, hiz, hiz_offset)
+        c, w, st = ssr_pixel(cam, color, depth, p0, r, water_depth, opts, hiz)
     ssr_color[i, j] = c
     confidence[i, j] = w
     status[i, j] = st
@@ -796,7 +894,7 @@ def screen_space_reflections(buffers: dict, camera: Camera, fallback=None, setti
             settings = SSRSettings(**kwargs)
         except TypeError as e:
             raise WarpwaterError(f"unknown SSR setting: {e}; allowed: max_steps, stride, thickness, refine_steps, "
-                                 f"max_distance, edge_fade, method") from None
+                                 f"max_distance, edge_fade, method, max_iterations") from None
     opts = settings.struct()
     b = frame_buffers(buffers, camera, device)
     shape = (camera.height, camera.width)
@@ -813,11 +911,12 @@ def screen_space_reflections(buffers: dict, camera: Camera, fallback=None, setti
             wdepth = wp.full(shape, float("inf"), dtype=float, device=device)
     hiz = keep.get("hiz")
     if settings.method == "hiz":
-        hiz = build_hiz(b["depth"], wdepth, device, hiz, camera)
+        hiz = build_hiz(b["depth"], wdepth, device, hiz, camera, hiz_top_level(settings, shape))
         opts.hiz_levels = hiz.levels
+        opts.hiz_pitch = hiz.pitch
+        opts.hiz_cells = hiz.pitch * hiz.rows
     elif hiz is None:
-        hiz = HiZ(wp.zeros(1, dtype=wp.vec3, device=device), wp.zeros(1, dtype=int, device=device),
-                  wp.zeros(1, dtype=int, device=device), 0, (0,))
+        hiz = HiZ(wp.zeros(1, dtype=wp.vec3, device=device), 0, 0, 0, ())
     if isinstance(fallback, EnvironmentMap):
         fallback = ReflectionProbe.from_environment(fallback, resolution=64, levels=1)
     own = keep.get("own_fallback")  # a buffer this function allocated (never the caller's)
@@ -834,9 +933,11 @@ def screen_space_reflections(buffers: dict, camera: Camera, fallback=None, setti
         mode = FALLBACK_BUFFER
         fb = as_buffer("fallback", fallback, "vec3", shape, device)
     rough = float(check_range("roughness", roughness, 0.0, 1.0))
-    wp.launch(with_max_registers(ssr_kernel, SSR_MAX_REGISTERS, device), dim=shape, device=device, block_dim=SSR_BLOCK_DIM,
+    tile_rows = check_choice("SSR_TILE_ROWS", SSR_TILE_ROWS, (1, 2, 4, 8))
+    kernel = with_max_registers(ssr_kernel, SSR_MAX_REGISTERS, device, fast_math=SSR_FAST_MATH)
+    wp.launch(kernel, dim=tile_launch_size(*shape, tile_rows), device=device, block_dim=SSR_BLOCK_DIM,
               inputs=[camera, b["color"], b["depth"], b["position"], b["normal"], b["mask"], wdepth, opts,
-                      hiz.data, hiz.offsets, int(mode), probe, rough],
+                      hiz.data, int(mode), probe, rough, tile_rows],
               outputs=[ssr, conf, status, fb, refl])
     result = {"reflection": refl, "ssr": ssr, "confidence": conf, "status": status, "fallback": fb, "hiz": hiz,
               "own_fallback": own, "shape": shape, "device": device}
