@@ -11,7 +11,8 @@
 #     sweep: examples/gpu_sweep.py, then profile and the CUDA tests (fit the planner table from
 #     bench_render.json elsewhere: python -m warpwater.bench.tables --rows ... --measure-on cpu).
 # Environment: BUDGET (seconds for the whole call, default 560; each step gets what is left),
-# KCACHE (a folder from examples/precompile_cuda.py: its CUBINs are copied into Warp's kernel
+# SKIP (step names not to run, e.g. "profile_render"), SWEEP_ARGS (extra gpu_sweep.py arguments,
+# e.g. "--only ssr"), KCACHE (a folder from examples/precompile_cuda.py: its CUBINs are copied into Warp's kernel
 # cache and CUBIN output is selected, so nothing compiles on the GPU machine), BUNDLE (a .tgz path:
 # every result file packed into it at the end, for transfers that take few files).
 set -u
@@ -33,6 +34,7 @@ fi
 # step NAME MAX_SECONDS COMMAND...: run with the smaller of MAX_SECONDS and the time left
 step() {
   local name=$1 max=$2; shift 2
+  case " ${SKIP:-} " in *" $name "*) echo "$name: skipped (SKIP)" >> "$out/steps.txt"; return;; esac
   local left=$((deadline - SECONDS))
   local t=$((max < left ? max : left))
   if [ "$t" -le 5 ]; then echo "$name: skipped, out of time" >> "$out/steps.txt"; return; fi
@@ -45,7 +47,8 @@ step() {
   python -c "import warp, torch; print('warp', warp.__version__, 'torch', torch.__version__)"; } >> "$out/device.txt" 2>&1
 
 if [ "$phase" = sweep ]; then
-  step gpu_sweep 150 python examples/gpu_sweep.py --device cuda:0 --json "$out/gpu_sweep.json"
+  # shellcheck disable=SC2086
+  step gpu_sweep 150 python examples/gpu_sweep.py --device cuda:0 --json "$out/gpu_sweep.json" ${SWEEP_ARGS:-}
 fi
 if [ "$phase" = profile ] || [ "$phase" = sweep ]; then
   step bench_render 300 python -m warpwater bench render --device cuda:0 --repeats 20 --json "$out/bench_render.json"
