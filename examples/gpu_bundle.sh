@@ -19,7 +19,7 @@ trap 'rm -rf "$tmp"' EXIT
 mkdir -p "$tmp/site"
 (cd "$tmp/site" && unzip -q "$(realpath "$wheel")" && rm -rf warp/examples warp/tests)
 tar -C "$tmp/site" -cf - . | xz -T0 -7 > "$tmp/site.tar.xz"
-python examples/precompile_cuda.py --arch "$arch" --out .gpu/kcache
+python examples/precompile_cuda.py --arch "$arch" --out .gpu/kcache --incremental
 rm -rf .gpu/s1 .gpu/s2 && mkdir -p .gpu/s1 .gpu/s2
 split -b 50500000 -d -a 2 "$tmp/site.tar.xz" "$tmp/sp"
 parts=$(ls "$tmp"/sp* | wc -l)

@@ -146,6 +146,8 @@ def main(argv=None) -> int:
     parser.add_argument("--sm-count", type=int, default=132, help="SMs of the target GPU (tile FFT config)")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--assets", type=Path, default=ROOT / "usd_assets")
+    parser.add_argument("--incremental", action="store_true",
+                        help="keep module folders already in --out, compile only new ones, drop stale ones")
     args = parser.parse_args(argv)
 
     wp.config.log_level = logging.WARNING
@@ -162,8 +164,19 @@ def main(argv=None) -> int:
     # kernels whose block size the GPU sweep (examples/gpu_sweep.py) varies
     tuned = [m for m, _ in jobs if any(t in k.key for t in TUNED_BLOCK_KERNELS for k in m.kernels.values())]
     jobs += [(m, bd) for m in tuned for bd in TUNED_BLOCK_DIMS]
-    print(f"compiling {len(jobs)} module variants for sm_{args.arch} with {args.workers} workers -> {args.out}")
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.incremental:
+        import shutil
+
+        wanted = {}
+        for m, bd in jobs:
+            m.get_module_hash(bd)
+            wanted[m.get_module_identifier(block_dim=bd)] = (m, bd)
+        for d in args.out.iterdir():
+            if d.is_dir() and d.name not in wanted:
+                shutil.rmtree(d)
+        jobs = [job for ident, job in wanted.items() if not (args.out / ident).is_dir()]
+    print(f"compiling {len(jobs)} module variants for sm_{args.arch} with {args.workers} workers -> {args.out}")
     t0 = time.perf_counter()
     failures = 0
     with concurrent.futures.ThreadPoolExecutor(args.workers) as pool:

@@ -799,7 +799,7 @@ def ssr_kernel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(
     ssr_color[i, j] = c
     confidence[i, j] = w
     status[i, j] = st
-    reflection[i, j] = w * c + (1.0 - w) * fb
+    reflection[i, j] = w * c + (1.0 - w) * fallback[i, j]  # read back: no registers held over the march
 
 
 @wp.kernel
