@@ -88,21 +88,23 @@ STATUS_OUT_OF_STEPS = 5
 SSR_METHODS = ("hiz", "linear")
 
 SSR_BLOCK_DIM = 64
-"""CUDA threads per block of the SSR pass (H100 sweep at 1080p, whole pass replayed: 0.321 /
-0.312 / 0.316 ms at 256 / 128 / 64 threads)."""
+"""CUDA threads per block of the SSR pass (H100 sweep at 1080p, whole pass replayed from a CUDA
+graph, uncapped: 0.285 / 0.242 / 0.241 ms at 256 / 128 / 64 threads)."""
 
 SSR_TILE_ROWS = 1
 """Pixel rows a 32-thread warp of the SSR pass covers (1: 32 pixels of a row; 2, 4: 16 x 2,
-8 x 4 tiles, whose rays march more alike)."""
+8 x 4 tiles). Tiles take 5 % fewer warp steps in the bench frame (CPU count) but were slower on
+the H100: 0.247 / 0.255 ms against 0.241 for rows (uncapped)."""
 
 SSR_FAST_MATH = False
-"""Compile the SSR pass on CUDA with fast math (approximate division and square root)."""
+"""Compile the SSR pass on CUDA with fast math (approximate division and square root, denormals
+flushed). H100, uncapped: 0.218 against 0.241 ms, the same statuses in the bench frame; off by
+default so that the CUDA pass computes what the CPU pass does."""
 
-SSR_MAX_REGISTERS = None
-"""Register cap a thread of the SSR pass on CUDA (None: the compiler's choice, 89 on sm_90). H100
-sweep at 1080p, 64 threads a block: SSR kernel 0.277 / 0.277 / 0.277 / 0.294 ms uncapped / 96 /
-80 / 64 (with the grid-stride loop it took 150 registers, and the cap at 80 helped: 0.333 ->
-0.296 ms)."""
+SSR_MAX_REGISTERS = 80
+"""Register cap a thread of the SSR pass on CUDA (None: the compiler's choice, 91 on sm_90). H100
+sweep at 1080p, 64 threads a block, whole pass replayed: 0.241 / 0.242 / 0.242 / 0.221 ms
+uncapped / 96 / 88 / 80 (SSR kernel 0.208 -> 0.187 ms at 80: 24 warps an SM instead of 20)."""
 
 
 @wp.struct
@@ -131,7 +133,9 @@ class SSRSettings:
     "hiz" (default) skips screen cells the ray passes in front of through a min-depth pyramid
     and tests every pixel it crosses within the same reach (max_steps x stride pixels), visiting
     at most ``max_iterations`` cells (None: ``max_steps``, the linear march's budget; a ray that
-    spends them is a miss, status 5), "linear" samples every ``stride`` pixels."""
+    spends them is a miss, status 5), "linear" samples every ``stride`` pixels. The budget bounds
+    the rays that walk along a silhouette (bench frame at 1080p: 516 of 1.26M rays stop, no hit
+    lost; H100 pass 0.305 ms without a budget, 0.241 with it, uncapped registers)."""
 
     max_steps: int = 96
     stride: float = 2.0
