@@ -346,7 +346,7 @@ def hiz_cell(hiz: wp.array(dtype=wp.vec3), opts: SSROptions, level: int, r: int,
 
 CLIMB_STREAK = wp.constant(3)
 """After this many cells skipped in a row the Hi-Z march climbs two levels a step, not one (a
-climb too far costs one step back down; 1080p bench scene: 9.1 -> 7.6 steps a ray)."""
+climb too far costs one step back down; 1080p bench frame: 9.1 -> 7.6 steps a missing ray)."""
 
 
 @wp.func
