@@ -135,7 +135,7 @@ class SSRSettings:
     at most ``max_iterations`` cells (None: ``max_steps``, the linear march's budget; a ray that
     spends them is a miss, status 5), "linear" samples every ``stride`` pixels. The budget bounds
     the rays that walk along a silhouette (bench frame at 1080p: 516 of 1.26M rays stop, no hit
-    lost; H100 pass 0.305 ms without a budget, 0.241 with it, uncapped registers)."""
+    lost; H100 pass 0.299 ms without a budget, 0.222 with it)."""
 
     max_steps: int = 96
     stride: float = 2.0
@@ -597,6 +597,7 @@ class HiZ(NamedTuple):
     dims: tuple
 
     def offset(self, lv: int) -> int:
+        """Start of level ``lv`` in ``data`` (:func:`hiz_offset`)."""
         n = self.pitch * self.rows
         return (n - (n >> (2 * lv - 2))) // 3
 
@@ -618,9 +619,9 @@ class HiZ(NamedTuple):
 
 
 def hiz_top_level(settings: "SSRSettings", shape: tuple[int, int]) -> int:
-    """Top pyramid level a march of ``settings`` uses: cells of at most the reach R =
-    max_steps x stride pixels (2^L <= 2^ceil(log2 R); a wider cell holds the rest of any ray
-    already at the level below), and none past the 1 x 1 level."""
+    """Top pyramid level a march of ``settings`` uses: the first whose cells span the reach R =
+    max_steps x stride pixels (2^L >= R; a wider cell only adds pixels the ray cannot get to,
+    so it passes its test more rarely), and none past the 1 x 1 level; at least level 1."""
     reach = max(float(settings.max_steps) * float(settings.stride), 1.0)
     full = int(np.ceil(np.log2(max(shape)))) if max(shape) > 1 else 0
     return max(1, min(full, int(np.ceil(np.log2(reach)))))
