@@ -101,3 +101,16 @@ def test_ssr_misses_grow_at_the_edge_and_behind_occluders(report):
     assert all(0.0 <= r[4] <= 1.0 and r[3] > 20 for r in s["rows"])
     assert clear[-1][4] > clear[0][4] + 0.2  # box at the top edge vs 9 px inside (quick: targets 0, -3)
     assert np.mean([r[4] for r in occluded]) > np.mean([r[4] for r in clear if r[2] > 0]) - 1e-9
+
+
+def test_ssr_budget_only_cuts_long_marches(report):
+    """Per frame, hits grow and budget-spent rays shrink with the budget; the default (96 cells)
+    finds what no budget finds; 4 cells lose most hits and raise the error."""
+    rows = report[1]["ssr_budget"]["rows"]
+    for frame in {r[0] for r in rows}:
+        g = [r for r in rows if r[0] == frame]
+        assert [r[1] for r in g][-1] == "none" and g[-1][3] == 0
+        assert all(a[2] <= b[2] and a[3] >= b[3] for a, b in zip(g, g[1:]))
+        default = next(r for r in g if r[1] == 96)
+        assert default[2] == g[-1][2] and default[4] == pytest.approx(g[-1][4], rel=1e-6)
+        assert g[0][2] < 0.5 * g[-1][2] and g[0][4] > 10 * g[-1][4]

@@ -15,7 +15,8 @@ draws PNGs beside it (matplotlib, when installed). Sections:
 - float32 precision far from the origin: height error vs the float64 reference at 0 m .. 10 km
   for sines and Gerstner, and the FFT ocean's periodic lookup h(x + kL) vs h(x);
 - flow-map stretch vs cycle length and SSR missing-reflection fraction: measured only when
-  ``warpwater.flow`` / an SSR pass exist (else marked pending, issues 7 and 6).
+  ``warpwater.flow`` / an SSR pass exist (else marked pending, issues 7 and 6);
+- SSR hits and error vs the Hi-Z march's step budget.
 """
 
 import argparse
@@ -404,9 +405,52 @@ def measure_ssr_misses(device=None, quick=False) -> dict:
             "rows": rows, "finding": finding}
 
 
+BUDGET_NONE = 1 << 20
+"""A Hi-Z step budget no ray reaches (the table's "none")."""
+
+
+def measure_ssr_budget(device=None, quick=False) -> dict:
+    """SSR hits and error vs the Hi-Z march's step budget ``max_iterations`` (cells a ray may
+    visit; default ``max_steps`` = 96) in the render bench's reflection frame (flat water, a box
+    ahead, sky-cubemap fallback, reach 96 x 2 px) at two sizes: hits, rays that spent the budget
+    (status 5), and the mean |L - L_rt| of the frame against the ray-traced one. A budget below
+    what the rays along the box need turns hits into fallbacks; above it nothing changes."""
+    from ..render import Renderer
+    from ..render.hybrid import ReflectionPass
+    from ..render.ssr import STATUS_HIT, STATUS_OUT_OF_STEPS, SSRSettings, image_errors
+    from .render_bench import reflection_scene
+
+    title = "SSR hits vs the Hi-Z step budget"
+    rows = []
+    for w, h in ((160, 90), (320, 180)) if quick else ((320, 180), (640, 360)):
+        _, scene, cam = reflection_scene(device, w, h)
+        renderer = Renderer(w, h, device, max_bounces=2)
+        b = renderer.render(scene, cam)
+        ref_img = b["color"].numpy()
+        for n in (4, 8, 16, 24, 32, 48, 96, BUDGET_NONE):
+            out = ReflectionPass("ssr", ssr=SSRSettings(max_iterations=n))(renderer, scene, cam, b)
+            st = out["status"].numpy()
+            rows.append([f"{w} x {h}", "none" if n == BUDGET_NONE else n, int((st == STATUS_HIT).sum()),
+                         int((st == STATUS_OUT_OF_STEPS).sum()), image_errors(out["color"], ref_img)["mae"]])
+    parts, lost = [], 0
+    for frame in dict.fromkeys(r[0] for r in rows):
+        g = [r for r in rows if r[0] == frame]
+        full = g[-1][2]
+        enough = next(r[1] for r in g if r[2] == full)
+        lost += full - next(r[2] for r in g if r[1] == 96)
+        parts.append(f"{frame}: every hit from {enough} cells on ({full} hits; 4 cells: {g[0][2]}, error "
+                     f"{g[0][4]:.1e} vs {g[-1][4]:.1e})")
+    finding = ("; ".join(parts) + f". The default budget (max_steps = 96) loses {lost} hits here. A budget "
+               "bounds the rays that walk along a silhouette without a hit, which on a GPU set the pass's "
+               "time (docs/performance.md).")
+    return {"key": "ssr_budget", "title": title,
+            "columns": ["frame", "max_iterations", "SSR hits", "out of steps (status 5)", "MAE vs ray-traced"],
+            "rows": rows, "finding": finding}
+
+
 MEASUREMENTS = (measure_gerstner_folding, measure_sines_spikiness, measure_buoyancy_blowup,
                 measure_body_sample_error, measure_fft_tiling, measure_far_precision, measure_flow_stretch,
-                measure_ssr_misses)
+                measure_ssr_misses, measure_ssr_budget)
 
 
 def run_stability(device=None, quick=False, echo=False) -> list[dict]:
@@ -466,7 +510,8 @@ def _doc(fn):
 MEASURE_DOCS = {"gerstner_folding": _doc(measure_gerstner_folding), "sines_spikiness": _doc(measure_sines_spikiness),
                 "buoyancy_blowup": _doc(measure_buoyancy_blowup), "body_sample_error": _doc(measure_body_sample_error),
                 "fft_tiling": _doc(measure_fft_tiling), "far_precision": _doc(measure_far_precision),
-                "flow_stretch": _doc(measure_flow_stretch), "ssr_misses": _doc(measure_ssr_misses)}
+                "flow_stretch": _doc(measure_flow_stretch), "ssr_misses": _doc(measure_ssr_misses),
+                "ssr_budget": _doc(measure_ssr_budget)}
 
 
 def charts(sections, out_dir) -> list[str]:
@@ -553,6 +598,17 @@ def charts(sections, out_dir) -> list[str]:
         ax.set_ylabel("SSR miss fraction")
         ax.legend(fontsize=7)
         save(fig, "ssr_misses")
+    s = by.get("ssr_budget")
+    if s and s["rows"]:
+        fig, ax = plt.subplots(figsize=(5.5, 3.6))
+        for frame in dict.fromkeys(r[0] for r in s["rows"]):
+            g = [r for r in s["rows"] if r[0] == frame and r[1] != "none"]
+            full = [r for r in s["rows"] if r[0] == frame][-1][2]
+            ax.semilogx([r[1] for r in g], [r[2] / full for r in g], "o-", label=frame)
+        ax.set_xlabel("max_iterations (cells a Hi-Z ray may visit)")
+        ax.set_ylabel("SSR hits / hits without a budget")
+        ax.legend(fontsize=7)
+        save(fig, "ssr_budget")
     s = by.get("body_sample_error")
     if s and s["rows"]:
         fig, ax = plt.subplots(figsize=(5.5, 3.6))
