@@ -52,7 +52,7 @@ def main(argv=None):
     p.add_argument("--height", type=int, default=1080)
     p.add_argument("--repeats", type=int, default=20)
     p.add_argument("--json", default=None)
-    p.add_argument("--only", choices=("ocean", "ssr"), default=None, help="sweep one pass only")
+    p.add_argument("--only", choices=("ocean", "buffers", "ssr"), default=None, help="sweep one part only")
     args = p.parse_args(argv)
     wp.config.log_level = logging.WARNING
     wp.init()
@@ -73,7 +73,7 @@ def main(argv=None):
     ref = None
     configs = [("megakernel", 256, None)] + [("wavefront", bd, None) for bd in BLOCK_DIMS]
     configs += [("wavefront", bd, r) for bd in (128, 64) for r in MAX_REGISTERS[1:]]
-    if args.only == "ssr":
+    if args.only in ("ssr", "buffers"):
         configs = []
     for schedule, bd, regs in configs:
         raytrace.WAVEFRONT_BLOCK_DIM = bd
@@ -106,6 +106,40 @@ def main(argv=None):
             print(f"    {t:7.3f} ms  {name}")
     raytrace.WAVEFRONT_BLOCK_DIM, raytrace.WAVEFRONT_MAX_REGISTERS = defaults[0]
 
+    # the same frame with the buffers (G-buffer) pass, as the screen-space passes need it
+    buffer_defaults = (raytrace.BUFFERS_BLOCK_DIM, raytrace.BUFFERS_MAX_REGISTERS)
+    buffer_configs = [(bd, r) for bd in (256, 128) for r in MAX_REGISTERS]
+    if args.only in ("ssr", "ocean"):
+        buffer_configs = []
+    r = Renderer(w, h, dev, max_bounces=1)
+    first = None
+    for bd, regs in buffer_configs:
+        raytrace.BUFFERS_BLOCK_DIM, raytrace.BUFFERS_MAX_REGISTERS = bd, regs
+
+        def frame_buffers(r=r):
+            clock["t"] += 1.0 / 30.0
+            surf.update(clock["t"])
+            water.time = clock["t"]
+            r.render(ocean, cam)
+
+        ms = time_ms(frame_buffers, dev, n)
+        g = graph_ms(frame_buffers, dev, n)
+        clock["t"] = 1.0
+        surf.update(clock["t"])
+        water.time = clock["t"]
+        out = r.render(ocean, cam)
+        img = np.concatenate([out[k].numpy().reshape(h, w, -1) for k in ("scene_color", "water_normal", "depth")], -1)
+        img = np.where(np.isfinite(img), img, 0.0)
+        if first is None:
+            first = img
+        parts = kernel_breakdown(frame_buffers, dev)
+        rows.append({"case": "ocean_buffers", "block_dim": bd, "max_registers": regs, "ms": ms, "graph_ms": g,
+                     "max_abs_diff_vs_first": float(np.abs(img - first).max()), "kernels": parts})
+        print(f"ocean frame + buffers block {bd:3d} regs {regs!s:4s}: {ms:7.3f} ms wall, {g:7.3f} ms graph", flush=True)
+        for name, t in parts[:4]:
+            print(f"    {t:7.3f} ms  {name}")
+    raytrace.BUFFERS_BLOCK_DIM, raytrace.BUFFERS_MAX_REGISTERS = buffer_defaults
+
     # SSR pass of the reflection scene (flat water, box ahead), sky-cubemap fallback
     _base, scene, rcam = reflection_scene(dev, w, h)
     renderer = Renderer(w, h, dev, max_bounces=2)
@@ -124,6 +158,8 @@ def main(argv=None):
                     (*defaults[1], probe, rp.ssr, "tiles 16 x 2"),
                     (*defaults[1], probe, rp.ssr, "tiles 8 x 4"),
                     (*defaults[1], probe, rp.ssr, "fast math")]
+    if args.only in ("ocean", "buffers"):
+        ssr_configs = []
     top_level = ssr.hiz_top_level
     for bd, regs, fb, settings, variant in ssr_configs:
         ssr.SSR_BLOCK_DIM = bd

@@ -75,7 +75,7 @@ def wave_models(assets: Path) -> list:
     return models
 
 
-TUNED_BLOCK_KERNELS = ("wavefront_", "ssr_kernel")
+TUNED_BLOCK_KERNELS = ("wavefront_", "ssr_kernel", "render_buffers")
 TUNED_BLOCK_DIMS = (64, 128)
 TUNED_MAX_REGISTERS = (96, 88, 80, 64)
 
@@ -103,6 +103,8 @@ def instantiate_factories(models) -> None:
                         query_water_kernel, displace_surface_kernel):
             factory(m.Params, m.sample)
         tuned.append(render_kernels(m.Params, m.sample).wavefront_water)
+        if type(m).__name__ == "SineWaves":  # the GPU sweep's ocean: its buffers pass is swept too
+            tuned.append(render_kernels(m.Params, m.sample).buffers)
     for k in tuned:  # the register caps the GPU sweep tries
         for r in TUNED_MAX_REGISTERS:
             with_max_registers(k, r)

@@ -655,6 +655,13 @@ sm_90; see ``warpwater.core.with_max_registers`` and examples/gpu_sweep.py). H10
 frame at 1080p, 64 threads a block: 2.56 / 2.56 / 2.46 / 2.65 ms (CUDA graph) uncapped / 96 / 80
 / 64 registers."""
 
+BUFFERS_BLOCK_DIM = 256
+"""CUDA threads per block of the buffers (G-buffer) pass (H100, session 4: the frame with it took
+5.58 ms at 256 threads, 6.10 at 64)."""
+
+BUFFERS_MAX_REGISTERS = None
+"""Register cap a thread of the buffers pass on CUDA (None: the compiler's choice, 104 on sm_90)."""
+
 WAVEFRONT_QUEUE_FACTOR = 2
 """Ray-queue slots per pixel and level (a level holds at most twice the rays of the one before,
 so max_bounces <= 1 never fills it; a child that finds it full gets its leaf estimate). The
@@ -1700,7 +1707,8 @@ class Renderer:
         else:
             self._camera_medium.fill_(int(bool(camera_in_water)))
         if buffers:
-            wp.launch(kernels.buffers, dim=shape, device=dev, inputs=[camera, args, wave, params, env, self.options],
+            wp.launch(with_max_registers(kernels.buffers, BUFFERS_MAX_REGISTERS, dev), dim=shape, device=dev,
+                      block_dim=BUFFERS_BLOCK_DIM, inputs=[camera, args, wave, params, env, self.options],
                       outputs=[b["scene_color"], b["depth"], b["position"], b["normal"], b["material_id"],
                                b["water_mask"], b["water_depth"], b["water_position"], b["water_normal"],
                                b["water_fresnel"], b["water_refracted_position"], b["water_refracted_distance"]])
