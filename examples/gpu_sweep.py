@@ -1,10 +1,11 @@
 """Launch-configuration sweep for the GPU render passes, one call: the ray-traced ocean frame of
 `warpwater bench render` (0.5M-triangle sine ocean refit per frame, colour pass only) under both
-colour-pass schedules and several CUDA block sizes, and the SSR pass at several block sizes;
+colour-pass schedules and several CUDA block sizes and register caps, the same frame with the
+buffers (G-buffer) pass at several launches, and the SSR pass at several launches and variants;
 each timed wall-clock (device-synchronised) and replayed from a CUDA graph, with a per-kernel
-breakdown (CUDA events, ``wp.timing_begin``) and the image difference to the megakernel.
+breakdown (CUDA events, ``wp.timing_begin``) and the image difference to the first config.
 
-    python examples/gpu_sweep.py --device cuda:0 --width 1920 --height 1080 --json sweep.json
+    python examples/gpu_sweep.py --device cuda:0 --width 1920 --height 1080 --json sweep.json [--only ssr]
 """
 
 import argparse
@@ -108,7 +109,7 @@ def main(argv=None):
 
     # the same frame with the buffers (G-buffer) pass, as the screen-space passes need it
     buffer_defaults = (raytrace.BUFFERS_BLOCK_DIM, raytrace.BUFFERS_MAX_REGISTERS)
-    buffer_configs = [(bd, r) for bd in (256, 128) for r in MAX_REGISTERS]
+    buffer_configs = [(1024, 64), (256, None), (256, 96), (256, 64), (128, 64)]
     if args.only in ("ssr", "ocean"):
         buffer_configs = []
     r = Renderer(w, h, dev, max_bounces=1)

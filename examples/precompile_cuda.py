@@ -80,8 +80,10 @@ TUNED_BLOCK_DIMS = (64, 128)
 TUNED_MAX_REGISTERS = (96, 88, 80, 64)
 
 
-def instantiate_factories(models) -> None:
-    """Build the per-model kernels (meshing, evaluation, rendering, buoyancy, height queries)."""
+def instantiate_factories(models) -> list[tuple[wp.Kernel, int]]:
+    """Build the per-model kernels (meshing, evaluation, rendering, buoyancy, height queries);
+    return the (kernel, block_dim) launches that use neither the default block size nor a
+    swept one (the buffers pass: register-capped, BUFFERS_BLOCK_DIM threads)."""
     from warpwater.bodies.buoyancy import water_wrench_kernel
     from warpwater.bodies.water_query import query_water_kernel
     from warpwater.render.raytrace import render_kernels
@@ -89,10 +91,11 @@ def instantiate_factories(models) -> None:
     from warpwater.waves.base import eval_points_kernel, min_jacobian_kernel
 
     from warpwater.core import with_max_registers
-    from warpwater.render.raytrace import wavefront_shade, wavefront_trace
+    from warpwater.render.raytrace import BUFFERS_BLOCK_DIM, BUFFERS_MAX_REGISTERS, wavefront_shade, wavefront_trace
     from warpwater.render.ssr import ssr_kernel
 
     tuned = [wavefront_trace, wavefront_shade, ssr_kernel, render_kernels(None, None).wavefront_water]
+    launches = []
     seen = set()
     for m in models:
         key = (m.Params, m.sample)
@@ -103,12 +106,15 @@ def instantiate_factories(models) -> None:
                         query_water_kernel, displace_surface_kernel):
             factory(m.Params, m.sample)
         tuned.append(render_kernels(m.Params, m.sample).wavefront_water)
+        launches.append((with_max_registers(render_kernels(m.Params, m.sample).buffers, BUFFERS_MAX_REGISTERS),
+                         BUFFERS_BLOCK_DIM))
         if type(m).__name__ == "SineWaves":  # the GPU sweep's ocean: its buffers pass is swept too
             tuned.append(render_kernels(m.Params, m.sample).buffers)
     for k in tuned:  # the register caps the GPU sweep tries
         for r in TUNED_MAX_REGISTERS:
             with_max_registers(k, r)
     with_max_registers(ssr_kernel, None, fast_math=True)  # the sweep's fast-math variant
+    return launches
 
 
 def fft_variants(sm_count: int) -> list[tuple[wp.Kernel, int]]:
@@ -155,7 +161,7 @@ def main(argv=None) -> int:
     wp.config.log_level = logging.WARNING
     wp.init()
     import_all()
-    instantiate_factories(wave_models(args.assets))
+    launches = instantiate_factories(wave_models(args.assets))
     tile = fft_variants(args.sm_count)
     tile_modules = {k.module for k, _ in tile}
     from warp._src.context import user_modules
@@ -166,6 +172,7 @@ def main(argv=None) -> int:
     # kernels whose block size the GPU sweep (examples/gpu_sweep.py) varies
     tuned = [m for m, _ in jobs if any(t in k.key for t in TUNED_BLOCK_KERNELS for k in m.kernels.values())]
     jobs += [(m, bd) for m in tuned for bd in TUNED_BLOCK_DIMS]
+    jobs = list(dict.fromkeys(jobs + [(k.module, bd) for k, bd in launches]))
     args.out.mkdir(parents=True, exist_ok=True)
     if args.incremental:
         import shutil

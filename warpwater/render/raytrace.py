@@ -655,12 +655,16 @@ sm_90; see ``warpwater.core.with_max_registers`` and examples/gpu_sweep.py). H10
 frame at 1080p, 64 threads a block: 2.56 / 2.56 / 2.46 / 2.65 ms (CUDA graph) uncapped / 96 / 80
 / 64 registers."""
 
-BUFFERS_BLOCK_DIM = 256
-"""CUDA threads per block of the buffers (G-buffer) pass (H100, session 4: the frame with it took
-5.58 ms at 256 threads, 6.10 at 64)."""
+BUFFERS_BLOCK_DIM = 1024
+"""CUDA threads per block of the buffers (G-buffer) pass, one block a strip of pixels: larger
+blocks share BVH nodes in an SM's cache (H100, the bench ocean frame with the pass at 1080p,
+CUDA graph: 6.19 / 5.36 / 4.54 ms at 128 / 256 / 512 threads uncapped, 4.14 at 1024 with 64
+registers)."""
 
-BUFFERS_MAX_REGISTERS = None
-"""Register cap a thread of the buffers pass on CUDA (None: the compiler's choice, 104 on sm_90)."""
+BUFFERS_MAX_REGISTERS = 64
+"""Register cap a thread of the buffers pass on CUDA (None: the compiler's choice, 104 on sm_90;
+at most 65536 / BUFFERS_BLOCK_DIM, an SM's register file). H100 at 256 threads: 5.36 / 4.94 /
+5.38 / 5.14 ms uncapped / 96 / 80 / 64; at 512: 4.54 / 4.55 / 4.53 / 4.90."""
 
 WAVEFRONT_QUEUE_FACTOR = 2
 """Ray-queue slots per pixel and level (a level holds at most twice the rays of the one before,
@@ -1707,6 +1711,10 @@ class Renderer:
         else:
             self._camera_medium.fill_(int(bool(camera_in_water)))
         if buffers:
+            if dev.is_cuda and BUFFERS_BLOCK_DIM > 256 and (BUFFERS_MAX_REGISTERS or 256) * BUFFERS_BLOCK_DIM > 65536:
+                raise WarpwaterError(f"BUFFERS_BLOCK_DIM {BUFFERS_BLOCK_DIM} needs BUFFERS_MAX_REGISTERS <= "
+                                     f"{65536 // BUFFERS_BLOCK_DIM} (an SM holds 65536 registers), got "
+                                     f"{BUFFERS_MAX_REGISTERS}")
             wp.launch(with_max_registers(kernels.buffers, BUFFERS_MAX_REGISTERS, dev), dim=shape, device=dev,
                       block_dim=BUFFERS_BLOCK_DIM, inputs=[camera, args, wave, params, env, self.options],
                       outputs=[b["scene_color"], b["depth"], b["position"], b["normal"], b["material_id"],
