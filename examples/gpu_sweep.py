@@ -108,14 +108,15 @@ def main(argv=None):
     raytrace.WAVEFRONT_BLOCK_DIM, raytrace.WAVEFRONT_MAX_REGISTERS = defaults[0]
 
     # the same frame with the buffers (G-buffer) pass, as the screen-space passes need it
-    buffer_defaults = (raytrace.BUFFERS_BLOCK_DIM, raytrace.BUFFERS_MAX_REGISTERS)
-    buffer_configs = [(1024, 64), (256, None), (256, 96), (256, 64), (128, 64)]
+    buffer_defaults = (raytrace.BUFFERS_BLOCK_DIM, raytrace.BUFFERS_MAX_REGISTERS, raytrace.BUFFERS_TILE)
+    buffer_configs = [(1024, 64, (1, 1)), (256, None, (1, 1)), (256, 96, (1, 1)), (512, 64, (1, 1)),
+                      (1024, 64, (32, 32)), (1024, 64, (8, 128)), (1024, 64, (4, 8)), (256, 96, (16, 16))]
     if args.only in ("ssr", "ocean"):
         buffer_configs = []
     r = Renderer(w, h, dev, max_bounces=1)
     first = None
-    for bd, regs in buffer_configs:
-        raytrace.BUFFERS_BLOCK_DIM, raytrace.BUFFERS_MAX_REGISTERS = bd, regs
+    for bd, regs, tile in buffer_configs:
+        raytrace.BUFFERS_BLOCK_DIM, raytrace.BUFFERS_MAX_REGISTERS, raytrace.BUFFERS_TILE = bd, regs, tile
 
         def frame_buffers(r=r):
             clock["t"] += 1.0 / 30.0
@@ -134,12 +135,14 @@ def main(argv=None):
         if first is None:
             first = img
         parts = kernel_breakdown(frame_buffers, dev)
-        rows.append({"case": "ocean_buffers", "block_dim": bd, "max_registers": regs, "ms": ms, "graph_ms": g,
+        rows.append({"case": "ocean_buffers", "block_dim": bd, "max_registers": regs, "tile": tile, "ms": ms,
+                     "graph_ms": g,
                      "max_abs_diff_vs_first": float(np.abs(img - first).max()), "kernels": parts})
-        print(f"ocean frame + buffers block {bd:3d} regs {regs!s:4s}: {ms:7.3f} ms wall, {g:7.3f} ms graph", flush=True)
+        print(f"ocean frame + buffers block {bd:4d} regs {regs!s:4s} tile {tile}: {ms:7.3f} ms wall, {g:7.3f} ms graph",
+              flush=True)
         for name, t in parts[:4]:
             print(f"    {t:7.3f} ms  {name}")
-    raytrace.BUFFERS_BLOCK_DIM, raytrace.BUFFERS_MAX_REGISTERS = buffer_defaults
+    raytrace.BUFFERS_BLOCK_DIM, raytrace.BUFFERS_MAX_REGISTERS, raytrace.BUFFERS_TILE = buffer_defaults
 
     # SSR pass of the reflection scene (flat water, box ahead), sky-cubemap fallback
     _base, scene, rcam = reflection_scene(dev, w, h)

@@ -76,7 +76,7 @@ def wave_models(assets: Path) -> list:
 
 
 TUNED_BLOCK_KERNELS = ("wavefront_", "ssr_kernel", "render_buffers")
-TUNED_BLOCK_DIMS = (64, 128)
+TUNED_BLOCK_DIMS = (64, 128, 512)
 TUNED_MAX_REGISTERS = (96, 88, 80, 64)
 
 

@@ -304,6 +304,31 @@ def test_colour_without_the_buffers_pass_is_the_same(device):
     assert np.all(out["water_mask"].numpy() == 0) and np.all(out["depth"].numpy() == 0.0)  # untouched zeros
 
 
+@pytest.mark.parametrize("tile", [(4, 8), (3, 5)])
+def test_buffers_in_pixel_tiles_are_the_same(device, monkeypatch, tile):
+    """The buffers pass launched in pixel tiles (``BUFFERS_TILE``, ragged at the image edges)
+    writes every pixel exactly as the row-major launch does; a block size whose registers an SM
+    cannot hold is refused with the allowed cap."""
+    from warpwater.render import raytrace
+
+    w, h = 26, 15
+    water = RippleWater((10.0, 10.0), (30, 30), ripples=((0.08, 1.5, 0.3, 0.0),), device=device)
+    floor = checkerboard_floor((10.0, 10.0), (5, 5), -1.0, device=device)
+    sun = Sun.from_angles(40.0, -70.0)
+    scene = RenderScene([floor], water.body, sun, EnvironmentMap.daylight(sun, resolution=16, device=device))
+    cam = make_camera((0.0, 1.2, 3.0), (0.0, -0.5, -2.0), width=w, height=h)
+    r = Renderer(w, h, device)
+    base = {k: v.numpy().copy() for k, v in r.render(scene, cam).items()}
+    monkeypatch.setattr(raytrace, "BUFFERS_TILE", tile)
+    got = {k: v.numpy() for k, v in r.render(scene, cam).items()}
+    for k in base:
+        np.testing.assert_array_equal(got[k], base[k], err_msg=k)
+    if wp.get_device(device).is_cuda:
+        monkeypatch.setattr(raytrace, "BUFFERS_MAX_REGISTERS", None)
+        with pytest.raises(WarpwaterError, match="BUFFERS_MAX_REGISTERS <= 64"):
+            r.render(scene, cam)
+
+
 def test_renderer_rejects_bad_input(device):
     with pytest.raises(WarpwaterError, match="fresnel"):
         Renderer(8, 8, device, fresnel="fast")

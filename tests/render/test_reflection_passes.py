@@ -16,9 +16,9 @@ from warpwater.render.ssr import (
     SSRSettings,
     fallback_fraction,
     screen_space_reflections,
-    tile_pixel,
     traced_reflection,
 )
+from warpwater.render.camera import tile_launch_size, tile_pixel
 
 from render_helpers import flat_water
 
@@ -173,8 +173,8 @@ def test_hiz_step_budget(frame):
 
 
 @wp.kernel
-def _count_tile_pixels(w: int, h: int, tile_rows: int, hits: wp.array2d(dtype=int)):
-    i, j = tile_pixel(wp.tid(), w, tile_rows)
+def _count_tile_pixels(w: int, h: int, tile_h: int, tile_w: int, hits: wp.array2d(dtype=int)):
+    i, j = tile_pixel(wp.tid(), w, tile_h, tile_w)
     if i < h and j < w:
         wp.atomic_add(hits, i, j, 1)
 
@@ -186,10 +186,11 @@ def test_tiled_ssr_launch(frame, monkeypatch, tile_rows):
     from warpwater.render import ssr
 
     for h, w in ((13, 37), (40, 64)):
-        hits = wp.zeros((h, w), dtype=int, device="cpu")
-        wp.launch(_count_tile_pixels, dim=ssr.tile_launch_size(h, w, tile_rows), inputs=[w, h, tile_rows, hits],
-                  device="cpu")
-        assert np.all(hits.numpy() == 1)
+        for th, tw in ((tile_rows, 32 // tile_rows), (tile_rows, 5 * tile_rows)):
+            hits = wp.zeros((h, w), dtype=int, device="cpu")
+            wp.launch(_count_tile_pixels, dim=tile_launch_size(h, w, th, tw), inputs=[w, h, th, tw, hits],
+                      device="cpu")
+            assert np.all(hits.numpy() == 1)
     scene, cam, r, b, traced = frame
     base = screen_space_reflections(b, cam, None, device="cpu")
     monkeypatch.setattr(ssr, "SSR_TILE_ROWS", tile_rows)

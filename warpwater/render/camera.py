@@ -80,6 +80,28 @@ def camera_project(cam: Camera, p: wp.vec3) -> wp.vec3:
     return wp.vec3(0.5 * (1.0 - y) * float(cam.height), 0.5 * (x + 1.0) * float(cam.width), z)
 
 
+@wp.func
+def tile_pixel(tid: int, w: int, tile_h: int, tile_w: int):
+    """Pixel (i, j) of thread ``tid`` of a 1-D launch over an image ``w`` pixels wide: row-major
+    when ``tile_h`` <= 1, else in tiles of ``tile_h`` x ``tile_w`` pixels (row-major inside a
+    tile, tiles row-major), so that a warp or a block covers a compact patch; threads past the
+    image's edge get i >= height or j >= w (:func:`tile_launch_size`)."""
+    if tile_h <= 1:
+        return tid // w, tid % w
+    n = tile_h * tile_w
+    tiles_x = (w + tile_w - 1) // tile_w
+    tile = tid // n
+    lane = tid % n
+    return (tile // tiles_x) * tile_h + lane // tile_w, (tile % tiles_x) * tile_w + lane % tile_w
+
+
+def tile_launch_size(h: int, w: int, tile_h: int, tile_w: int) -> int:
+    """Threads of a :func:`tile_pixel` launch over an (h, w) image (whole tiles)."""
+    if tile_h <= 1:
+        return h * w
+    return -(-h // tile_h) * tile_h * -(-w // tile_w) * tile_w
+
+
 def _basis(forward, up) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     f = np.asarray(forward, dtype=np.float64)
     fn = np.linalg.norm(f)

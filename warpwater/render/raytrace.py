@@ -63,7 +63,7 @@ from ..core import (
     with_max_registers,
 )
 from ..waves.base import WaveModel, wave_normal
-from .camera import Camera, camera_ray
+from .camera import Camera, camera_ray, tile_launch_size, tile_pixel
 from .environment import Environment, EnvironmentMap, Sun, _vec3, environment_irradiance, environment_lookup
 from .optics import (
     GGX_MIN_ALPHA,
@@ -661,6 +661,10 @@ blocks share BVH nodes in an SM's cache (H100, the bench ocean frame with the pa
 CUDA graph: 6.19 / 5.36 / 4.54 ms at 128 / 256 / 512 threads uncapped, 4.14 at 1024 with 64
 registers)."""
 
+BUFFERS_TILE = (1, 1)
+"""Pixel tile (rows, columns) a run of threads of the buffers pass covers, row-major inside
+(``(1, 1)``: the image row-major); e.g. (32, 32) with 1024-thread blocks gives a block a square."""
+
 BUFFERS_MAX_REGISTERS = 64
 """Register cap a thread of the buffers pass on CUDA (None: the compiler's choice, 104 on sm_90;
 at most 65536 / BUFFERS_BLOCK_DIM, an SM's register file). H100 at 256 threads: 5.36 / 4.94 /
@@ -983,6 +987,8 @@ def render_kernels(params_type=None, sample_func=None):
         params: params_type,
         env: Environment,
         opts: RenderOptions,
+        tile_h: int,
+        tile_w: int,
         scene_color: wp.array2d(dtype=wp.vec3),
         depth: wp.array2d(dtype=float),
         position: wp.array2d(dtype=wp.vec3),
@@ -996,8 +1002,11 @@ def render_kernels(params_type=None, sample_func=None):
         water_refracted_position: wp.array2d(dtype=wp.vec3),
         water_refracted_distance: wp.array2d(dtype=float),
     ):
-        """Per-pixel G-buffer of the primary ray: scene without water, and the water surface."""
-        i, j = wp.tid()
+        """Per-pixel G-buffer of the primary ray: scene without water, and the water surface (a
+        1-D launch in pixel tiles, :func:`~warpwater.render.camera.tile_pixel`)."""
+        i, j = tile_pixel(wp.tid(), cam.width, tile_h, tile_w)
+        if i >= cam.height or j >= cam.width:
+            return
         o, d = camera_ray(cam, i, j)
         hs = trace_scene(scene, o, d, opts.max_distance)
         if hs.mesh >= 0:
@@ -1715,8 +1724,10 @@ class Renderer:
                 raise WarpwaterError(f"BUFFERS_BLOCK_DIM {BUFFERS_BLOCK_DIM} needs BUFFERS_MAX_REGISTERS <= "
                                      f"{65536 // BUFFERS_BLOCK_DIM} (an SM holds 65536 registers), got "
                                      f"{BUFFERS_MAX_REGISTERS}")
-            wp.launch(with_max_registers(kernels.buffers, BUFFERS_MAX_REGISTERS, dev), dim=shape, device=dev,
-                      block_dim=BUFFERS_BLOCK_DIM, inputs=[camera, args, wave, params, env, self.options],
+            th, tw = BUFFERS_TILE
+            wp.launch(with_max_registers(kernels.buffers, BUFFERS_MAX_REGISTERS, dev),
+                      dim=tile_launch_size(*shape, th, tw), device=dev, block_dim=BUFFERS_BLOCK_DIM,
+                      inputs=[camera, args, wave, params, env, self.options, th, tw],
                       outputs=[b["scene_color"], b["depth"], b["position"], b["normal"], b["material_id"],
                                b["water_mask"], b["water_depth"], b["water_position"], b["water_normal"],
                                b["water_fresnel"], b["water_refracted_position"], b["water_refracted_distance"]])

@@ -70,7 +70,7 @@ from ..core import (
     resolve_device,
     with_max_registers,
 )
-from .camera import Camera, camera_project, camera_ray
+from .camera import Camera, camera_project, camera_ray, tile_launch_size, tile_pixel
 from .environment import Environment
 from .optics import reflect
 from .probes import ProbeArgs, ReflectionProbe, probe_lookup
@@ -746,27 +746,6 @@ def ssr_pixel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(d
     return color[ri, ci], edge_weight(row, col, h, w, opts.edge_fade), STATUS_HIT
 
 
-@wp.func
-def tile_pixel(tid: int, w: int, tile_rows: int):
-    """Pixel (i, j) of thread ``tid``: row-major (``tile_rows`` 1), or each 32 threads a tile of
-    ``tile_rows`` x 32 / ``tile_rows`` pixels, tiles row-major (:func:`tile_launch_size`)."""
-    if tile_rows <= 1:
-        return tid // w, tid % w
-    tw = 32 // tile_rows
-    tiles_x = (w + tw - 1) // tw
-    tile = tid // 32
-    lane = tid % 32
-    return (tile // tiles_x) * tile_rows + lane // tw, (tile % tiles_x) * tw + lane % tw
-
-
-def tile_launch_size(h: int, w: int, tile_rows: int) -> int:
-    """Threads of a :func:`tile_pixel` launch over an (h, w) image (whole tiles)."""
-    if tile_rows <= 1:
-        return h * w
-    tw = 32 // tile_rows
-    return -(-h // tile_rows) * tile_rows * -(-w // tw) * tw
-
-
 @wp.kernel(module="unique", module_options=KERNEL_OPTIONS)
 def ssr_kernel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(dtype=float),
                position: wp.array2d(dtype=wp.vec3), normal: wp.array2d(dtype=wp.vec3),
@@ -775,11 +754,11 @@ def ssr_kernel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(
                tile_rows: int, ssr_color: wp.array2d(dtype=wp.vec3), confidence: wp.array2d(dtype=float),
                status: wp.array2d(dtype=wp.int32), fallback: wp.array2d(dtype=wp.vec3),
                reflection: wp.array2d(dtype=wp.vec3)):
-    """One pass per pixel (a 1-D launch, :func:`tile_pixel`): :func:`ssr_pixel`, the fallback
+    """One pass per pixel (a 1-D launch, :func:`~warpwater.render.camera.tile_pixel`): :func:`ssr_pixel`, the fallback
     where its confidence w < 1 (probe lookup along r, a given buffer, or black) and the blend
     w L_ssr + (1 - w) L_fallback. ``fallback`` is written unless it is the caller's buffer
     (FALLBACK_BUFFER)."""
-    i, j = tile_pixel(wp.tid(), cam.width, tile_rows)
+    i, j = tile_pixel(wp.tid(), cam.width, tile_rows, 32 // tile_rows)
     if i >= cam.height or j >= cam.width:
         return
     c = wp.vec3(0.0)
@@ -940,7 +919,7 @@ def screen_space_reflections(buffers: dict, camera: Camera, fallback=None, setti
     rough = float(check_range("roughness", roughness, 0.0, 1.0))
     tile_rows = check_choice("SSR_TILE_ROWS", SSR_TILE_ROWS, (1, 2, 4, 8))
     kernel = with_max_registers(ssr_kernel, SSR_MAX_REGISTERS, device, fast_math=SSR_FAST_MATH)
-    wp.launch(kernel, dim=tile_launch_size(*shape, tile_rows), device=device, block_dim=SSR_BLOCK_DIM,
+    wp.launch(kernel, dim=tile_launch_size(*shape, tile_rows, 32 // tile_rows), device=device, block_dim=SSR_BLOCK_DIM,
               inputs=[camera, b["color"], b["depth"], b["position"], b["normal"], b["mask"], wdepth, opts,
                       hiz.data, int(mode), probe, rough, tile_rows],
               outputs=[ssr, conf, status, fb, refl])
