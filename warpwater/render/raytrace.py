@@ -661,9 +661,11 @@ blocks share BVH nodes in an SM's cache (H100, the bench ocean frame with the pa
 CUDA graph: 6.19 / 5.36 / 4.54 ms at 128 / 256 / 512 threads uncapped, 4.14 at 1024 with 64
 registers)."""
 
-BUFFERS_TILE = (1, 1)
+BUFFERS_TILE = (32, 32)
 """Pixel tile (rows, columns) a run of threads of the buffers pass covers, row-major inside
-(``(1, 1)``: the image row-major); e.g. (32, 32) with 1024-thread blocks gives a block a square."""
+(``(1, 1)``: the image row-major); with 1024-thread blocks each block a 32 x 32 square. H100,
+the frame with the pass at 1080p, CUDA graph: 4.14 / 4.03 / 4.13 / 4.07 ms row-major / 32 x 32 /
+8 x 128 / 4 x 8 (at 256 threads, 96 registers: 4.92 row-major, 4.41 in 16 x 16 tiles)."""
 
 BUFFERS_MAX_REGISTERS = 64
 """Register cap a thread of the buffers pass on CUDA (None: the compiler's choice, 104 on sm_90;
