@@ -54,7 +54,11 @@ def test_sines_vs_reference(device, rng, sharpness, warp):
 
 
 def test_exp_sine_derivative(device, rng):
-    """One sharpened wave: dH/dx = A k D_x s cos(theta) exp(s (sin theta - 1)), in closed form."""
+    """One sharpened wave: dH/dx = A k D_x s cos(theta) exp(s (sin theta - 1)), in closed form.
+    Tolerance per point: 1e-6 plus the float32 phase's error, a few roundings of its terms
+    (4 eps (k (|x| + |z|) + omega t + phi)), times |d(dH/dx)/dtheta| <= A k s (s + 1) exp(s (sin
+    theta - 1)); the terms reach ~90 rad here, so a steep point's normal may be off by ~1e-5 (4000
+    seeds: at most 0.2 of this bound)."""
     s = rng.uniform(0.5, 4.0)
     ws = WaveSet(wavelength=[rng.uniform(5, 20)], amplitude=[0.5], direction=[rng.uniform(0, 360)], phase=[0.3])
     xz, t = points(rng, 32), rng.uniform(0, 10)
@@ -64,7 +68,9 @@ def test_exp_sine_derivative(device, rng):
     dh = 0.5 * k * s * np.cos(theta) * np.exp(s * (np.sin(theta) - 1.0))
     n_ref = np.column_stack([-dh * d[0], np.ones_like(dh), -dh * d[1]])
     n_ref /= np.linalg.norm(n_ref, axis=1, keepdims=True)
-    np.testing.assert_allclose(out["normal"], n_ref, atol=1e-5)
+    phase_err = 4 * np.finfo(np.float32).eps * (k * np.abs(xz).sum(axis=1) + om * t + 0.3)
+    tol = 1e-6 + phase_err * 0.5 * k * s * (s + 1.0) * np.exp(s * (np.sin(theta) - 1.0))
+    assert np.all(np.abs(out["normal"] - n_ref) <= tol[:, None])
     # mean level stays at 0: average over one period along D
     line = np.outer(np.linspace(0, ws.wavelength[0], 512, endpoint=False), d)
     mean = SineWaves(ws, sharpness=s).evaluate(line, 0.0, device=device).numpy()["displacement"][:, 1].mean()
