@@ -284,16 +284,21 @@ def test_no_nan_in_any_buffer(device):
         water.update(0.7)
 
 
+def _rippled_pool(device, w, h):
+    """(scene, camera): rippled water over a checkerboard floor, sun ahead, seen from 1.2 m up."""
+    water = RippleWater((10.0, 10.0), (30, 30), ripples=((0.08, 1.5, 0.3, 0.0),), device=device)
+    floor = checkerboard_floor((10.0, 10.0), (5, 5), -1.0, device=device)
+    sun = Sun.from_angles(40.0, -70.0)
+    scene = RenderScene([floor], water.body, sun, EnvironmentMap.daylight(sun, resolution=16, device=device))
+    return scene, make_camera((0.0, 1.2, 3.0), (0.0, -0.5, -2.0), width=w, height=h)
+
+
 def test_colour_without_the_buffers_pass_is_the_same(device):
     """``render(..., buffers=False)`` runs only the colour kernel: the image is the same (bit-identical
     on the CPU; the GPU's wavefront schedule sums with atomics, in any order: float32 rounding) and
     the G-buffer arrays are left as they were."""
     w, h = 24, 16
-    water = RippleWater((10.0, 10.0), (30, 30), ripples=((0.08, 1.5, 0.3, 0.0),), device=device)
-    floor = checkerboard_floor((10.0, 10.0), (5, 5), -1.0, device=device)
-    sun = Sun.from_angles(40.0, -70.0)
-    scene = RenderScene([floor], water.body, sun, EnvironmentMap.daylight(sun, resolution=16, device=device))
-    cam = make_camera((0.0, 1.2, 3.0), (0.0, -0.5, -2.0), width=w, height=h)
+    scene, cam = _rippled_pool(device, w, h)
     full = Renderer(w, h, device).render(scene, cam)["color"].numpy()
     r = Renderer(w, h, device)
     out = r.render(scene, cam, buffers=False)
@@ -304,7 +309,7 @@ def test_colour_without_the_buffers_pass_is_the_same(device):
     assert np.all(out["water_mask"].numpy() == 0) and np.all(out["depth"].numpy() == 0.0)  # untouched zeros
 
 
-@pytest.mark.parametrize("tile", [(4, 8), (3, 5)])
+@pytest.mark.parametrize("tile", [(32, 32), (4, 8), (3, 5)])
 def test_buffers_in_pixel_tiles_are_the_same(device, monkeypatch, tile):
     """The buffers pass launched in pixel tiles (``BUFFERS_TILE``, ragged at the image edges)
     writes every pixel exactly as the row-major launch does; a block size whose registers an SM
@@ -312,12 +317,9 @@ def test_buffers_in_pixel_tiles_are_the_same(device, monkeypatch, tile):
     from warpwater.render import raytrace
 
     w, h = 26, 15
-    water = RippleWater((10.0, 10.0), (30, 30), ripples=((0.08, 1.5, 0.3, 0.0),), device=device)
-    floor = checkerboard_floor((10.0, 10.0), (5, 5), -1.0, device=device)
-    sun = Sun.from_angles(40.0, -70.0)
-    scene = RenderScene([floor], water.body, sun, EnvironmentMap.daylight(sun, resolution=16, device=device))
-    cam = make_camera((0.0, 1.2, 3.0), (0.0, -0.5, -2.0), width=w, height=h)
+    scene, cam = _rippled_pool(device, w, h)
     r = Renderer(w, h, device)
+    monkeypatch.setattr(raytrace, "BUFFERS_TILE", (1, 1))
     base = {k: v.numpy().copy() for k, v in r.render(scene, cam).items()}
     monkeypatch.setattr(raytrace, "BUFFERS_TILE", tile)
     got = {k: v.numpy() for k, v in r.render(scene, cam).items()}
