@@ -72,13 +72,16 @@ def main(argv=None):
     cam = _camera(w, h)
     clock = {"t": 0.0}
     ref = None
-    configs = [("megakernel", 256, None)] + [("wavefront", bd, None) for bd in BLOCK_DIMS]
-    configs += [("wavefront", bd, r) for bd in (128, 64) for r in MAX_REGISTERS[1:]]
+    configs = [("megakernel", 256, None, (1, 1))] + [("wavefront", bd, None, (1, 1)) for bd in BLOCK_DIMS]
+    configs += [("wavefront", bd, r, (1, 1)) for bd in (128, 64) for r in MAX_REGISTERS[1:]]
+    # camera rays in pixel tiles (their hits queue in that order) at the default launch
+    configs += [("wavefront", *defaults[0], tile) for tile in ((8, 8), (4, 16), (2, 32), (16, 16))]
     if args.only in ("ssr", "buffers"):
         configs = []
-    for schedule, bd, regs in configs:
+    for schedule, bd, regs, tile in configs:
         raytrace.WAVEFRONT_BLOCK_DIM = bd
         raytrace.WAVEFRONT_MAX_REGISTERS = regs
+        raytrace.WAVEFRONT_TILE = tile
         r = Renderer(w, h, dev, max_bounces=1, schedule=schedule)
 
         def frame(r=r):
@@ -97,15 +100,16 @@ def main(argv=None):
             ref = img
         diff = float(np.abs(img - ref).max() / ref.mean())
         parts = kernel_breakdown(frame, dev)
-        rows.append({"case": "ocean_color", "schedule": schedule, "block_dim": bd, "max_registers": regs,
+        rows.append({"case": "ocean_color", "schedule": schedule, "block_dim": bd, "max_registers": regs, "tile": tile,
                      "ms": ms, "graph_ms": g,
                      "max_rel_diff_vs_megakernel": diff, "kernels": parts,
                      "overflow": r.queue_overflow()})
-        print(f"ocean frame {schedule:10s} block {bd:3d} regs {regs!s:4s}: {ms:7.3f} ms wall, {g:7.3f} ms graph, "
+        print(f"ocean frame {schedule:10s} block {bd:3d} regs {regs!s:4s} tile {tile}: {ms:7.3f} ms wall, {g:7.3f} ms graph, "
               f"diff {diff:.1e}", flush=True)
         for name, t in parts[:8]:
             print(f"    {t:7.3f} ms  {name}")
     raytrace.WAVEFRONT_BLOCK_DIM, raytrace.WAVEFRONT_MAX_REGISTERS = defaults[0]
+    raytrace.WAVEFRONT_TILE = (1, 1)
 
     # the same frame with the buffers (G-buffer) pass, as the screen-space passes need it
     buffer_defaults = (raytrace.BUFFERS_BLOCK_DIM, raytrace.BUFFERS_MAX_REGISTERS, raytrace.BUFFERS_TILE)

@@ -312,8 +312,9 @@ def test_colour_without_the_buffers_pass_is_the_same(device):
 @pytest.mark.parametrize("tile", [(32, 32), (4, 8), (3, 5)])
 def test_buffers_in_pixel_tiles_are_the_same(device, monkeypatch, tile):
     """The buffers pass launched in pixel tiles (``BUFFERS_TILE``, ragged at the image edges)
-    writes every pixel exactly as the row-major launch does; a block size whose registers an SM
-    cannot hold is refused with the allowed cap."""
+    writes every pixel exactly as the row-major launch does, and so do the wavefront schedule's
+    camera rays (``WAVEFRONT_TILE``); a buffers block size whose registers an SM cannot hold is
+    refused with the allowed cap."""
     from warpwater.render import raytrace
 
     w, h = 26, 15
@@ -325,6 +326,12 @@ def test_buffers_in_pixel_tiles_are_the_same(device, monkeypatch, tile):
     got = {k: v.numpy() for k, v in r.render(scene, cam).items()}
     for k in base:
         np.testing.assert_array_equal(got[k], base[k], err_msg=k)
+    # the camera rays of the wavefront schedule in the same tiles: the same image (atomic sums:
+    # float32 rounding on a GPU)
+    w2 = Renderer(w, h, device, schedule="wavefront")
+    ref = w2.render(scene, cam, buffers=False)["color"].numpy().copy()
+    monkeypatch.setattr(raytrace, "WAVEFRONT_TILE", tile)
+    np.testing.assert_allclose(w2.render(scene, cam, buffers=False)["color"].numpy(), ref, rtol=1e-6, atol=1e-9)
     if wp.get_device(device).is_cuda:
         monkeypatch.setattr(raytrace, "BUFFERS_MAX_REGISTERS", None)
         with pytest.raises(WarpwaterError, match="BUFFERS_MAX_REGISTERS <= 64"):

@@ -672,6 +672,11 @@ BUFFERS_MAX_REGISTERS = 64
 at most 65536 / BUFFERS_BLOCK_DIM, an SM's register file). H100 at 256 threads: 5.36 / 4.94 /
 5.38 / 5.14 ms uncapped / 96 / 80 / 64; at 512: 4.54 / 4.55 / 4.53 / 4.90."""
 
+WAVEFRONT_TILE = (1, 1)
+"""Pixel tile (rows, columns) the camera rays of the wavefront schedule are launched in
+(:func:`~warpwater.render.camera.tile_pixel`; ``(1, 1)``: row-major). Their hits are queued in
+that order, so the later levels inherit it."""
+
 WAVEFRONT_QUEUE_FACTOR = 2
 """Ray-queue slots per pixel and level (a level holds at most twice the rays of the one before,
 so max_bounces <= 1 never fills it; a child that finds it full gets its leaf estimate). The
@@ -843,11 +848,12 @@ def enqueue_hit(q: HitQueue, counts: wp.array(dtype=wp.int32), slot: int, o: wp.
 
 @wp.kernel(module="unique", module_options=KERNEL_OPTIONS)
 def wavefront_trace(cam: Camera, scene: SceneArgs, opts: RenderOptions, camera_medium: wp.array(dtype=wp.int32),
-                    level: int, rays: RayQueue, water: HitQueue, opaque: HitQueue, counts: wp.array(dtype=wp.int32),
-                    color: wp.array2d(dtype=wp.vec3)):
+                    level: int, tile_h: int, tile_w: int, rays: RayQueue, water: HitQueue, opaque: HitQueue,
+                    counts: wp.array(dtype=wp.int32), color: wp.array2d(dtype=wp.vec3)):
     """Wavefront, one thread per ray of ``level`` (level 0: the camera rays, which set their
-    pixel): :func:`trace_ray`, then the water hits and misses, and the opaque hits, into their
-    queues (the environment lookup of a miss waits for ``wavefront_water``, which has one)."""
+    pixel, in tiles of ``tile_h`` x ``tile_w`` pixels, :func:`~warpwater.render.camera.tile_pixel`):
+    :func:`trace_ray`, then the water hits and misses, and the opaque hits, into their queues
+    (the environment lookup of a miss waits for ``wavefront_water``, which has one)."""
     k = wp.tid()
     o = wp.vec3()
     d = wp.vec3()
@@ -855,7 +861,11 @@ def wavefront_trace(cam: Camera, scene: SceneArgs, opts: RenderOptions, camera_m
     flags = int(0)
     pix = k
     if level == 0:
-        o, d = camera_ray(cam, k // cam.width, k % cam.width)
+        ci, cj = tile_pixel(k, cam.width, tile_h, tile_w)
+        if ci >= cam.height or cj >= cam.width:
+            return
+        pix = ci * cam.width + cj
+        o, d = camera_ray(cam, ci, cj)
         flags = pack_flags(camera_medium[0], 1, opts.max_bounces)
     else:
         if k >= wp.min(counts[level], rays.o.shape[0]):
@@ -1745,11 +1755,12 @@ class Renderer:
         bd = WAVEFRONT_BLOCK_DIM
         k_trace, k_water, k_shade = (with_max_registers(k, WAVEFRONT_MAX_REGISTERS, dev)
                                      for k in (wavefront_trace, kernels.wavefront_water, wavefront_shade))
+        th, tw = WAVEFRONT_TILE
         for level in range(self.options.max_bounces + 1):
             rays = queues[level % 2]
-            wp.launch(k_trace, dim=pixels if level == 0 else rays.o.shape[0], device=dev, block_dim=bd,
-                      inputs=[camera, args, self.options, self._camera_medium, level, rays,
-                              water, opaque, counts], outputs=[b["color"]])
+            wp.launch(k_trace, dim=tile_launch_size(*shape, th, tw) if level == 0 else rays.o.shape[0], device=dev,
+                      block_dim=bd, inputs=[camera, args, self.options, self._camera_medium, level, th, tw, rays,
+                                            water, opaque, counts], outputs=[b["color"]])
             wp.launch(k_water, dim=pixels if level == 0 else hit_cap, device=dev, block_dim=bd,
                       inputs=[*common, level, self.width, water, queues[(level + 1) % 2], counts], outputs=[b["color"]])
             wp.launch(k_shade, dim=pixels if level == 0 else hit_cap, device=dev, block_dim=bd,
