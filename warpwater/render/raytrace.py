@@ -672,10 +672,12 @@ BUFFERS_MAX_REGISTERS = 64
 at most 65536 / BUFFERS_BLOCK_DIM, an SM's register file). H100 at 256 threads: 5.36 / 4.94 /
 5.38 / 5.14 ms uncapped / 96 / 80 / 64; at 512: 4.54 / 4.55 / 4.53 / 4.90."""
 
-WAVEFRONT_TILE = (1, 1)
+WAVEFRONT_TILE = (16, 16)
 """Pixel tile (rows, columns) the camera rays of the wavefront schedule are launched in
 (:func:`~warpwater.render.camera.tile_pixel`; ``(1, 1)``: row-major). Their hits are queued in
-that order, so the later levels inherit it."""
+that order, so the later levels inherit it. H100 sweep, ocean frame at 1080p, 64 threads and 80
+registers, CUDA graph: 2.46 ms row-major, 2.41 / 2.39 / 2.46 / 2.39 in 8 x 8 / 4 x 16 / 2 x 32 /
+16 x 16 tiles."""
 
 WAVEFRONT_QUEUE_FACTOR = 2
 """Ray-queue slots per pixel and level (a level holds at most twice the rays of the one before,
