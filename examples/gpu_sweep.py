@@ -60,6 +60,7 @@ def main(argv=None):
     dev = wp.get_device(args.device)
     w, h, n = args.width, args.height, args.repeats
     rows = []
+    wavefront_tile = raytrace.WAVEFRONT_TILE
     defaults = ((raytrace.WAVEFRONT_BLOCK_DIM, raytrace.WAVEFRONT_MAX_REGISTERS),
                 (ssr.SSR_BLOCK_DIM, ssr.SSR_MAX_REGISTERS))
     print(f"device {dev} ({dev.name}), {w} x {h}", flush=True)
@@ -109,7 +110,7 @@ def main(argv=None):
         for name, t in parts[:8]:
             print(f"    {t:7.3f} ms  {name}")
     raytrace.WAVEFRONT_BLOCK_DIM, raytrace.WAVEFRONT_MAX_REGISTERS = defaults[0]
-    raytrace.WAVEFRONT_TILE = (1, 1)
+    raytrace.WAVEFRONT_TILE = wavefront_tile
 
     # the same frame with the buffers (G-buffer) pass, as the screen-space passes need it
     buffer_defaults = (raytrace.BUFFERS_BLOCK_DIM, raytrace.BUFFERS_MAX_REGISTERS, raytrace.BUFFERS_TILE)
