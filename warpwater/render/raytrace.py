@@ -656,8 +656,8 @@ frame at 1080p, 64 threads a block: 2.56 / 2.56 / 2.46 / 2.65 ms (CUDA graph) un
 / 64 registers."""
 
 BUFFERS_BLOCK_DIM = 1024
-"""CUDA threads per block of the buffers (G-buffer) pass, one block a strip of pixels: larger
-blocks share BVH nodes in an SM's cache (H100, the bench ocean frame with the pass at 1080p,
+"""CUDA threads per block of the buffers (G-buffer) pass (one block a ``BUFFERS_TILE`` of pixels):
+larger blocks share BVH nodes in an SM's cache (H100, the bench ocean frame with the pass at 1080p,
 CUDA graph: 6.19 / 5.36 / 4.54 ms at 128 / 256 / 512 threads uncapped, 4.14 at 1024 with 64
 registers)."""
 
