@@ -773,17 +773,16 @@ def ssr_kernel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(
         r = view_reflection(cam, p0, normal[i, j])
         if fallback_mode == FALLBACK_PROBE:
             fb = probe_lookup(probe, p0, r, roughness)
-    # the fallback stored before the march: its lookup's registers are free again during it
-    if fallback_mode == FALLBACK_BUFFER:
-        fb = fallback[i, j]
-    else:
+    # the fallback stored before the march (the caller's buffer already holds it) and read back
+    # for the blend: no registers held over the march
+    if fallback_mode != FALLBACK_BUFFER:
         fallback[i, j] = fb
     if reflective:
         c, w, st = ssr_pixel(cam, color, depth, p0, r, water_depth, opts, hiz)
     ssr_color[i, j] = c
     confidence[i, j] = w
     status[i, j] = st
-    reflection[i, j] = w * c + (1.0 - w) * fallback[i, j]  # read back: no registers held over the march
+    reflection[i, j] = w * c + (1.0 - w) * fallback[i, j]
 
 
 @wp.kernel
