@@ -153,6 +153,59 @@ def resolve_device(device=None) -> wp.context.Device:
         raise WarpwaterError(f"device {device!r} is not available; available devices: {', '.join(names)}") from exc
 
 
+def _available_bytes(device) -> int | None:
+    """Free memory [bytes] a new allocation on ``device`` can use: MemAvailable of the host for
+    the CPU, the card's free memory for CUDA; None when it cannot be told."""
+    dev = resolve_device(device)
+    if dev.is_cuda:
+        try:
+            return int(dev.free_memory)
+        except Exception:  # noqa: BLE001 (no driver query on this build)
+            return None
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+MEMORY_HEADROOM = 0.8
+"""Fraction of the free memory a single warpwater request may take before it is refused."""
+
+
+def check_memory(name: str, nbytes: float, device=None, what: str = "") -> int:
+    """Raise before allocating when ``nbytes`` (an estimate of what a request will allocate) is
+    more than ``MEMORY_HEADROOM`` of the free memory of ``device``; return it as an int.
+
+    ``name`` is the parameter that sets the size (``resolution``, ``--width``), ``what`` says what
+    the memory is for. Where free memory cannot be told the request goes ahead."""
+    nbytes = int(nbytes)
+    free = _available_bytes(device)
+    if free is not None and nbytes > MEMORY_HEADROOM * free:
+        dev = resolve_device(device)
+        label = f" for {what}" if what else ""
+        raise WarpwaterError(
+            f"{name}: needs about {format_bytes(nbytes)}{label} on {dev.alias}, but only "
+            f"{format_bytes(free)} is free; choose a smaller {name}")
+    return nbytes
+
+
+def format_bytes(n: float) -> str:
+    """``n`` bytes as a short human-readable size (``1.5 GB``)."""
+    n = float(n)
+    for unit in ("B", "KB", "MB", "GB", "TB"):
+        if abs(n) < 1000.0 or unit == "TB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1000.0
+    return f"{n:.1f} TB"
+
+
 # --------------------------------------------------------------------------------------------
 # files
 
