@@ -237,14 +237,14 @@ def test_bad_bodies_are_clear_errors(tmp_path, text, message):
         read_body_solver(path)
 
 
-def test_two_colliders_and_z_up_and_missing_schema(tmp_path):
+def test_two_colliders_and_bad_up_axis_and_missing_schema(tmp_path):
     two = box_body().replace('        def Cube "Collision"', '        def Sphere "Extra" (\n            prepend '
                                                                  'apiSchemas = ["PhysicsCollisionAPI"]\n        )\n'
                                                                  '        {\n        }\n        def Cube "Collision"')
     with pytest.raises(WarpwaterError, match="2 collision shapes"):
         read_bodies(stage_file(tmp_path, two))
-    with pytest.raises(WarpwaterError, match='upAxis = "Y"'):
-        read_bodies(stage_file(tmp_path, box_body(), up="Z"))
+    with pytest.raises(WarpwaterError, match='upAxis must be "Y" or "Z", got \'X\''):
+        read_bodies(stage_file(tmp_path, box_body(), up="X"))
     plain = '    def Xform "Crate"\n    {\n    }\n'
     with pytest.raises(WarpwaterError, match="/World/Crate .*no PhysicsRigidBodyAPI"):
         read_bodies(stage_file(tmp_path, plain), body_prims=["/World/Crate"])

@@ -8,18 +8,22 @@ Reading (:func:`read_bodies`, :func:`read_body_solver`; layout in docs/bodies.md
   descendant carrying ``PhysicsCollisionAPI``: a ``Cube`` (half extents = size / 2 * scale), a
   ``Sphere`` (radius * scale; uniform scale only), a ``Capsule`` (radius, height = cylinder length,
   ``axis`` X/Y/Z; uniform scale only) or a closed triangle ``Mesh`` (points scaled in its own axes);
-* the collision shape's world transform at the earliest time gives the initial pose;
+* the collision shape's world transform at the earliest time, in warpwater's world (M S, see
+  :class:`~warpwater.io.usd_stage.StageUnits`: Z-up stages turn to Y-up, lengths to metres),
+  gives the initial pose and the sizes;
 * mass: ``physics:mass`` on the body, else on the collider, else ``physics:density`` on the
-  collider, else on the body (``PhysicsMassAPI``; the UsdPhysics precedence); values are scaled
-  by the stage's ``kilogramsPerUnit``. Zero means "not authored" (UsdPhysics); at least one must
-  be > 0. Authored centre of mass and inertia are ignored: both come from the shape;
-* ``physics:velocity`` [m/s] and ``physics:angularVelocity`` [deg/s] (both in the parent's
+  collider, else on the body (``PhysicsMassAPI``; the UsdPhysics precedence); masses are scaled
+  by the stage's ``kilogramsPerUnit``, densities by kilogramsPerUnit / metersPerUnit^3. Zero means
+  "not authored" (UsdPhysics); at least one must be > 0. Authored centre of mass and inertia are
+  ignored: both come from the shape;
+* ``physics:velocity`` [units/s] and ``physics:angularVelocity`` [deg/s] (both in the parent's
   frame) give the initial velocity of the centre of mass;
-* optional ``warpwater:linear_drag``, ``warpwater:quadratic_drag``, ``warpwater:angular_drag``,
+* optional ``warpwater:linear_drag``, ``warpwater:quadratic_drag`` [1/unit], ``warpwater:angular_drag``,
   ``warpwater:samples_per_axis`` (int or int3), ``warpwater:sample_count`` on the body prim;
-* solver settings from the first ``PhysicsScene`` prim: ``physics:gravityMagnitude`` and
-  ``physics:gravityDirection`` (must point along -Y) plus ``warpwater:substeps``,
-  ``max_substeps``, ``max_rate_dt``, ``water_density`` and default drags.
+* solver settings from the first ``PhysicsScene`` prim: ``physics:gravityMagnitude`` [units/s^2]
+  and ``physics:gravityDirection`` (must point down the stage's up axis) plus ``warpwater:substeps``,
+  ``max_substeps``, ``max_rate_dt``, ``water_density`` [kg/unit^3 per kilogramsPerUnit] and default
+  drags (units: :mod:`~warpwater.io.usd_units`).
 
 Writing (:class:`BodyPrimWriter`): per body an ``Xform`` with ``PhysicsRigidBodyAPI`` and
 ``PhysicsMassAPI`` whose ``xformOp:translate`` (double3) and ``xformOp:orient`` (quatd) hold the
@@ -39,7 +43,9 @@ import numpy as np
 
 from ..bodies.spec import BodySolverSettings, BodySpec
 from ..core import GRAVITY, WarpwaterError, check_finite
-from .usd import MODEL_ATTRIBUTE, NAMESPACE, check_color, open_stage, python_attribute_value
+from .usd_conventions import MODEL_ATTRIBUTE, NAMESPACE, check_color, python_attribute_value
+from .usd_stage import StageUnits, open_stage, stage_units
+from .usd_units import BODY_UNITS, SOLVER_UNITS, convert_attributes, unknown_name_message
 
 BODY_ATTRIBUTES = ("linear_drag", "quadratic_drag", "angular_drag", "samples_per_axis", "sample_count")
 """``warpwater:<name>`` attributes a body prim may carry."""
@@ -114,12 +120,15 @@ def shape_frame_poses(body_q: np.ndarray, com_offset: np.ndarray) -> np.ndarray:
 
 
 def _stage(stage_or_path):
+    """(stage, path, StageUnits)."""
     from pxr import Usd
 
     if isinstance(stage_or_path, Usd.Stage):
-        return stage_or_path, stage_or_path.GetRootLayer().identifier
-    path = os.fspath(stage_or_path)
-    return open_stage(path), path
+        stage, path = stage_or_path, stage_or_path.GetRootLayer().identifier
+    else:
+        path = os.fspath(stage_or_path)
+        stage = open_stage(path)
+    return stage, path, stage_units(stage, path)
 
 
 def _authored(prim, name):
@@ -142,7 +151,7 @@ def _positive_or_none(where: str, name: str, value):
     return v if v > 0.0 else None
 
 
-def _mass_of(body_prim, collider, kg_per_unit: float):
+def _mass_of(body_prim, collider, units: StageUnits):
     """(density, mass): exactly one set, by the UsdPhysics precedence (module docstring)."""
     from pxr import UsdPhysics
 
@@ -156,12 +165,13 @@ def _mass_of(body_prim, collider, kg_per_unit: float):
                         f"USD prim {prim.GetPath()} authors {name} but has no PhysicsMassAPI; add "
                         'prepend apiSchemas = ["PhysicsMassAPI"] to it')
                 found[(who, name)] = value
+    kg, m = units.kilograms_per_unit, units.meters_per_unit
     for key in (("body", "physics:mass"), ("collider", "physics:mass")):
         if key in found:
-            return None, found[key] * kg_per_unit
+            return None, found[key] * kg
     for key in (("collider", "physics:density"), ("body", "physics:density")):
         if key in found:
-            return found[key] * kg_per_unit, None
+            return found[key] * kg / m**3, None
     raise WarpwaterError(
         f"USD body {body_prim.GetPath()} has no mass: author physics:mass [kg] or physics:density [kg/m^3] > 0 "
         "with PhysicsMassAPI on the body or its collision shape (USD's fallback density of 1000 kg/m^3 would make "
@@ -220,8 +230,9 @@ def _triangles(where: str, counts, indices, left_handed: bool) -> np.ndarray:
     return tris[:, [0, 2, 1]] if left_handed else tris
 
 
-def _shape_of(collider, where: str) -> dict:
-    """BodySpec fields (shape, sizes, position, orientation) of one collision prim."""
+def _shape_of(collider, where: str, units: StageUnits) -> dict:
+    """BodySpec fields (shape, sizes, position, orientation) of one collision prim, from its
+    world matrix in warpwater's world (M S)."""
     from pxr import Usd, UsdGeom
 
     t = Usd.TimeCode.EarliestTime()
@@ -234,7 +245,7 @@ def _shape_of(collider, where: str) -> dict:
                     raise WarpwaterError(f"{where}: {op.GetName()} of {prim.GetPath()} is a zero quaternion; "
                                          "orientations must have non-zero length (identity: (1, 0, 0, 0))")
         prim = prim.GetParent()
-    m = np.array(UsdGeom.Xformable(collider).ComputeLocalToWorldTransform(t), dtype=np.float64)
+    m = units.world(np.array(UsdGeom.Xformable(collider).ComputeLocalToWorldTransform(t), dtype=np.float64))
     trans, rot, scale, sheared = _decompose(where, m)
     kind = collider.GetTypeName()
     uniform = np.ptp(scale) <= _SCALE_TOL * scale.max()
@@ -276,14 +287,16 @@ def _shape_of(collider, where: str) -> dict:
     return out
 
 
-def _velocities(body_prim):
-    """(linear [m/s], angular [rad/s]) in world from physics:velocity / angularVelocity [deg/s]."""
+def _velocities(body_prim, units: StageUnits):
+    """(linear [m/s], angular [rad/s]) in warpwater's world from physics:velocity [units/s] and
+    angularVelocity [deg/s], both in the parent's frame."""
     from pxr import Usd, UsdGeom
 
     parent = body_prim.GetParent()
     lin = np.eye(3)
     if parent and parent.IsA(UsdGeom.Xformable):
         lin = np.array(UsdGeom.Xformable(parent).ComputeLocalToWorldTransform(Usd.TimeCode.EarliestTime()))[:3, :3]
+    lin = lin @ units.linear
     rot = lin / np.linalg.norm(lin, axis=1)[:, None]
     where = f"USD body {body_prim.GetPath()}"
     v = _authored(body_prim, "physics:velocity")
@@ -293,29 +306,30 @@ def _velocities(body_prim):
     return tuple(v), tuple(w)
 
 
-def _warpwater_attributes(prim, allowed, where: str) -> dict:
+def _warpwater_attributes(prim, table: dict, where: str, units: StageUnits) -> dict:
+    """The prim's ``warpwater:`` attributes (names in ``table``, else an error naming the closest
+    accepted ones) in warpwater units."""
     prefix = f"{NAMESPACE}:"
     attrs = {}
     for attr in prim.GetAttributes():
         name = attr.GetName()
         if name.startswith(prefix) and attr.HasAuthoredValue():
             key = name[len(prefix):]
-            if key not in allowed:
-                raise WarpwaterError(f"{where}: unknown attribute {name}; accepted: "
-                                     f"{', '.join(prefix + a for a in allowed)}")
+            if key not in table:
+                raise WarpwaterError(f"{where}: {unknown_name_message([key], list(table))}")
             attrs[key] = python_attribute_value(attr)
-    return attrs
+    return convert_attributes(attrs, table, units)
 
 
-def _body_spec(body_prim, kg_per_unit: float) -> BodySpec:
+def _body_spec(body_prim, units: StageUnits) -> BodySpec:
     from pxr import UsdGeom
 
     where = f"USD body {body_prim.GetPath()}"
     collider = _colliders(body_prim)
-    shape = _shape_of(collider, f"collision shape {collider.GetPath()}")
-    density, mass = _mass_of(body_prim, collider, kg_per_unit)
-    lin, ang = _velocities(body_prim)
-    attrs = _warpwater_attributes(body_prim, BODY_ATTRIBUTES, where)
+    shape = _shape_of(collider, f"collision shape {collider.GetPath()}", units)
+    density, mass = _mass_of(body_prim, collider, units)
+    lin, ang = _velocities(body_prim, units)
+    attrs = _warpwater_attributes(body_prim, BODY_UNITS, where, units)
     color = (0.55, 0.38, 0.2)
     dc = UsdGeom.Gprim(collider).GetDisplayColorAttr().Get()
     if dc is not None and len(dc):
@@ -334,17 +348,6 @@ def _body_spec(body_prim, kg_per_unit: float) -> BodySpec:
     return spec
 
 
-def _check_stage_units(stage, path):
-    from pxr import UsdGeom
-
-    up = UsdGeom.GetStageUpAxis(stage)
-    mpu = UsdGeom.GetStageMetersPerUnit(stage)
-    if up != UsdGeom.Tokens.y:
-        raise WarpwaterError(f"{path!r}: floating bodies need upAxis = \"Y\" (gravity along -Y), got {up!r}")
-    if abs(mpu - 1.0) > 1e-9:
-        raise WarpwaterError(f"{path!r}: floating bodies need metersPerUnit = 1, got {mpu!r}")
-
-
 def read_bodies(stage_or_path, body_prims=None) -> list[BodySpec]:
     """The floating bodies of a stage (see the module docstring for the schema).
 
@@ -357,11 +360,11 @@ def read_bodies(stage_or_path, body_prims=None) -> list[BodySpec]:
         WarpwaterError: a listed or ``warpwater:``-attributed prim without the UsdPhysics
         schema; no, several or unsupported collision shapes; missing, negative or non-finite
         mass/density; bad sizes, zero scale, non-watertight meshes; unknown ``warpwater:``
-        attributes; a non-Y-up or non-metre stage.
+        attributes; stage metadata warpwater cannot honour (:func:`~warpwater.io.usd_stage.stage_units`).
     """
     from pxr import Sdf, UsdPhysics
 
-    stage, path = _stage(stage_or_path)
+    stage, path, units = _stage(stage_or_path)
     if body_prims is not None:
         prims = []
         for p in body_prims:
@@ -392,17 +395,20 @@ def read_bodies(stage_or_path, body_prims=None) -> list[BodySpec]:
         if rb.GetKinematicEnabledAttr().Get():
             raise WarpwaterError(f"USD body {prim.GetPath()}: kinematic bodies (physics:kinematicEnabled) are not "
                                  "supported; warpwater only simulates free floating bodies")
-        if not specs:
-            _check_stage_units(stage, path)
-        specs.append(_body_spec(prim, float(UsdPhysics.GetStageKilogramsPerUnit(stage))))
+        specs.append(_body_spec(prim, units))
     return specs
 
 
 def read_body_solver(stage_or_path) -> BodySolverSettings | None:
-    """Solver settings from the first ``PhysicsScene`` prim, or None when there is none."""
+    """Solver settings from the first ``PhysicsScene`` prim, or None when there is none.
+
+    Gravity: ``physics:gravityDirection`` must point down the stage's up axis (unauthored or zero:
+    USD's default, which does); ``physics:gravityMagnitude`` [units/s^2] scales to m/s^2
+    (unauthored or -inf: Earth gravity, 9.81 m/s^2).
+    """
     from pxr import UsdPhysics
 
-    stage, _ = _stage(stage_or_path)
+    stage, _, units = _stage(stage_or_path)
     prim = next((p for p in stage.Traverse() if p.IsA(UsdPhysics.Scene)), None)
     if prim is None:
         return None
@@ -411,19 +417,20 @@ def read_body_solver(stage_or_path) -> BodySolverSettings | None:
     settings = BodySolverSettings()
     direction = scene.GetGravityDirectionAttr().Get()
     if direction is not None and np.linalg.norm(list(direction)) > 0.0:
-        d = np.asarray(list(direction), dtype=np.float64)
+        d = np.asarray(list(direction), dtype=np.float64) @ units.rotation
         d /= np.linalg.norm(d)
         if np.abs(d - np.array([0.0, -1.0, 0.0])).max() > 1e-6:
-            raise WarpwaterError(f"{where}: physics:gravityDirection must be (0, -1, 0) (warpwater is Y-up), "
-                                 f"got {tuple(direction)}")
+            down = "(0, -1, 0)" if units.up_axis == "Y" else "(0, 0, -1)"
+            raise WarpwaterError(f"{where}: physics:gravityDirection must be {down} (down the stage's "
+                                 f"upAxis {units.up_axis!r}), got {tuple(direction)}")
     magnitude = scene.GetGravityMagnitudeAttr().Get()
     if magnitude is not None and math.isfinite(magnitude):  # -inf: "earth gravity"
         if magnitude < 0.0:
-            raise WarpwaterError(f"{where}: physics:gravityMagnitude must be >= 0 [m/s^2], got {magnitude}")
-        settings.gravity = float(magnitude)
+            raise WarpwaterError(f"{where}: physics:gravityMagnitude must be >= 0 [units/s^2], got {magnitude}")
+        settings.gravity = float(magnitude) * units.meters_per_unit
     else:
         settings.gravity = GRAVITY
-    attrs = _warpwater_attributes(prim, SOLVER_ATTRIBUTES, where)
+    attrs = _warpwater_attributes(prim, SOLVER_UNITS, where, units)
     settings = replace(settings, **attrs)
     try:
         settings.validate()
@@ -601,10 +608,11 @@ class BodyPrimWriter:
 
 def read_body_frames(stage_or_path, prim_path: str):
     """(time_codes (T,), positions (T, 3), orientations (T, 4) x, y, z, w) of a written body prim
-    (its ``xformOp:translate`` / ``xformOp:orient`` samples)."""
-    from pxr import UsdGeom
+    (its ``xformOp:translate`` / ``xformOp:orient`` samples), in warpwater's world: on a stage that
+    is not Y-up metres, the prim's world matrix at each sample time, M S, decomposed."""
+    from pxr import Usd, UsdGeom
 
-    stage, path = _stage(stage_or_path)
+    stage, path, units = _stage(stage_or_path)
     prim = stage.GetPrimAtPath(prim_path)
     if not prim:
         raise WarpwaterError(f"missing USD prim {prim_path} in {path!r}")
@@ -616,6 +624,12 @@ def read_body_frames(stage_or_path, prim_path: str):
     pos = np.array([list(t_op.Get(t)) for t in times], dtype=np.float64).reshape(-1, 3)
     quats = [o_op.Get(t) for t in times]
     ori = np.array([[*q.GetImaginary(), q.GetReal()] for q in quats], dtype=np.float64).reshape(-1, 4)
+    if not units.is_warpwater:
+        xf = UsdGeom.Xformable(prim)
+        for i, t in enumerate(times):
+            m = units.world(np.array(xf.ComputeLocalToWorldTransform(Usd.TimeCode(t)), dtype=np.float64))
+            trans, rot, _, _ = _decompose(f"USD prim {prim_path} at time code {t:g}", m)
+            pos[i], ori[i] = trans, matrix_to_quat(rot)
     return times, pos, ori
 
 

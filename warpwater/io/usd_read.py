@@ -2,6 +2,13 @@
 
 Dtypes: points, normals and uv are float32 (as USD stores them), face indices int32,
 transforms float64 (4, 4) in Gf's row-vector convention: world = [p, 1] @ local_to_world.
+
+Everything comes back in warpwater's units and axes (Y up, metres, seconds), whatever the
+stage's ``upAxis`` and ``metersPerUnit`` (:class:`~warpwater.io.usd_stage.StageUnits`): world
+matrices are M S; mesh points are re-expressed as p A in the frame A^-1 M S (A = S's 3x3, so
+a Z-up stage's local +Z is the points' +Y); ``warpwater:`` lengths and speeds are scaled
+(:mod:`~warpwater.io.usd_units`); time codes stay time codes, seconds = time code /
+``timeCodesPerSecond``.
 """
 
 from __future__ import annotations
@@ -12,16 +19,28 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core import WarpwaterError
-from .usd import (
+from .usd_conventions import (
     MODEL_ATTRIBUTE,
     NAMESPACE,
     STATIC_MODEL,
+    SURFACE_ATTRIBUTES,
     CameraSpec,
     SunSpec,
     WaterMaterial,
-    open_stage,
     python_attribute_value,
 )
+from .usd_shading import (  # noqa: F401  (TextureSpec, DomeSpec: public through this module too)
+    DomeSpec,
+    TextureSpec,
+    bound_color,
+    bound_preview_surface,
+    dome_spec,
+    rgb_of,
+    uv_texture,
+    water_material,
+)
+from .usd_stage import StageUnits, open_stage, stage_units
+from .usd_units import attribute_hint, convert_water_attributes
 
 CAMERA_TARGET_DISTANCE = 10.0
 """A camera read back gets target = position + CAMERA_TARGET_DISTANCE [m] * forward
@@ -45,7 +64,8 @@ class WaterPrimData:
     attributes: dict
     """``warpwater:*`` attributes except ``model``, names without the ``warpwater:`` prefix."""
     points: np.ndarray | None = None
-    """(V, 3) float32 points [m] at the default time (the rest surface), else the earliest sample."""
+    """(V, 3) float32 points [m] at the default time (the rest surface), else the earliest sample,
+    in the prim's frame turned into warpwater's axes (see the module docstring)."""
     face_indices: np.ndarray | None = None
     """(F, 3) int32 triangles (polygons fan-triangulated, counter-clockwise = rightHanded)."""
     normals: np.ndarray | None = None
@@ -53,7 +73,9 @@ class WaterPrimData:
     uv: np.ndarray | None = None
     """(V, 2) float32 ``primvars:st`` (None unless vertex-interpolated)."""
     local_to_world: np.ndarray = field(default_factory=lambda: np.eye(4))
-    """(4, 4) float64 row-major as Gf gives it: world = [p, 1] @ local_to_world."""
+    """(4, 4) float64 row-major as Gf gives it: world = [p, 1] @ local_to_world (warpwater's
+    world: Y up, metres). A generated grid lies on this frame's y = 0 plane, i.e. normal to the
+    prim's local axis named by the stage's ``upAxis``."""
     material: WaterMaterial | None = None
     """The bound UsdPreviewSurface's inputs (unauthored ones take the UsdPreviewSurface
     defaults), or None when no UsdPreviewSurface is bound."""
@@ -98,49 +120,6 @@ class MeshData:
 
 
 @dataclass
-class TextureSpec:
-    """A ``UsdUVTexture`` shader feeding a UsdPreviewSurface colour input."""
-
-    file: str
-    """The resolved file path, or (when it does not resolve) the authored path anchored to the
-    stage's folder; the file may be missing: renderers report that."""
-    shader: str
-    """Prim path of the UsdUVTexture shader."""
-    authored: str = ""
-    """``inputs:file`` as authored."""
-    wrap_s: str = "useMetadata"
-    wrap_t: str = "useMetadata"
-    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    """rgb of ``inputs:scale`` (fallback (1, 1, 1, 1))."""
-    bias: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    """rgb of ``inputs:bias`` (fallback (0, 0, 0, 0))."""
-    color_space: str = "auto"
-    """``inputs:sourceColorSpace``: "auto", "sRGB" or "raw"."""
-    channel: str = "rgb"
-    """The texture output connected: "rgb", or one of "r", "g", "b", "a" (broadcast to RGB)."""
-    varname: str = "st"
-    """The texture-coordinate primvar (UsdPrimvarReader_float2 ``inputs:varname``)."""
-
-
-@dataclass
-class DomeSpec:
-    """A ``UsdLux.DomeLight`` (environment light)."""
-
-    path: str
-    texture_file: str | None
-    """Resolved ``inputs:texture:file`` (anchored to the stage's folder if it does not resolve),
-    or None when no texture is authored (a uniform dome of ``color``)."""
-    texture_format: str = "automatic"
-    """``inputs:texture:format``; "automatic" and "latlong" read as OpenEXR lat-long maps."""
-    intensity: float = 1.0
-    exposure: float = 0.0
-    """Radiance = color * intensity * 2^exposure * texel."""
-    color: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    local_to_world: np.ndarray = field(default_factory=lambda: np.eye(4))
-    """(4, 4) float64, world = [d, 0] @ local_to_world for a dome direction d."""
-
-
-@dataclass
 class SceneData:
     """What :func:`read_scene` returns."""
 
@@ -158,6 +137,8 @@ class SceneData:
     """Visible, non-guide Mesh prims that are neither water prims nor below one."""
     dome: DomeSpec | None = None
     """The first ``UsdLux.DomeLight`` (or DomeLight_1), or None."""
+    units: StageUnits | None = None
+    """The stage's axes and units, which the reader converted from."""
 
 
 @dataclass
@@ -168,11 +149,18 @@ class WaterFrames:
     time_codes: np.ndarray
     """(T,) float64 time codes."""
     points: np.ndarray
-    """(T, V, 3) float32."""
+    """(T, V, 3) float32, in the frame of :class:`WaterPrimData` (warpwater's axes, metres)."""
     normals: np.ndarray | None
     """(T, V, 3) float32, or None if the mesh has no normals."""
     primvars: dict[str, np.ndarray]
     """name -> (T, V) float32 for each time-sampled float[] vertex primvar (e.g. "foam")."""
+    time_codes_per_second: float = 24.0
+    """The stage's ``timeCodesPerSecond``."""
+
+    @property
+    def seconds(self) -> np.ndarray:
+        """(T,) float64 times [s] of the frames: time_codes / timeCodesPerSecond."""
+        return self.time_codes / self.time_codes_per_second
 
 
 # --------------------------------------------------------------------------------------------
@@ -231,8 +219,9 @@ def _vertex_array(values, interpolation: str, count: int, width: int):
     return arr
 
 
-def _mesh_geometry(prim):
-    """(points, face_indices, normals, uv) of a UsdGeom.Mesh, numpy (see WaterPrimData)."""
+def _mesh_geometry(prim, units: StageUnits):
+    """(points, face_indices, normals, uv) of a UsdGeom.Mesh, numpy (see WaterPrimData); points
+    and normals in warpwater's axes and metres (:meth:`StageUnits.points`)."""
     from pxr import Usd, UsdGeom
 
     mesh = UsdGeom.Mesh(prim)
@@ -260,125 +249,20 @@ def _mesh_geometry(prim):
         st = pv_api.GetPrimvar("st")
         if st and st.HasAuthoredValue():
             uv = _vertex_array(st.ComputeFlattened(t), st.GetInterpolation(), len(points), 2)
-    return points, faces, normals, uv
+    return units.points(points), faces, units.vectors(normals), uv
 
 
 def _world_matrix(prim) -> np.ndarray:
+    """The prim's stage world matrix at the earliest time (stage axes and units)."""
     from pxr import Usd, UsdGeom
 
     return np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode.EarliestTime()),
                     dtype=np.float64)
 
 
-# UsdPreviewSurface input -> (WaterMaterial field, the input's fallback in the UsdPreviewSurface spec)
-_PREVIEW_INPUTS = {"diffuseColor": ("color", (0.18, 0.18, 0.18)), "ior": ("ior", 1.5), "opacity": ("opacity", 1.0),
-                   "roughness": ("roughness", 0.5), "metallic": ("metallic", 0.0)}
-
-
-def _preview_surface_inputs(prim) -> dict | None:
-    """Authored values of the bound UsdPreviewSurface's inputs {name: value}, None if none is bound."""
-    from pxr import UsdShade
-
-    material, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
-    if not material:
-        return None
-    shader = material.ComputeSurfaceSource()[0]
-    if not shader or shader.GetIdAttr().Get() != "UsdPreviewSurface":
-        return None
-    values = {}
-    for name in _PREVIEW_INPUTS:
-        inp = shader.GetInput(name)
-        value = inp.Get() if inp else None  # a connected (textured) input has no value here
-        if value is not None:
-            values[name] = tuple(float(c) for c in value) if name == "diffuseColor" else float(value)
-    return values
-
-
-def _water_material(prim) -> WaterMaterial | None:
-    values = _preview_surface_inputs(prim)
-    if values is None:
-        return None
-    return WaterMaterial(**{field_name: values.get(name, fallback)
-                            for name, (field_name, fallback) in _PREVIEW_INPUTS.items()})
-
-
-def _bound_color(prim) -> tuple[float, float, float]:
-    from pxr import UsdGeom
-
-    values = _preview_surface_inputs(prim)
-    if values and "diffuseColor" in values:
-        return values["diffuseColor"]
-    dc = UsdGeom.Gprim(prim).GetDisplayColorAttr().Get()
-    if dc is not None and len(dc):
-        return tuple(float(c) for c in dc[0])
-    return (0.5, 0.5, 0.5)
-
-
-def _bound_preview_surface(prim):
-    """The bound material's UsdPreviewSurface shader, or None."""
-    from pxr import UsdShade
-
-    material, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
-    if not material:
-        return None
-    shader = material.ComputeSurfaceSource()[0]
-    if not shader or shader.GetIdAttr().Get() != "UsdPreviewSurface":
-        return None
-    return shader
-
-
-def _anchored_asset(asset, stage) -> str:
-    """The resolved path of an Sdf.AssetPath, else its authored path anchored to the stage's folder."""
-    if asset.resolvedPath:
-        return asset.resolvedPath
-    if os.path.isabs(asset.path):
-        return asset.path
-    root = stage.GetRootLayer().realPath
-    return os.path.normpath(os.path.join(os.path.dirname(root), asset.path)) if root else asset.path
-
-
-def _rgb_of(value, fallback):
-    if value is None:
-        return fallback
-    return tuple(float(c) for c in tuple(value)[:3])
-
-
-def _uv_texture(inp, stage, where) -> TextureSpec | None:
-    """The UsdUVTexture connected to a shader input, or None (not connected / another shader)."""
-    from pxr import UsdShade
-
-    if not inp or not inp.HasConnectedSource():
-        return None
-    info = inp.GetConnectedSources()[0][0]
-    shader = UsdShade.Shader(info.source.GetPrim())
-    if not shader or shader.GetIdAttr().Get() != "UsdUVTexture":
-        return None
-    spath = str(shader.GetPath())
-    file_inp = shader.GetInput("file")
-    asset = file_inp.Get() if file_inp else None
-    if asset is None or not asset.path:
-        raise WarpwaterError(f"{where}: UsdUVTexture {spath} has no inputs:file; author "
-                             "'asset inputs:file = @texture.png@'")
-
-    def token(name, default):
-        i = shader.GetInput(name)
-        v = i.Get() if i else None
-        return str(v) if v else default
-
-    varname = "st"
-    st_inp = shader.GetInput("st")
-    if st_inp and st_inp.HasConnectedSource():
-        reader = UsdShade.Shader(st_inp.GetConnectedSources()[0][0].source.GetPrim())
-        vn = reader.GetInput("varname") if reader else None
-        if vn and vn.Get():
-            varname = str(vn.Get())
-    scale_inp, bias_inp = shader.GetInput("scale"), shader.GetInput("bias")
-    return TextureSpec(file=_anchored_asset(asset, stage), shader=spath, authored=asset.path,
-                       wrap_s=token("wrapS", "useMetadata"), wrap_t=token("wrapT", "useMetadata"),
-                       scale=_rgb_of(scale_inp.Get() if scale_inp else None, (1.0, 1.0, 1.0)),
-                       bias=_rgb_of(bias_inp.Get() if bias_inp else None, (0.0, 0.0, 0.0)),
-                       color_space=token("sourceColorSpace", "auto"), channel=str(info.sourceName),
-                       varname=varname)
+def _frame_matrix(prim, units: StageUnits) -> np.ndarray:
+    """World matrix of the prim's frame turned into warpwater's axes and metres: A^-1 M S."""
+    return units.frame(_world_matrix(prim))
 
 
 def _corner_primvar(prim, name: str, width: int, time) -> np.ndarray | None:
@@ -413,7 +297,7 @@ def _corner_primvar(prim, name: str, width: int, time) -> np.ndarray | None:
     return values[ids]
 
 
-def _point_samples(prim):
+def _point_samples(prim, units: StageUnits):
     """(time codes, (T, V, 3) points) of a mesh whose points have >= 2 time samples, else (None, None)."""
     from pxr import Usd, UsdGeom
 
@@ -425,54 +309,49 @@ def _point_samples(prim):
     if len({f.shape for f in frames}) != 1:
         raise WarpwaterError(f"USD mesh {prim.GetPath()}: points change size between time samples "
                              f"({sorted({f.shape[0] for f in frames})}); varying topology is not supported")
-    return np.asarray(times, dtype=np.float64), np.stack(frames)
+    return np.asarray(times, dtype=np.float64), units.points(np.stack(frames))
 
 
-def _scenery_mesh(prim, stage) -> "MeshData | None":
+def _scenery_mesh(prim, units: StageUnits) -> "MeshData | None":
     from pxr import Usd
 
-    points, faces, normals, uv = _mesh_geometry(prim)
+    points, faces, normals, uv = _mesh_geometry(prim, units)
     if points is None or faces is None:
         return None
     where = f"USD mesh {prim.GetPath()}"
     data = MeshData(path=str(prim.GetPath()), points=points, face_indices=faces, normals=normals,
-                    uv=uv, local_to_world=_world_matrix(prim), color=_bound_color(prim))
-    shader = _bound_preview_surface(prim)
+                    uv=uv, local_to_world=_frame_matrix(prim, units), color=bound_color(prim))
+    shader = bound_preview_surface(prim)
     if shader is not None:
         em = shader.GetInput("emissiveColor")
-        data.emissive_color = _rgb_of(em.Get() if em else None, (0.0, 0.0, 0.0))
-        data.diffuse_texture = _uv_texture(shader.GetInput("diffuseColor"), stage, where)
-        data.emissive_texture = _uv_texture(shader.GetInput("emissiveColor"), stage, where)
+        data.emissive_color = rgb_of(em.Get() if em else None, (0.0, 0.0, 0.0))
+        data.diffuse_texture = uv_texture(shader.GetInput("diffuseColor"), where)
+        data.emissive_texture = uv_texture(shader.GetInput("emissiveColor"), where)
     varname = "st"
     for tex in (data.diffuse_texture, data.emissive_texture):
         if tex is not None:
             varname = tex.varname
     data.face_uv = _corner_primvar(prim, varname, 2, Usd.TimeCode.EarliestTime())
-    data.point_time_codes, data.point_samples = _point_samples(prim)
+    data.point_time_codes, data.point_samples = _point_samples(prim, units)
     return data
 
 
-def _dome_spec(prim, stage) -> DomeSpec:
-    from pxr import Usd, UsdLux
-
-    light = UsdLux.DomeLight(prim) if prim.IsA(UsdLux.DomeLight) else UsdLux.DomeLight_1(prim)
-    t = Usd.TimeCode.EarliestTime()
-    asset = light.GetTextureFileAttr().Get(t)
-    fmt = light.GetTextureFormatAttr().Get(t)
-    return DomeSpec(path=str(prim.GetPath()),
-                    texture_file=_anchored_asset(asset, stage) if asset is not None and asset.path else None,
-                    texture_format=str(fmt) if fmt else "automatic",
-                    intensity=float(light.GetIntensityAttr().Get(t)),
-                    exposure=float(light.GetExposureAttr().Get(t)),
-                    color=_rgb_of(light.GetColorAttr().Get(t), (1.0, 1.0, 1.0)),
-                    local_to_world=_world_matrix(prim))
 
 
-# --------------------------------------------------------------------------------------------
-# water, camera, sun
+def _water_attributes(prim, model_name: str, units: StageUnits) -> dict:
+    """The prim's ``warpwater:*`` attributes except ``model`` (names without the namespace), in
+    warpwater units (:func:`~warpwater.io.usd_units.convert_water_attributes`); file attributes
+    resolved relative to their layer."""
+    attributes = {}
+    prefix = f"{NAMESPACE}:"
+    for attr in prim.GetAttributes():
+        name = attr.GetName()
+        if name.startswith(prefix) and name != MODEL_ATTRIBUTE and attr.HasAuthoredValue():
+            attributes[name[len(prefix):]] = python_attribute_value(attr)
+    return convert_water_attributes(model_name, attributes, units, f"USD prim {prim.GetPath()} in {units.path!r}")
 
 
-def _water_prim_data(prim) -> WaterPrimData:
+def _water_prim_data(prim, units: StageUnits) -> WaterPrimData:
     from pxr import Sdf, UsdGeom
 
     where = f"USD prim {prim.GetPath()}"
@@ -486,21 +365,16 @@ def _water_prim_data(prim) -> WaterPrimData:
     if not (prim.IsA(UsdGeom.Mesh) or prim.IsA(UsdGeom.Xform)):
         raise WarpwaterError(f"{where} carries {MODEL_ATTRIBUTE} but is a {prim.GetTypeName() or 'typeless prim'}; "
                              "water prims must be a Mesh or an Xform")
-    attributes = {}
-    prefix = f"{NAMESPACE}:"
-    for attr in prim.GetAttributes():
-        name = attr.GetName()
-        if name.startswith(prefix) and name != MODEL_ATTRIBUTE and attr.HasAuthoredValue():
-            attributes[name[len(prefix):]] = python_attribute_value(attr)
+    attributes = _water_attributes(prim, str(model_name), units)
     data = WaterPrimData(path=str(prim.GetPath()), model_name=str(model_name), attributes=attributes,
-                         local_to_world=_world_matrix(prim), material=_water_material(prim))
+                         local_to_world=_frame_matrix(prim, units), material=water_material(prim))
     if prim.IsA(UsdGeom.Mesh):
-        data.points, data.face_indices, data.normals, data.uv = _mesh_geometry(prim)
-    data.obstacle_meshes = _obstacle_meshes(prim, data.local_to_world)
+        data.points, data.face_indices, data.normals, data.uv = _mesh_geometry(prim, units)
+    data.obstacle_meshes = _obstacle_meshes(prim, data.local_to_world, units)
     return data
 
 
-def _obstacle_meshes(prim, local_to_world: np.ndarray) -> list:
+def _obstacle_meshes(prim, local_to_world: np.ndarray, units: StageUnits) -> list:
     """Meshes named by ``warpwater:obstacles`` (targets or their descendants), in the water
     prim's frame: local = [world, 1] @ inverse(local_to_world)."""
     from pxr import Usd, UsdGeom
@@ -519,20 +393,23 @@ def _obstacle_meshes(prim, local_to_world: np.ndarray) -> list:
         if not meshes:
             raise WarpwaterError(f"{where} targets {target}, which holds no UsdGeom.Mesh")
         for mp in meshes:
-            pts, faces, _, _ = _mesh_geometry(mp)
+            pts, faces, _, _ = _mesh_geometry(mp, units)
             if pts is None or faces is None:
                 raise WarpwaterError(f"{where}: mesh {mp.GetPath()} has no points or faces")
-            world = np.c_[pts.astype(np.float64), np.ones(len(pts))] @ _world_matrix(mp)
+            world = np.c_[pts.astype(np.float64), np.ones(len(pts))] @ _frame_matrix(mp, units)
             out.append((str(mp.GetPath()), (world @ to_local)[:, :3], faces))
     return out
 
 
-def _camera_spec(prim) -> CameraSpec:
+def _camera_spec(prim, units: StageUnits) -> CameraSpec:
+    """The camera's world matrix M S (it looks down its local -Z, +Y up, in any stage); the
+    clipping range scales by metersPerUnit; focal length and apertures pass unchanged (only
+    their ratio, the field of view, matters)."""
     from pxr import Usd, UsdGeom
 
     cam = UsdGeom.Camera(prim)
     t = Usd.TimeCode.EarliestTime()
-    m = _world_matrix(prim)
+    m = units.world(_world_matrix(prim))
     position = m[3, :3]
     forward = -m[2, :3] / np.linalg.norm(m[2, :3])
     up = m[1, :3] / np.linalg.norm(m[1, :3])
@@ -544,16 +421,17 @@ def _camera_spec(prim) -> CameraSpec:
         focal_length=float(cam.GetFocalLengthAttr().Get(t)),
         horizontal_aperture=float(cam.GetHorizontalApertureAttr().Get(t)),
         vertical_aperture=float(cam.GetVerticalApertureAttr().Get(t)),
-        clipping_range=(float(near), float(far)),
+        clipping_range=(float(near) * units.meters_per_unit, float(far) * units.meters_per_unit),
     )
 
 
-def _sun_spec(prim) -> SunSpec:
+def _sun_spec(prim, units: StageUnits) -> SunSpec:
+    """The light travels along its world -Z axis (M S); intensity, angle and colour unchanged."""
     from pxr import Usd, UsdLux
 
     light = UsdLux.DistantLight(prim)
     t = Usd.TimeCode.EarliestTime()
-    m = _world_matrix(prim)
+    m = units.world(_world_matrix(prim))
     direction = -m[2, :3] / np.linalg.norm(m[2, :3])
     return SunSpec(
         direction=tuple(float(v) for v in direction),
@@ -584,58 +462,65 @@ def _find_water_prims(stage, path: str, water_prim: str | None):
 
 def read_scene(path: str | os.PathLike, water_prim: str | None = None) -> SceneData:
     """Read a warpwater scene: water prims, first camera, first distant light, first dome light,
-    scenery meshes (with their UsdPreviewSurface colours, textures and time-sampled points), timing.
+    scenery meshes (with their UsdPreviewSurface colours, textures and time-sampled points), timing,
+    all in warpwater's axes and units (module docstring).
 
     Args:
         path: a .usda/.usdc/.usd file.
         water_prim: read only this water prim (else every prim carrying ``warpwater:model``).
 
     Raises:
-        WarpwaterError: missing/unreadable file; no water prim; ``water_prim`` not found or not a
-        water prim; ``warpwater:model`` not a token; a ``warpwater:*`` attribute of unsupported type.
+        WarpwaterError: missing/unreadable file or layer (:func:`~warpwater.io.usd_stage.open_stage`);
+        stage metadata warpwater cannot honour (:func:`~warpwater.io.usd_stage.stage_units`); no
+        water prim; ``water_prim`` not found or not a water prim; ``warpwater:model`` not a token;
+        a ``warpwater:*`` attribute of unsupported type, or of unknown unit on a non-metre stage.
     """
     from pxr import UsdGeom, UsdLux
 
     path = os.fspath(path)
     stage = open_stage(path)
-    water = [_water_prim_data(p) for p in _find_water_prims(stage, path, water_prim)]
+    units = stage_units(stage, path)
+    water = [_water_prim_data(p, units) for p in _find_water_prims(stage, path, water_prim)]
     water_paths = [p.GetPath() for p in stage.Traverse() if p.HasAttribute(MODEL_ATTRIBUTE)]
     camera = sun = dome = None
     meshes = []
     for prim in stage.Traverse():
         if camera is None and prim.IsA(UsdGeom.Camera):
-            camera = _camera_spec(prim)
+            camera = _camera_spec(prim, units)
         elif sun is None and prim.IsA(UsdLux.DistantLight):
-            sun = _sun_spec(prim)
+            sun = _sun_spec(prim, units)
         elif dome is None and (prim.IsA(UsdLux.DomeLight) or prim.IsA(UsdLux.DomeLight_1)):
-            dome = _dome_spec(prim, stage)
+            dome = dome_spec(prim, units, _world_matrix(prim))
         elif prim.IsA(UsdGeom.Mesh) and not any(prim.GetPath().HasPrefix(w) for w in water_paths):
             img = UsdGeom.Imageable(prim)
             if img.ComputeVisibility() == UsdGeom.Tokens.invisible or \
                     img.ComputePurpose() in (UsdGeom.Tokens.guide, UsdGeom.Tokens.proxy):
                 continue
-            mesh = _scenery_mesh(prim, stage)
+            mesh = _scenery_mesh(prim, units)
             if mesh is not None:
                 meshes.append(mesh)
-    return SceneData(path=path, water=water, camera=camera, sun=sun, fps=float(stage.GetTimeCodesPerSecond()),
+    return SceneData(path=path, water=water, camera=camera, sun=sun, fps=units.time_codes_per_second,
                      start_time_code=float(stage.GetStartTimeCode()), end_time_code=float(stage.GetEndTimeCode()),
-                     meshes=meshes, dome=dome)
+                     meshes=meshes, dome=dome, units=units)
 
 
 def read_water_frames(path: str | os.PathLike, water_prim: str | None = None,
                       time_codes=None) -> WaterFrames:
-    """Load the time-sampled points, normals and float primvars of one water mesh.
+    """Load the time-sampled points, normals and float primvars of one water mesh (points and
+    normals in warpwater's axes and metres, as :class:`WaterPrimData`).
 
     Args:
         path: USD file.
         water_prim: the water prim (default: the only / first one).
         time_codes: time codes to read at (default: the time samples of ``points``); between
-            samples USD interpolates linearly.
+            samples USD interpolates linearly. Seconds = time code / ``timeCodesPerSecond``
+            (:attr:`WaterFrames.seconds`).
     """
     from pxr import Usd, UsdGeom
 
     path = os.fspath(path)
     stage = open_stage(path)
+    units = stage_units(stage, path)
     prim = _find_water_prims(stage, path, water_prim)[0]
     if not prim.IsA(UsdGeom.Mesh):
         raise WarpwaterError(f"USD prim {prim.GetPath()} is a {prim.GetTypeName()}, not a Mesh; it has no frames")
@@ -657,33 +542,76 @@ def read_water_frames(path: str | os.PathLike, water_prim: str | None = None,
         out = np.stack(arrs)
         return out.reshape(len(times), -1) if width == 1 else out.reshape(len(times), -1, width)
 
-    points = stack(points_attr.Get, 3, "points")
+    points = units.points(stack(points_attr.Get, 3, "points"))
     normals_attr = mesh.GetNormalsAttr()
-    normals = stack(normals_attr.Get, 3, "normals") if normals_attr.HasAuthoredValue() else None
+    normals = units.vectors(stack(normals_attr.Get, 3, "normals")) if normals_attr.HasAuthoredValue() else None
     primvars = {}
     for pv in UsdGeom.PrimvarsAPI(prim).GetPrimvars():
         if str(pv.GetTypeName()) == "float[]" and pv.GetInterpolation() == UsdGeom.Tokens.vertex \
                 and pv.GetAttr().GetNumTimeSamples():
             primvars[pv.GetPrimvarName()] = stack(pv.ComputeFlattened, 1, f"primvars:{pv.GetPrimvarName()}")
-    return WaterFrames(path=str(prim.GetPath()), time_codes=times, points=points, normals=normals, primvars=primvars)
+    return WaterFrames(path=str(prim.GetPath()), time_codes=times, points=points, normals=normals, primvars=primvars,
+                       time_codes_per_second=units.time_codes_per_second)
 
 
-def build_water_model(data: WaterPrimData):
-    """The wave model of a water prim: ``model_class(name).from_attributes(attributes)``.
+def _with_obstacle_waterlines(attrs: dict, data: WaterPrimData, where: str) -> dict:
+    """Add the waterlines of the ``warpwater:obstacles`` meshes (cut at y = ``warpwater:level``,
+    default 0, in the water prim's frame) to a flow model's polygon obstacles."""
+    from ..flow.obstacles import waterline_polygons
 
-    Returns None for ``model_name == "static"`` (the mesh is used as authored; then points and
-    faces must be present). Unknown names raise the registry's error listing the known models.
-    """
+    if data.model_name != "flow":
+        raise WarpwaterError(f"{where}: warpwater:obstacles shapes a generated current; it needs "
+                             f"warpwater:model = 'flow', not {data.model_name!r}")
+    level = float(attrs.get("level", 0.0))
+    polys = []
+    for path, points, faces in data.obstacle_meshes:
+        loops = waterline_polygons(points, faces, level, name=f"{where}: obstacle mesh {path}")
+        if not loops:
+            raise WarpwaterError(f"{where}: obstacle mesh {path} does not reach through the water surface "
+                                 f"(y = {level:g} in the water prim's frame)")
+        polys.extend(loops)
+    pts = np.asarray(attrs.get("obstacle_polygon_points", np.zeros((0, 2))), dtype=np.float64).reshape(-1, 2)
+    counts = [int(c) for c in attrs.get("obstacle_polygon_counts", [])]
+    return dict(attrs, obstacle_polygon_points=np.concatenate([pts, *polys]),
+                obstacle_polygon_counts=np.array(counts + [len(p) for p in polys], dtype=np.int32))
+
+
+def model_from_attributes(model_name: str, attrs: dict, where: str):
+    """``model_class(model_name).from_attributes(attrs)``; when the model refuses them and some
+    names are unknown to it, the error names those, with the closest accepted names
+    (:func:`~warpwater.io.usd_units.attribute_hint`)."""
     from .. import waves  # noqa: F401  (importing the package registers the models)
     from ..waves.base import model_class
 
+    cls = model_class(model_name)
+    try:
+        return cls.from_attributes(attrs)
+    except WarpwaterError as exc:
+        hint = attribute_hint(model_name, attrs)
+        msg = str(exc) if not hint or "did you mean" in str(exc) else f"{exc}; {hint}"
+        raise WarpwaterError(f"{where}: {msg}") from None
+
+
+def build_water_model(data: WaterPrimData):
+    """The wave model of a water prim (what :func:`warpwater.load_scene` simulates).
+
+    The grid attributes (``warpwater:size``, ``resolution``, ``center``) shape the surface and are
+    not passed to the model; the meshes of ``warpwater:obstacles`` become a flow model's polygon
+    obstacles. Returns None for ``model_name == "static"`` (the mesh is used as authored; then
+    points and faces must be present). Unknown model names raise the registry's error listing
+    the known models; misspelt attributes are named with the closest accepted names.
+    """
+    where = f"water prim {data.path}"
+    attrs = {k: v for k, v in data.attributes.items() if k not in SURFACE_ATTRIBUTES}
     if data.model_name == STATIC_MODEL:
         if data.points is None or data.face_indices is None:
-            raise WarpwaterError(f"water prim {data.path} has {MODEL_ATTRIBUTE} = 'static' but no authored points "
+            raise WarpwaterError(f"{where} has {MODEL_ATTRIBUTE} = 'static' but no authored points "
                                  "and faces; a static water prim must be a Mesh with points, faceVertexCounts "
                                  "and faceVertexIndices")
-        if data.attributes:
-            raise WarpwaterError(f"water prim {data.path}: a 'static' water prim takes no warpwater: parameters, "
-                                 f"got {sorted(data.attributes)}")
+        if attrs:
+            raise WarpwaterError(f"{where}: a 'static' water prim takes no warpwater: parameters, "
+                                 f"got {sorted(attrs)}")
         return None
-    return model_class(data.model_name).from_attributes(data.attributes)
+    if data.obstacle_meshes:
+        attrs = _with_obstacle_waterlines(attrs, data, where)
+    return model_from_attributes(data.model_name, attrs, where)

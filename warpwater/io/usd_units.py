@@ -1,0 +1,158 @@
+"""Units of the ``warpwater:`` attributes, their conversion from a stage's units, and names
+close to a misspelt one.
+
+Every attribute a water prim, a body or the physics scene may carry has a dimension here:
+``L`` a length (x metersPerUnit), ``V`` a speed (x metersPerUnit, per second), ``1/L`` an
+inverse length (/ metersPerUnit), ``rho`` a density (x kilogramsPerUnit / metersPerUnit^3) or
+``-`` none (counts, ratios, angles in degrees, times in seconds, tokens, files). Horizontal
+pairs (x, z) and directions stay in warpwater's frame (the stage's frame turned Y-up); only
+their lengths scale. On a stage in metres the values pass unchanged, and a name the table does
+not know is left to the model (which refuses it, see :func:`attribute_hint`); on any other stage
+an unknown name is refused, since its unit is unknown.
+"""
+
+from __future__ import annotations
+
+import difflib
+
+import numpy as np
+
+from ..core import WarpwaterError
+from .usd_conventions import NAMESPACE, SURFACE_ATTRIBUTES
+
+L, V, INV_L, RHO, NONE = "L", "V", "1/L", "rho", "-"
+
+SURFACE_UNITS = {"size": L, "resolution": NONE, "center": L}
+
+MODEL_UNITS: dict[str, dict[str, str]] = {
+    "flat": {"level": L, "current": V},
+    "sines": {
+        "wavelengths": L, "amplitudes": L, "directions": NONE, "speeds": V, "phases": NONE, "sharpness": NONE,
+        "warp": L,
+        # fBm form
+        "octaves": NONE, "wavelength": L, "amplitude": L, "amplitude_gain": NONE, "frequency_gain": NONE,
+        "direction": NONE, "spread": NONE, "seed": NONE, "speed_scale": NONE,
+    },
+    "gerstner": {
+        "wavelengths": L, "amplitudes": L, "directions": NONE, "speeds": V, "phases": NONE, "steepness": NONE,
+        "on_fold": NONE,
+        # wind form
+        "wind_speed": V, "direction": NONE, "spread": NONE, "count": NONE, "seed": NONE, "band": NONE,
+    },
+    "spectral": {
+        "spectrum": NONE, "wind_speed": V, "direction": NONE, "fetch": L, "hs": L, "tp": NONE, "gamma": NONE,
+        "depth": L, "spreading": NONE, "spread_s": NONE, "amplitude": NONE, "cutoff": L,
+        "swell_hs": L, "swell_tp": NONE, "swell_direction": NONE, "swell_spread_s": NONE,
+        "fft_resolution": NONE, "cascades": L, "choppiness": NONE, "seed": NONE, "loop_period": NONE,
+        "foam_threshold": NONE, "foam_decay": NONE,
+    },
+    "flow": {
+        "flow_center": L, "flow_size": L, "flow_map": NONE, "flow_max_speed": V, "flow_values": V,
+        "centerline": L, "width": L, "speed": V, "profile_exponent": NONE, "direction": NONE,
+        "obstacle_circles": L, "obstacle_polygon_points": L, "obstacle_polygon_counts": NONE,
+        "flow_resolution": NONE, "cycle": NONE, "strength": NONE, "detail_amplitude": L,
+        "detail_wavelength": L, "phase_noise": NONE, "noise_scale": L, "level": L,
+    },
+}
+"""Attribute name -> dimension, per wave model (``layered`` takes ``layers`` and each layer's
+names under ``<layer>:``)."""
+
+BODY_UNITS = {"linear_drag": NONE, "quadratic_drag": INV_L, "angular_drag": NONE, "samples_per_axis": NONE,
+              "sample_count": NONE}
+SOLVER_UNITS = {"substeps": NONE, "max_substeps": NONE, "max_rate_dt": NONE, "water_density": RHO,
+                "linear_drag": NONE, "quadratic_drag": INV_L, "angular_drag": NONE}
+
+
+def water_attribute_names(model_name: str, attrs=()) -> list[str]:
+    """Every ``warpwater:`` name (without the namespace) a water prim of ``model_name`` may carry
+    (for ``layered``, the names of the layers listed in ``attrs["layers"]``)."""
+    names = list(SURFACE_UNITS)
+    if model_name == "layered":
+        names.append("layers")
+        for layer in _layers(attrs):
+            names += [f"{layer}:{k}" for k in MODEL_UNITS.get(layer, {})]
+    else:
+        names += list(MODEL_UNITS.get(model_name, {}))
+    return names
+
+
+def _layers(attrs) -> list[str]:
+    layers = dict(attrs).get("layers", ())
+    return [str(x) for x in layers] if isinstance(layers, (list, tuple)) else []
+
+
+def _dimension(model_name: str, key: str, attrs) -> str | None:
+    if key in SURFACE_UNITS:
+        return SURFACE_UNITS[key]
+    if model_name == "layered":
+        if key == "layers":
+            return NONE
+        layer, _, sub = key.partition(":")
+        return MODEL_UNITS.get(layer, {}).get(sub) if layer in _layers(attrs) else None
+    return MODEL_UNITS.get(model_name, {}).get(key)
+
+
+def _scale(dimension: str, units) -> float:
+    m, kg = units.meters_per_unit, units.kilograms_per_unit
+    return {L: m, V: m, INV_L: 1.0 / m, RHO: kg / m**3, NONE: 1.0}[dimension]
+
+
+def _scaled(value, factor: float):
+    if factor == 1.0 or isinstance(value, (str, bool, np.bool_)):
+        return value
+    if isinstance(value, np.ndarray):
+        return value.astype(np.float64) * factor
+    if isinstance(value, (list, tuple)):
+        return tuple(float(v) * factor for v in value)
+    return float(value) * factor
+
+
+def close_names(name: str, allowed) -> list[str]:
+    """Up to three allowed names closest to ``name`` (difflib ratio >= 0.6)."""
+    return difflib.get_close_matches(name, list(allowed), n=3, cutoff=0.6)
+
+
+def unknown_name_message(names, allowed) -> str:
+    """"unknown attribute warpwater:x (did you mean warpwater:y?), ...; accepted: ..."."""
+    parts = []
+    for name in names:
+        close = close_names(name, allowed)
+        hint = f" (did you mean {' or '.join(f'{NAMESPACE}:{c}' for c in close)}?)" if close else ""
+        parts.append(f"{NAMESPACE}:{name}{hint}")
+    what = "attribute" if len(parts) == 1 else "attributes"
+    return f"unknown {what} {', '.join(parts)}; accepted: {', '.join(f'{NAMESPACE}:{a}' for a in allowed)}"
+
+
+def convert_water_attributes(model_name: str, attrs: dict, units, where: str) -> dict:
+    """A water prim's attributes in warpwater units (metres): each value times its dimension's
+    factor. On a non-metre stage an attribute without a known dimension is refused."""
+    if units.meters_per_unit == 1.0:
+        return dict(attrs)
+    out = {}
+    unknown = []
+    for key, value in attrs.items():
+        dim = _dimension(model_name, key, attrs)
+        if dim is None:
+            unknown.append(key)
+            continue
+        out[key] = _scaled(value, _scale(dim, units))
+    if unknown:
+        raise WarpwaterError(
+            f"{where}: cannot convert from metersPerUnit = {units.meters_per_unit:g}: "
+            f"{unknown_name_message(unknown, water_attribute_names(model_name, attrs))}")
+    return out
+
+
+def convert_attributes(attrs: dict, table: dict, units) -> dict:
+    """Body or physics-scene attributes (names already checked against ``table``) in warpwater units."""
+    return {k: _scaled(v, _scale(table[k], units)) for k, v in attrs.items()}
+
+
+def attribute_hint(model_name: str, attrs) -> str:
+    """For a model that refused its attributes: the names it does not know, each with the closest
+    accepted names, and the accepted list; "" when every name is known (or the model is unknown)."""
+    if model_name != "layered" and model_name not in MODEL_UNITS:
+        return ""
+    allowed = [a for a in water_attribute_names(model_name, attrs) if a not in SURFACE_ATTRIBUTES]
+    unknown = [k for k in attrs if k not in allowed and k not in SURFACE_ATTRIBUTES]
+    return unknown_name_message(unknown, allowed) if unknown else ""
