@@ -45,7 +45,7 @@ def clean_usd_message(text: str) -> str:
     text = _PARSE_RULE_RE.sub(lambda m: f"syntax error (expected {_words(m.group(1))})", text)
     text = _FILE_LINE_RE.sub(lambda m: f"{m.group('file')}, line {m.group('line')}, column {m.group('col')}: ", text)
     text = re.sub(r" \(instantiating stage on stage @[^@]*@ <0x[0-9a-f]+>\)", "", text)
-    return text.strip()
+    return re.sub(r"\s+([.;])$", r"\1", text.strip())
 
 
 def _tf_messages(exc) -> list[str]:
@@ -88,7 +88,7 @@ def open_stage(path, name: str = "path", strict: bool = True):
         if stage is None:
             trap.Clear()
             raise WarpwaterError(f"{name} {path!r} could not be read as a USD stage")
-        errors = [clean_usd_message(str(e)) for e in stage.GetCompositionErrors()]
+        errors = [re.sub(r"(; skipping)?\.?$", "", clean_usd_message(str(e))) for e in stage.GetCompositionErrors()]
         trap.Clear()
         if errors and strict:
             shown = "; ".join(errors[:5]) + (f"; and {len(errors) - 5} more" if len(errors) > 5 else "")

@@ -108,8 +108,8 @@ def _scaled(value, factor: float):
 
 
 def close_names(name: str, allowed) -> list[str]:
-    """Up to three allowed names closest to ``name`` (difflib ratio >= 0.6)."""
-    return difflib.get_close_matches(name, list(allowed), n=3, cutoff=0.6)
+    """Up to two allowed names closest to ``name`` (difflib ratio >= 0.7)."""
+    return difflib.get_close_matches(name, list(allowed), n=2, cutoff=0.7)
 
 
 def unknown_name_message(names, allowed) -> str:
