@@ -275,3 +275,13 @@ def test_texture_inside_a_package_is_refused(tmp_path):
     attr.Set(Sdf.AssetPath("pack.usdz[tex/wood.png]"))
     with pytest.raises(WarpwaterError, match="inside a package"):
         resolve_asset(attr, attr.Get(), "texture")
+
+
+def test_cli_names_a_misspelt_attribute(tmp_path):
+    """The same hint through load_scene (the read path `warpwater simulate` takes)."""
+    path = water_stage(tmp_path, "        custom double warpwater:wind_sped = 7\n")
+    with pytest.raises(WarpwaterError, match=r"warpwater:wind_sped \(did you mean warpwater:wind_speed\?\)"):
+        ww.load_scene(path)
+    proc = subprocess.run([sys.executable, "-m", "warpwater", "simulate", path, "--out", str(tmp_path / "o.usda")],
+                          capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 2 and "did you mean warpwater:wind_speed?" in proc.stderr, proc.stderr

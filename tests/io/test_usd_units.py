@@ -265,3 +265,31 @@ def test_sdf_layer_cache_is_not_stale(tmp_path):
     assert read_scene(str(path)).units.meters_per_unit == 0.5
     del held
     assert UsdGeom.GetStageMetersPerUnit(Usd.Stage.Open(str(path))) == 0.5
+
+
+def test_body_tracks_of_a_z_up_centimetre_stage(tmp_path):
+    """Time-sampled body poses are read as world poses in warpwater's frame: stage (0, 0, 100 t)
+    cm is (0, t, 0) m, and a 90 degree turn about the stage's +Z turns the body's +x to -z."""
+    from warpwater.io.usd_physics import read_body_frames
+
+    path = tmp_path / "tracks.usda"
+    path.write_text(HEAD.format(meta='    upAxis = "Z"\n    metersPerUnit = 0.01').rstrip()[:-1] +
+                    '    def Xform "Crate"\n    {\n'
+                    '        double3 xformOp:translate.timeSamples = {0: (0, 0, 0), 1: (0, 0, 100), 2: (0, 0, 200)}\n'
+                    '        quatd xformOp:orient.timeSamples = {0: (1, 0, 0, 0), 1: (0.70710678118654757, 0, 0, '
+                    '0.70710678118654757), 2: (0, 0, 0, 1)}\n'
+                    '        uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:orient"]\n    }\n}\n')
+    times, pos, ori = read_body_frames(str(path), "/World/Crate")
+    np.testing.assert_array_equal(times, [0, 1, 2])
+    np.testing.assert_allclose(pos, [[0, 0, 0], [0, 1, 0], [0, 2, 0]], atol=1e-12)
+    x_axis = quat_rotate(ori, np.tile([1.0, 0.0, 0.0], (3, 1)))
+    np.testing.assert_allclose(x_axis, [[1, 0, 0], [0, 0, -1], [-1, 0, 0]], atol=1e-12)
+
+
+def test_validate_stage_reports_composition_errors(tmp_path):
+    from warpwater.io import validate_stage
+
+    path = tmp_path / "s.usda"
+    path.write_text(HEAD.format(meta='    metersPerUnit = 1\n    subLayers = [@gone.usda@]'))
+    errors = validate_stage(str(path))
+    assert any("gone.usda" in e for e in errors), errors

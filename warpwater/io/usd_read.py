@@ -473,7 +473,9 @@ def read_scene(path: str | os.PathLike, water_prim: str | None = None) -> SceneD
         WarpwaterError: missing/unreadable file or layer (:func:`~warpwater.io.usd_stage.open_stage`);
         stage metadata warpwater cannot honour (:func:`~warpwater.io.usd_stage.stage_units`); no
         water prim; ``water_prim`` not found or not a water prim; ``warpwater:model`` not a token;
-        a ``warpwater:*`` attribute of unsupported type, or of unknown unit on a non-metre stage.
+        a ``warpwater:*`` attribute of unsupported type, or of unknown unit on a non-metre stage;
+        a name the unit table does not know that the model refuses (named with the closest
+        accepted names, as :func:`build_water_model`).
     """
     from pxr import UsdGeom, UsdLux
 
@@ -481,6 +483,9 @@ def read_scene(path: str | os.PathLike, water_prim: str | None = None) -> SceneD
     stage = open_stage(path)
     units = stage_units(stage, path)
     water = [_water_prim_data(p, units) for p in _find_water_prims(stage, path, water_prim)]
+    for w in water:
+        if w.model_name != STATIC_MODEL and attribute_hint(w.model_name, w.attributes):
+            build_water_model(w)  # a name the unit table does not know: a typo unless the model takes it
     water_paths = [p.GetPath() for p in stage.Traverse() if p.HasAttribute(MODEL_ATTRIBUTE)]
     camera = sun = dome = None
     meshes = []
