@@ -285,3 +285,31 @@ def test_cli_names_a_misspelt_attribute(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "warpwater", "simulate", path, "--out", str(tmp_path / "o.usda")],
                           capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert proc.returncode == 2 and "did you mean warpwater:wind_speed?" in proc.stderr, proc.stderr
+
+
+def test_io_modules_import_no_circle():
+    """The module-level imports between warpwater/io modules form no cycle (usd.py re-exports
+    conventions only; readers and the writer import it or the conventions, never the reverse)."""
+    import ast
+
+    folder = os.path.join(ROOT, "warpwater", "io")
+    mods = {f[:-3] for f in os.listdir(folder) if f.endswith(".py")}
+    graph = {}
+    for m in mods:
+        tree = ast.parse(open(os.path.join(folder, m + ".py")).read())
+        graph[m] = {n.module.split(".")[0] for n in tree.body  # top level only: lazy imports are fine
+                    if isinstance(n, ast.ImportFrom) and n.level == 1 and n.module} & mods
+    state = {}
+
+    def visit(m, stack):
+        assert state.get(m) != "open", f"import circle: {' -> '.join(stack + [m])}"
+        if state.get(m) == "done":
+            return
+        state[m] = "open"
+        for d in graph[m]:
+            visit(d, stack + [m])
+        state[m] = "done"
+
+    for m in sorted(mods):
+        visit(m, [])
+    assert "usd_read" not in graph["usd"] and "usd_write" not in graph["usd"]

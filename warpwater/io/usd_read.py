@@ -80,7 +80,7 @@ class WaterPrimData:
     """The bound UsdPreviewSurface's inputs (unauthored ones take the UsdPreviewSurface
     defaults), or None when no UsdPreviewSurface is bound."""
     obstacle_meshes: list = field(default_factory=list)
-    """``(mesh path, (V, 3) points in this prim's local frame, (F, 3) triangles)`` of every
+    """``(mesh path, (V, 3) points in this prim's frame (``local_to_world``'s), (F, 3) triangles)`` of every
     UsdGeom.Mesh at or below the targets of the ``warpwater:obstacles`` relationship."""
 
 
