@@ -40,7 +40,7 @@ from .usd_shading import (  # noqa: F401  (TextureSpec, DomeSpec: public through
     water_material,
 )
 from .usd_stage import StageUnits, open_stage, stage_units
-from .usd_units import attribute_hint, convert_water_attributes
+from .usd_units import attribute_hint, convert_water_attributes, likely_typos
 
 CAMERA_TARGET_DISTANCE = 10.0
 """A camera read back gets target = position + CAMERA_TARGET_DISTANCE [m] * forward
@@ -474,7 +474,7 @@ def read_scene(path: str | os.PathLike, water_prim: str | None = None) -> SceneD
         stage metadata warpwater cannot honour (:func:`~warpwater.io.usd_stage.stage_units`); no
         water prim; ``water_prim`` not found or not a water prim; ``warpwater:model`` not a token;
         a ``warpwater:*`` attribute of unsupported type, or of unknown unit on a non-metre stage;
-        a name the unit table does not know that the model refuses (named with the closest
+        a name close to an accepted one that the model refuses (named with the closest
         accepted names, as :func:`build_water_model`).
     """
     from pxr import UsdGeom, UsdLux
@@ -484,8 +484,8 @@ def read_scene(path: str | os.PathLike, water_prim: str | None = None) -> SceneD
     units = stage_units(stage, path)
     water = [_water_prim_data(p, units) for p in _find_water_prims(stage, path, water_prim)]
     for w in water:
-        if w.model_name != STATIC_MODEL and attribute_hint(w.model_name, w.attributes):
-            build_water_model(w)  # a name the unit table does not know: a typo unless the model takes it
+        if w.model_name != STATIC_MODEL and likely_typos(w.model_name, w.attributes):
+            build_water_model(w)  # a name close to an accepted one: a typo unless the model takes it
     water_paths = [p.GetPath() for p in stage.Traverse() if p.HasAttribute(MODEL_ATTRIBUTE)]
     camera = sun = dome = None
     meshes = []
@@ -592,8 +592,8 @@ def model_from_attributes(model_name: str, attrs: dict, where: str):
     try:
         return cls.from_attributes(attrs)
     except WarpwaterError as exc:
-        hint = attribute_hint(model_name, attrs)
-        msg = str(exc) if not hint or "did you mean" in str(exc) else f"{exc}; {hint}"
+        hint = attribute_hint(model_name, attrs, str(exc))
+        msg = f"{exc}; {hint}" if hint else str(exc)
         raise WarpwaterError(f"{where}: {msg}") from None
 
 

@@ -148,11 +148,30 @@ def convert_attributes(attrs: dict, table: dict, units) -> dict:
     return {k: _scaled(v, _scale(table[k], units)) for k, v in attrs.items()}
 
 
-def attribute_hint(model_name: str, attrs) -> str:
-    """For a model that refused its attributes: the names it does not know, each with the closest
-    accepted names, and the accepted list; "" when every name is known (or the model is unknown)."""
+def unknown_water_attributes(model_name: str, attrs) -> tuple[list[str], list[str]]:
+    """(names the table does not know for ``model_name``, the accepted model names); both empty
+    for a model the table does not describe."""
     if model_name != "layered" and model_name not in MODEL_UNITS:
-        return ""
+        return [], []
     allowed = [a for a in water_attribute_names(model_name, attrs) if a not in SURFACE_ATTRIBUTES]
-    unknown = [k for k in attrs if k not in allowed and k not in SURFACE_ATTRIBUTES]
-    return unknown_name_message(unknown, allowed) if unknown else ""
+    return [k for k in attrs if k not in allowed and k not in SURFACE_ATTRIBUTES], allowed
+
+
+def likely_typos(model_name: str, attrs) -> list[str]:
+    """Unknown names with a close accepted name (see :func:`close_names`)."""
+    unknown, allowed = unknown_water_attributes(model_name, attrs)
+    return [k for k in unknown if close_names(k, allowed)]
+
+
+def attribute_hint(model_name: str, attrs, model_message: str = "") -> str:
+    """For a model that refused its attributes: the names it does not know, each with the closest
+    accepted names, and the accepted list ("" when every name is known). If ``model_message``
+    already names the unknown attributes and lists the allowed ones, only the suggestions."""
+    unknown, allowed = unknown_water_attributes(model_name, attrs)
+    if not unknown:
+        return ""
+    if "unknown attribute" not in model_message:
+        return unknown_name_message(unknown, allowed)
+    hints = [f"{NAMESPACE}:{k}: did you mean {' or '.join(f'{NAMESPACE}:{c}' for c in close_names(k, allowed))}?"
+             for k in unknown if close_names(k, allowed)]
+    return "; ".join(hints)
