@@ -11,7 +11,7 @@ This module re-exports conventions only, never the readers or the writer (which 
 ``warpwater.io`` is where :func:`read_scene`, :class:`StageWriter` and the rest are public.
 """
 
-from .usd_conventions import (  # noqa: F401
+from .usd_conventions import (
     FILE_ATTRIBUTES,
     MODEL_ATTRIBUTE,
     NAMESPACE,
@@ -32,4 +32,11 @@ from .usd_conventions import (  # noqa: F401
     python_attribute_value,
     usd_attribute_value,
 )
-from .usd_stage import StageUnits, open_stage, stage_units, validate_stage  # noqa: F401
+from .usd_stage import StageUnits, open_stage, stage_units, validate_stage
+
+__all__ = [
+    "FILE_ATTRIBUTES", "MODEL_ATTRIBUTE", "NAMESPACE", "STATIC_MODEL", "SUPPORTED_PYTHON_TYPES",
+    "SUPPORTED_USD_TYPES", "SURFACE_ATTRIBUTES", "USD_EXTENSIONS", "CameraSpec", "StageUnits", "SunSpec",
+    "WaterMaterial", "check_camera", "check_color", "check_material", "check_sun", "check_unit_vec3",
+    "check_vec3", "open_stage", "python_attribute_value", "stage_units", "usd_attribute_value", "validate_stage",
+]
