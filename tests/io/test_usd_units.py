@@ -293,3 +293,20 @@ def test_validate_stage_reports_composition_errors(tmp_path):
     path.write_text(HEAD.format(meta='    metersPerUnit = 1\n    subLayers = [@gone.usda@]'))
     errors = validate_stage(str(path))
     assert any("gone.usda" in e for e in errors), errors
+
+
+@pytest.mark.parametrize("name", ["pool_static", "pond_sines"])
+def test_z_up_centimetre_copy_renders_the_same(tmp_path, name):
+    """Water, scenery, camera and sun together: the copy renders the original's image. Inputs agree
+    to a few float32 ulp, so a pixel can differ only where a ray grazes an edge: at most 1% of
+    the pixels by more than 1e-3, and the mean difference below 1e-4."""
+    from warpwater.render.scene_adapter import SceneRenderer
+
+    asset = next(a for a in ASSETS if a.endswith(f"{name}.usda"))
+    images = []
+    for src in (asset, convert(asset, str(tmp_path / "zup_cm.usda"))):
+        renderer = SceneRenderer(ww.load_scene(src), width=64, height=40, device="cpu")
+        images.append(renderer.render(0.5)[0].numpy().copy())
+    diff = np.abs(images[0] - images[1])
+    assert images[0].mean() > 0.01  # not a black frame
+    assert np.mean(diff.max(axis=-1) > 1e-3) <= 0.01 and diff.mean() < 1e-4
