@@ -109,6 +109,9 @@ class Scene:
     """Body prim path -> (time_codes (T,), positions (T, 3), orientations (T, 4) xyzw): the
     time-sampled poses of an already simulated stage (read by :func:`load_scene`), which renderers
     follow; empty for a scene that is yet to be simulated."""
+    source_path: str | None = None
+    """The USD file the scene was read from (:func:`load_scene`), or None; :func:`simulate`
+    refuses to write over it unless told to."""
 
 
 def _yaw_roll(yaw_deg: float, roll_deg: float = 0.0) -> tuple[float, float, float, float]:
@@ -271,28 +274,36 @@ def load_scene(path: str | os.PathLike, water_prim: str | None = None, body_prim
             if len(times) > 0:
                 tracks[b.prim_path] = (times, pos, ori)
     return Scene(water=water, camera=data.camera, sun=data.sun, fps=data.fps, meshes=meshes, bodies=bodies,
-                 body_solver=solver, dome=getattr(data, "dome", None), body_tracks=tracks)
+                 body_solver=solver, dome=getattr(data, "dome", None), body_tracks=tracks,
+                 source_path=os.path.abspath(os.fspath(path)))
 
 
 # --------------------------------------------------------------------------------------------
 # simulation
 
+MAX_FRAMES = 100_000
+"""Most frames one :func:`simulate` call writes."""
+FPS_RANGE = (1e-3, 1e6)
+"""Frame rates [1/s] :func:`simulate` accepts (1000 s to 1 us per frame)."""
 
-def water_index_for(scene: Scene, position) -> int:
+
+def water_index_for(scene: Scene, position) -> int | None:
     """Index of the water body a floating body at world ``position`` [m] floats on: the first
-    whose footprint (grid extent, or authored mesh bounds) contains its (x, z), else 0."""
+    whose footprint (grid extent, or authored mesh bounds) contains its (x, z); None when no
+    footprint does (the body is over no water: :func:`simulate` lets it fall under gravity)."""
     x, z = float(position[0]), float(position[2])
     for i, w in enumerate(scene.water):
         fp = w.footprint()
         if fp is not None and fp[0] <= x <= fp[1] and fp[2] <= z <= fp[3]:
             return i
-    return 0
+    return None
 
 
 class _BodyGroup:
-    """The bodies floating on one water body: their model, two states and the solver."""
+    """The bodies floating on one water body (``water`` None: over no water), their model,
+    two states and the solver."""
 
-    def __init__(self, scene: Scene, water: WaveModel, indices: list[int], solver, device):
+    def __init__(self, scene: Scene, water: WaveModel | None, indices: list[int], solver, device):
         self.water = water
         self.indices = np.asarray(indices, dtype=np.int64)
         self.model = build_bodies([scene.bodies[i] for i in indices], scene.body_solver, device)
@@ -300,62 +311,167 @@ class _BodyGroup:
         self.s0, self.s1 = self.model.state(), self.model.state()
 
     def step(self, dt: float, t: float) -> None:
+        if self.water is None:
+            self._free_flight(dt)
+            return
         self.solver.step(self.model, self.water, self.s0, self.s1, dt=dt, t=t)
         self.s0, self.s1 = self.s1, self.s0
 
+    def _free_flight(self, dt: float) -> None:
+        """Gravity only: the solver's semi-implicit Euler substeps with a zero water wrench."""
+        import warp as wp
+
+        from .bodies.integrator import integrate_bodies
+
+        n = self.solver.substeps
+        m, s = self.model, self.s0
+        s.body_f.zero_()
+        s.body_submerged_volume.zero_()
+        g = wp.vec3(0.0, -self.solver.gravity, 0.0)
+        for _ in range(n):
+            wp.launch(integrate_bodies, dim=m.body_count, device=m.device,
+                      inputs=[s.body_f, m.body_inv_mass, m.body_inertia, m.body_inv_inertia, g, dt / n,
+                              int(self.solver.gyroscopic)],
+                      outputs=[s.body_q, s.body_qd])
+
+
+def _body_label(scene: Scene, i: int) -> str:
+    b = scene.bodies[i]
+    return b.prim_path or b.name or f"body {i}"
+
 
 def _body_groups(scene: Scene, fps: float, device) -> list[_BodyGroup]:
-    """Group the scene's bodies by the water they float on (:func:`water_index_for`) and check
-    that a frame of 1/fps is within the solver's substep limit (before any work is done)."""
+    """Group the scene's bodies by the water they float on (:func:`water_index_for`; bodies
+    over no water form one group that falls freely) and check that a frame of 1/fps is within
+    the solver's substep limit (before any work is done)."""
     if not scene.bodies:
         return []
     solver = scene.body_solver.make_solver()
     by_water: dict[int, list[int]] = {}
     for i, spec in enumerate(scene.bodies):
-        by_water.setdefault(water_index_for(scene, spec.position), []).append(i)
+        w = water_index_for(scene, spec.position)
+        by_water.setdefault(-1 if w is None else w, []).append(i)
     groups = []
     for w, indices in sorted(by_water.items()):
         try:
-            group = _BodyGroup(scene, scene.water[w].body_water_model(), indices, solver, device)
+            water = None if w < 0 else scene.water[w].body_water_model()
+            group = _BodyGroup(scene, water, indices, solver, device)
         except WarpwaterError as exc:
-            names = ", ".join(scene.bodies[i].prim_path or scene.bodies[i].name or f"body {i}" for i in indices)
+            names = ", ".join(_body_label(scene, i) for i in indices)
             raise WarpwaterError(f"bodies ({names}): {exc}") from None
-        solver.substeps_for(group.model, 1.0 / fps)  # raises with the largest usable dt
+        if water is not None:
+            solver.substeps_for(group.model, 1.0 / fps)  # raises with the largest usable dt
         groups.append(group)
     return groups
 
 
+def body_notes(scene: Scene, groups: list[_BodyGroup]) -> list[str]:
+    """One line per body whose motion a user may not expect: over no water (it falls), or
+    denser than the water (it sinks; there is no sea floor)."""
+    rho_w = float(scene.body_solver.water_density)
+    notes = []
+    for g in groups:
+        density = g.model.host_mass / np.maximum(g.model.host_volume, 1e-30)
+        for k, i in enumerate(g.indices):
+            spec = scene.bodies[i]
+            rho = float(spec.density) if spec.density is not None else float(density[k])
+            if g.water is None:
+                notes.append(f"body {_body_label(scene, i)} at (x, z) = ({spec.position[0]:g}, {spec.position[2]:g}) "
+                             "m is over no water (outside every water footprint): it falls under gravity")
+            elif rho > rho_w:
+                notes.append(f"body {_body_label(scene, i)} is denser than the water ({rho:.4g} > {rho_w:.4g} "
+                             "kg/m^3): it sinks, and nothing stops it (there is no sea floor)")
+    return notes
+
+
+def _check_fps(scene: Scene, fps) -> float:
+    name = "fps" if fps is not None else "fps (the scene's timeCodesPerSecond)"
+    value = scene.fps if fps is None else fps
+    lo, hi = FPS_RANGE
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        v = float("nan")
+    if not lo <= v <= hi:  # False for NaN
+        raise WarpwaterError(f"{name} must be a frame rate in [{lo:g}, {hi:g}] frames per second, got {value!r}")
+    return v
+
+
+def _check_not_source(scene: Scene, out_path, overwrite: bool) -> None:
+    """Refuse to write over the stage the scene was read from (unless ``overwrite``)."""
+    src, out = scene.source_path, os.fspath(out_path)
+    if overwrite or src is None or not os.path.exists(out) or not os.path.exists(src):
+        return
+    if os.path.samefile(src, out):
+        raise WarpwaterError(f"out_path {out!r} is the scene's own file {src!r}: simulating would overwrite the "
+                             "authoring stage; write to another file, or pass overwrite=True (CLI: --force)")
+
+
+def _vertex_count(body: WaterBody) -> int:
+    if body.rest_points is not None:
+        return int(np.asarray(body.rest_points).reshape(-1, 3).shape[0])
+    return int(body.resolution[0]) * int(body.resolution[1])
+
+
+def _check_stage_memory(scene: Scene, frames: int) -> int:
+    """Estimate the in-memory stage (every frame is held until it is saved) and refuse early."""
+    from .core import check_memory
+    from .io.usd_write import frame_bytes
+
+    per_frame = sum(frame_bytes(_vertex_count(w), 1 if w.model is not None and w.model.has_foam else 0)
+                    for w in scene.water)
+    verts = sum(_vertex_count(w) for w in scene.water)
+    return check_memory("frames", frames * per_frame, "cpu",
+                        f"{frames} frames of {verts} water vertices, held in the USD stage until it is saved "
+                        f"({per_frame / 1e6:.3g} MB per frame)")
+
+
 def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: float | None = None,
-             start_time: float = 0.0, device=None, progress: bool = True) -> str:
+             start_time: float = 0.0, device=None, progress: bool = True, overwrite: bool = False) -> str:
     """Advance every water body and floating body for ``frames`` frames at ``fps`` and write an
     animated stage.
 
     Frame f is at time t = start_time + f / fps [s] and time code f. The stage gets the water
-    meshes (time-sampled points and normals), the scene's camera and sun, and each body's
-    ``warpwater:`` attributes, so it can be simulated again. Floating bodies are stepped on the
+    meshes (time-sampled points and normals; the rest surface, the prim's transform and its
+    material as the scene has them, so the output loads as the same scene and simulates and
+    renders again with the same result), the scene's camera and sun, and each body's
+    ``warpwater:`` attributes. Floating bodies are stepped on the
     device between frames by one ``BodySolver.step(model, water_model, ..., dt=1/fps, t)`` (the
     solver substeps to stay stable, at least ``scene.body_solver.substeps`` times) on the same
     wave model object as the surface they float on (:func:`water_index_for`; a static mesh
-    counts as still water at its mean height); their shape-frame poses are written every frame
+    counts as still water at its mean height; a body over no water falls under gravity alone);
+    their shape-frame poses are written every frame
     as time-sampled ``xformOp:translate``/``xformOp:orient`` on UsdPhysics rigid-body prims.
+    Bodies that fall (over no water) or sink (denser than the water) get a one-line
+    ``warnings.warn`` note naming them.
+
+    ``frames`` in [1, MAX_FRAMES] and bounded by memory (the stage is held until it is saved:
+    about ``usd_write.frame_bytes`` per frame); ``fps`` in FPS_RANGE. ``out_path`` may not be
+    the file the scene was read from unless ``overwrite``.
     Written atomically; a non-finite body pose raises and leaves no file.
     """
+    import warnings
+
     from .io import StageWriter
     from .io.usd_physics import BodyPrimWriter
 
-    frames = check_int("frames", frames, 1, 100000)
-    fps = float(check_positive("fps", scene.fps if fps is None else fps))
+    frames = check_int("frames", frames, 1, MAX_FRAMES)
+    fps = _check_fps(scene, fps)
     start_time = float(check_finite("start_time", start_time))
     if not scene.water:
         raise WarpwaterError("scene has no water body to simulate")
+    _check_not_source(scene, out_path, overwrite)
+    _check_stage_memory(scene, frames)
     device = resolve_device(device)
     writer = StageWriter(out_path, fps=fps, start_time_code=0.0)
     surfaces = []
     for body in scene.water:
         surf = body.surface(device)
         surfaces.append(surf)
+        m = body.local_to_world
         writer.add_water(body.prim_path, surf.faces_numpy(), surf.uvs.numpy(), body.attributes(), body.model_name,
-                         **({} if body.material is None else {"material": body.material}))
+                         material=body.material, rest_points=surf.rest.numpy(), rest_normals=surf.normals.numpy(),
+                         local_to_world=None if m is None or np.array_equal(m, np.eye(4)) else m)
     for mesh in scene.meshes:
         writer.add_mesh(**_mesh_kwargs(mesh))
     if scene.camera is not None:
@@ -363,6 +479,8 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
     if scene.sun is not None:
         writer.add_sun(scene.sun)
     groups = _body_groups(scene, fps, device)
+    for note in body_notes(scene, groups):
+        warnings.warn(note, stacklevel=2)
     body_writer = BodyPrimWriter(writer.stage, scene.bodies, scene.body_solver) if scene.bodies else None
     com_offset = np.zeros((len(scene.bodies), 3))
     for g in groups:

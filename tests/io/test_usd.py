@@ -226,7 +226,7 @@ def test_round_trip(tmp_path, rng, ext):
 
 
 def test_flat_water_build_model(tmp_path, rng):
-    """FlatWater -> USD -> build_water_model; also a parent transform and frames without rest points."""
+    """FlatWater -> USD -> build_water_model; also a parent transform and a frame without rest points."""
     rest, uv, faces = grid(rng, 3, 3)
     model = FlatWater(level=float(rng.uniform(-2, 2)), current=tuple(rng.uniform(-1, 1, 2)))
     shift = rng.uniform(-100, 100, 3)
@@ -235,7 +235,7 @@ def test_flat_water_build_model(tmp_path, rng):
     w.add_water("/World/Pond/Water", faces, uv, model.to_attributes(), model.model_name)
     pts0 = rest + [0.0, model.level, 0.0]
     w.write_water_frame("/World/Pond/Water", 5, pts0, np.tile([0.0, 1.0, 0.0], (len(rest), 1)))
-    w.write_water_frame("/World/Pond/Water", 6, pts0 + 1.0, np.tile([0.0, 1.0, 0.0], (len(rest), 1)))
+    w.set_time_range(5.0, 6.0)  # one sample, read as the rest surface (two or more: tests/io/test_roundtrip.py)
     UsdGeom.Xformable(w.stage.GetPrimAtPath("/World/Pond")).AddTranslateOp().Set(Gf.Vec3d(*shift))
     w.save()
     assert validate_stage(path) == []

@@ -313,11 +313,16 @@ def test_bodies_float_on_the_water_under_them(tmp_path):
     boxes = [BodySpec("box", density=500.0, half_extents=(0.5, 0.5, 0.5), position=(x, y, 0.0), name=n)
              for x, y, n in ((0.0, 0.3, "OnLow"), (30.0, 2.3, "OnHigh"), (100.0, 0.3, "Outside"))]
     scene = ww.Scene(water=lakes, bodies=boxes, fps=10.0, body_solver=BodySolverSettings(linear_drag=4.0))
-    assert [ww.scene.water_index_for(scene, b.position) for b in boxes] == [0, 1, 0]
-    out = ww.simulate(scene, tmp_path / "two.usda", frames=80, progress=False)
+    assert [ww.scene.water_index_for(scene, b.position) for b in boxes] == [0, 1, None]
+    with pytest.warns(UserWarning, match="body Outside .* over no water"):
+        out = ww.simulate(scene, tmp_path / "two.usda", frames=80, progress=False)
     finals = [read_body_frames(out, f"/World/Bodies/{b.name}")[1][-1, 1] for b in boxes]
     # density 500: draft = half the height, so the centre sits at the water level (settled to 1 mm)
-    np.testing.assert_allclose(finals, [0.0, 2.0, 0.0], atol=1e-3)
+    np.testing.assert_allclose(finals[:2], [0.0, 2.0], atol=1e-3)
+    # over no water: free fall, semi-implicit Euler y_N = y_0 - g h^2 N (N + 1) / 2 (N = 79 frames x 4 substeps)
+    h, n = 0.1 / 4, 79 * 4
+    # (float32 steps: <= N ulp(|y| ~ 123 m) / 2 = 316 x 4e-6 m = 1.2e-3 m)
+    assert finals[2] == pytest.approx(0.3 - 9.81 * h * h * n * (n + 1) / 2, abs=1.2e-3)
 
 
 def test_unstable_frame_rate_is_refused_before_writing(tmp_path):

@@ -46,6 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--body", action="append", default=None, metavar="PRIM",
                    help="simulate only these rigid-body prims (repeatable; default: every UsdPhysics body)")
     p.add_argument("--resolution", type=int, default=None, help="override grid vertices per side")
+    p.add_argument("--force", action="store_true", help="allow OUT to be SCENE itself (overwrites the input stage)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_device(p)
 
@@ -89,12 +90,18 @@ def cmd_demo(args) -> int:
 
 
 def cmd_simulate(args) -> int:
+    import warnings
+
     import warpwater as ww
 
     scene = ww.load_scene(args.scene, water_prim=args.water, body_prims=args.body)
     scene = ww.scene.with_overrides(scene, resolution=args.resolution)
-    path = ww.simulate(scene, args.out, frames=args.frames, fps=args.fps, start_time=args.start,
-                       device=args.device, progress=not args.quiet)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        path = ww.simulate(scene, args.out, frames=args.frames, fps=args.fps, start_time=args.start,
+                           device=args.device, progress=not args.quiet, overwrite=args.force)
+    for w in caught:  # notes such as a body that sinks or is over no water, one line each
+        print(f"warpwater simulate: note: {w.message}", file=sys.stderr)
     print(f"wrote {path} ({args.frames} frames, {len(scene.water)} water prim(s), {len(scene.bodies)} bodies)")
     return 0
 

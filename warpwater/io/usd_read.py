@@ -496,8 +496,27 @@ def _water_prim_data(prim) -> WaterPrimData:
                          local_to_world=_world_matrix(prim), material=_water_material(prim))
     if prim.IsA(UsdGeom.Mesh):
         data.points, data.face_indices, data.normals, data.uv = _mesh_geometry(prim)
+        _check_rest_surface(prim, data, where)
     data.obstacle_meshes = _obstacle_meshes(prim, data.local_to_world)
     return data
+
+
+def _check_rest_surface(prim, data: WaterPrimData, where: str) -> None:
+    """A wave model displaces a mesh's rest surface: the untimed default of ``points``. An
+    animated mesh (two or more time samples) without one would be displaced a second time
+    (its earliest frame already holds the waves), so it is refused; a single time sample
+    (as some exporters write a still mesh) is taken as the rest surface."""
+    from pxr import Usd, UsdGeom
+
+    if data.model_name == STATIC_MODEL or "size" in data.attributes or "resolution" in data.attributes:
+        return  # used as authored, or a generated grid: the points are not displaced
+    attr = UsdGeom.Mesh(prim).GetPointsAttr()
+    if attr.GetNumTimeSamples() >= 2 and attr.Get(Usd.TimeCode.Default()) is None:
+        raise WarpwaterError(
+            f"{where}: points are time-sampled ({attr.GetNumTimeSamples()} samples) with no untimed default, "
+            f"so the rest surface that warpwater:model = {data.model_name!r} displaces is unknown (the earliest "
+            "frame already holds waves); author the rest surface as the default value of points (warpwater "
+            "simulate writes it), or set warpwater:model = \"static\" to use the animation as it is")
 
 
 def _obstacle_meshes(prim, local_to_world: np.ndarray) -> list:

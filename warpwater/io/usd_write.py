@@ -40,6 +40,23 @@ LOOKS = "/World/Looks"
 _RESERVED_PRIMVARS = ("st", "normals", "displayColor", "displayOpacity")
 
 
+FRAME_BYTES_PER_VERTEX = 26.0
+"""Bytes an in-memory USD layer holds per water vertex per frame for time-sampled ``points``
+and ``normals`` (2 x 12 B of float32 vec3 plus array overhead): 24.3 B measured (usd-core 26.8,
+16641 and 66049 vertices, 50-200 frames; process RSS growth), rounded up."""
+PRIMVAR_BYTES_PER_VERTEX = 6.5
+"""The same for each extra float primvar (4 B of float32): 6.0 B measured."""
+FRAME_OVERHEAD_BYTES = 4096
+"""Per frame and prim: extent and the time-sample bookkeeping (an upper bound)."""
+
+
+def frame_bytes(vertex_count: int, primvar_count: int = 0) -> float:
+    """Estimated bytes one :meth:`StageWriter.write_water_frame` of ``vertex_count`` vertices
+    (with ``primvar_count`` extra float primvars) adds to the stage held in memory until
+    :meth:`StageWriter.save`: V (FRAME_BYTES_PER_VERTEX + k PRIMVAR_BYTES_PER_VERTEX) + overhead."""
+    return vertex_count * (FRAME_BYTES_PER_VERTEX + primvar_count * PRIMVAR_BYTES_PER_VERTEX) + FRAME_OVERHEAD_BYTES
+
+
 def _points_array(name: str, value, count: int | None, width: int) -> np.ndarray:
     """(count, width) finite float array (count None = any)."""
     arr = check_finite(name, value)
@@ -60,6 +77,15 @@ def _face_array(name: str, value, vertex_count: int) -> np.ndarray:
     if lo < 0 or hi >= vertex_count:
         raise WarpwaterError(f"{name} must index vertices in [0, {vertex_count - 1}], got range [{lo}, {hi}]")
     return arr.astype(np.int32)
+
+
+def _affine(name: str, value) -> np.ndarray:
+    """A finite (4, 4) affine matrix in row-vector convention (last column (0, 0, 0, 1))."""
+    m = check_finite(name, value)
+    if m.shape != (4, 4) or np.any(m[:3, 3] != 0) or m[3, 3] != 1:
+        raise WarpwaterError(f"{name} must be a (4, 4) affine matrix in row-vector convention "
+                             f"(last column (0, 0, 0, 1)), got {m.tolist()}")
+    return m
 
 
 def _extent(points: np.ndarray):
@@ -224,7 +250,8 @@ class StageWriter:
 
     def add_water(self, prim_path: str, face_indices: np.ndarray, uv: np.ndarray,
                   model_attributes: dict | None, model_name: str,
-                  material: WaterMaterial | None = None, rest_points: np.ndarray | None = None) -> None:
+                  material: WaterMaterial | None = None, rest_points: np.ndarray | None = None,
+                  rest_normals: np.ndarray | None = None, local_to_world: np.ndarray | None = None) -> None:
         """Define the water mesh: topology, UVs, material and the wave model's attributes.
 
         Args:
@@ -235,15 +262,23 @@ class StageWriter:
             model_attributes: ``model.to_attributes()``; each entry becomes ``warpwater:<name>``.
             model_name: ``model.model_name`` (authored as token ``warpwater:model``), or "static"
                 for a mesh used as authored (then ``model_attributes`` must be empty).
-            material: UsdPreviewSurface inputs (default :class:`WaterMaterial`).
-            rest_points: (V, 3) rest positions [m], authored as the untimed default of ``points``.
+            material: UsdPreviewSurface inputs, bound as a material; None binds no material
+                (renderers then use their own default water, as for a scene whose water has no
+                material) and authors only ``primvars:displayColor``/``displayOpacity`` of the
+                default :class:`WaterMaterial` as a hint for viewers.
+            rest_points: (V, 3) rest positions [m] (the surface a wave model displaces), authored
+                as the untimed default of ``points`` (and ``extent``): the stage can be read and
+                simulated again with the same result.
+            rest_normals: (V, 3) normals of the rest surface, the untimed default of ``normals``.
+            local_to_world: optional (4, 4) prim transform, row-vector convention (world =
+                [p, 1] @ M), authored as ``xformOp:transform``; points are in this frame.
         """
         from .. import waves  # noqa: F401  (imports register the models)
         from ..waves.base import MODEL_REGISTRY
-        from pxr import Sdf
+        from pxr import Gf, Sdf, UsdGeom
 
-        material = material or WaterMaterial()
-        check_material(material)
+        if material is not None:
+            check_material(material)
         if not isinstance(model_name, str) or not (model_name == STATIC_MODEL or model_name in MODEL_REGISTRY):
             known = ", ".join(sorted([STATIC_MODEL, *MODEL_REGISTRY]))
             raise WarpwaterError(f"model_name must be one of {known}; got {model_name!r}")
@@ -261,18 +296,32 @@ class StageWriter:
         faces = _face_array("face_indices", face_indices, count)
         if rest_points is not None:
             rest_points = _points_array("rest_points", rest_points, count, 3)
+        if rest_normals is not None:
+            rest_normals = _points_array("rest_normals", rest_normals, count, 3)
+        local_to_world = None if local_to_world is None else _affine("local_to_world", local_to_world)
         path = self._new_prim_path(prim_path)
 
         mesh = self._define_mesh(path, faces, uv)
         prim = mesh.GetPrim()
+        if local_to_world is not None:
+            mesh.AddTransformOp().Set(Gf.Matrix4d(local_to_world.tolist()))
         if rest_points is not None:
             mesh.CreatePointsAttr().Set(_vec3f(rest_points))
             mesh.CreateExtentAttr().Set(_extent(rest_points))
+        if rest_normals is not None:
+            mesh.CreateNormalsAttr().Set(_vec3f(rest_normals))
+            mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
         prim.CreateAttribute(MODEL_ATTRIBUTE, Sdf.ValueTypeNames.Token, custom=True).Set(model_name)
         for name, (type_name, value) in typed.items():
             prim.CreateAttribute(f"{NAMESPACE}:{name}", type_name, custom=True).Set(value)
-        self._material(prim, f"{path.name}_material", material.color, material.opacity, material.ior,
-                       material.roughness, material.metallic)
+        if material is not None:
+            self._material(prim, f"{path.name}_material", material.color, material.opacity, material.ior,
+                           material.roughness, material.metallic)
+        else:  # no material: what a renderer sees is its default water; viewers get a colour hint
+            hint = WaterMaterial()
+            gprim = UsdGeom.Gprim(prim)
+            gprim.CreateDisplayColorAttr().Set([Gf.Vec3f(*map(float, hint.color))])
+            gprim.CreateDisplayOpacityAttr().Set([float(hint.opacity)])
         self._water[str(path)] = count
 
     def write_water_frame(self, prim_path: str, time_code: float, points: np.ndarray, normals: np.ndarray,
@@ -370,10 +419,7 @@ class StageWriter:
         uv = None if uv is None else _points_array("uv", uv, count, 2)
         color = check_color("color", color, 1.0)
         if local_to_world is not None:
-            local_to_world = check_finite("local_to_world", local_to_world)
-            if local_to_world.shape != (4, 4) or np.any(local_to_world[:3, 3] != 0) or local_to_world[3, 3] != 1:
-                raise WarpwaterError("local_to_world must be a (4, 4) affine matrix in row-vector convention "
-                                     f"(last column (0, 0, 0, 1)), got {local_to_world.tolist()}")
+            local_to_world = _affine("local_to_world", local_to_world)
         path = self._new_prim_path(prim_path)
         mesh = self._define_mesh(path, faces, uv)
         if local_to_world is not None:
