@@ -366,7 +366,7 @@ def _body_groups(scene: Scene, fps: float, device) -> list[_BodyGroup]:
 
 
 def body_notes(scene: Scene, groups: list[_BodyGroup]) -> list[str]:
-    """One line per body whose motion a user may not expect: over no water (it falls), or
+    """One line per body (in scene order) whose motion a user may not expect: over no water (it falls), or
     denser than the water (it sinks; there is no sea floor)."""
     rho_w = float(scene.body_solver.water_density)
     notes = []
@@ -376,12 +376,12 @@ def body_notes(scene: Scene, groups: list[_BodyGroup]) -> list[str]:
             spec = scene.bodies[i]
             rho = float(spec.density) if spec.density is not None else float(density[k])
             if g.water is None:
-                notes.append(f"body {_body_label(scene, i)} at (x, z) = ({spec.position[0]:g}, {spec.position[2]:g}) "
-                             "m is over no water (outside every water footprint): it falls under gravity")
+                notes.append((i, f"body {_body_label(scene, i)} at (x, z) = ({spec.position[0]:g}, {spec.position[2]:g}) "
+                             "m is over no water (outside every water footprint): it falls under gravity"))
             elif rho > rho_w:
-                notes.append(f"body {_body_label(scene, i)} is denser than the water ({rho:.4g} > {rho_w:.4g} "
-                             "kg/m^3): it sinks, and nothing stops it (there is no sea floor)")
-    return notes
+                notes.append((i, f"body {_body_label(scene, i)} is denser than the water ({rho:.4g} > {rho_w:.4g} "
+                             "kg/m^3): it sinks, and nothing stops it (there is no sea floor)"))
+    return [note for _, note in sorted(notes)]
 
 
 def _check_fps(scene: Scene, fps) -> float:

@@ -146,3 +146,35 @@ def test_flow_map_path_is_relative_to_the_stage(tmp_path, monkeypatch):
     model = ww.load_scene(str(stage)).water[0].model
     v = model.evaluate([[1.0, 2.0]], 0.0).numpy()["velocity"][0]
     np.testing.assert_allclose(v[[0, 2]], [0.7, -0.2], atol=1e-6)
+
+
+def test_simulate_refuses_to_overwrite_its_scene_unless_forced(tmp_path, capsys):
+    scene = tmp_path / "lake.usda"
+    scene.write_bytes(open(os.path.join(ASSETS, "lake_gerstner.usda"), "rb").read())
+    before = scene.read_bytes()
+    assert run("simulate", scene, "--out", scene, "--frames", 2, "--resolution", 5, "--quiet") == 2
+    err = capsys.readouterr().err
+    assert "is the scene's own file" in err and "--force" in err and len(err.strip().splitlines()) == 1
+    assert scene.read_bytes() == before and sorted(os.listdir(tmp_path)) == ["lake.usda"]
+    assert run("simulate", scene, "--out", scene, "--frames", 2, "--resolution", 5, "--quiet", "--force") == 0
+    assert read_water_frames(str(scene)).points.shape[:2] == (2, 25)
+
+
+@pytest.mark.parametrize("fps", ["1e-300", "0", "nan", "inf"])
+def test_simulate_fps_error_names_fps(tmp_path, capsys, fps):
+    asset = os.path.join(ASSETS, "lake_gerstner.usda")
+    assert run("simulate", asset, "--out", tmp_path / "o.usda", "--fps", fps, "--quiet") == 2
+    err = capsys.readouterr().err
+    assert "fps must be a frame rate in [0.001, 1e+06]" in err and "points" not in err
+    assert os.listdir(tmp_path) == []
+
+
+def test_simulate_notes_bodies_that_sink(tmp_path, capsys):
+    """A body denser than the water: one note line naming it (and the run succeeds)."""
+    text = open(os.path.join(ASSETS, "crates_lake.usda")).read().replace("physics:density = 400",
+                                                                         "physics:density = 2400", 1)
+    scene = tmp_path / "heavy.usda"
+    scene.write_text(text)
+    assert run("simulate", scene, "--out", tmp_path / "o.usda", "--frames", 2, "--resolution", 5, "--quiet") == 0
+    notes = [line for line in capsys.readouterr().err.splitlines() if "note:" in line]
+    assert len(notes) == 1 and "/World/Crates/CrateA" in notes[0] and "sinks" in notes[0], notes
