@@ -104,7 +104,7 @@ class Scene:
     body_solver: BodySolverSettings = field(default_factory=BodySolverSettings)
     """Substeps, water density, gravity and default drags of the bodies' solver."""
     dome: object | None = None
-    """A :class:`warpwater.io.usd_read.DomeSpec` read from the stage (for renderers; not written by simulate)."""
+    """A :class:`warpwater.io.usd_read.DomeSpec` read from the stage (for renderers; written back by simulate)."""
     body_tracks: dict = field(default_factory=dict)
     """Body prim path -> (time_codes (T,), positions (T, 3), orientations (T, 4) xyzw): the
     time-sampled poses of an already simulated stage (read by :func:`load_scene`), which renderers
@@ -473,11 +473,14 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
                          material=body.material, rest_points=surf.rest.numpy(), rest_normals=surf.normals.numpy(),
                          local_to_world=None if m is None or np.array_equal(m, np.eye(4)) else m)
     for mesh in scene.meshes:
-        writer.add_mesh(**_mesh_kwargs(mesh))
+        writer.add_mesh(**_mesh_kwargs(mesh, fps / float(scene.fps)))
     if scene.camera is not None:
         writer.add_camera(scene.camera)
     if scene.sun is not None:
         writer.add_sun(scene.sun)
+    if scene.dome is not None:
+        writer.add_dome(scene.dome, prim_path=scene.dome.path if scene.dome.path.startswith("/World/")
+                        else "/World/DomeLight")
     groups = _body_groups(scene, fps, device)
     for note in body_notes(scene, groups):
         warnings.warn(note, stacklevel=2)
@@ -506,10 +509,19 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
     return writer.save()
 
 
-def _mesh_kwargs(mesh) -> dict:
-    """StageWriter.add_mesh arguments for a :class:`warpwater.io.MeshData` (scenery carried through)."""
+def _mesh_kwargs(mesh, time_scale: float = 1.0) -> dict:
+    """StageWriter.add_mesh arguments for a :class:`warpwater.io.MeshData` (scenery carried
+    through with its colours, textures and animation; ``time_scale``: output / input time codes
+    per second, so an animated mesh keeps its timing in seconds)."""
+    times = getattr(mesh, "point_time_codes", None)
     return dict(prim_path=mesh.path, points=mesh.points, face_indices=mesh.face_indices, normals=mesh.normals,
-                uv=mesh.uv, color=mesh.color, local_to_world=mesh.local_to_world)
+                uv=mesh.uv, color=mesh.color, local_to_world=mesh.local_to_world,
+                emissive_color=getattr(mesh, "emissive_color", None),
+                diffuse_texture=getattr(mesh, "diffuse_texture", None),
+                emissive_texture=getattr(mesh, "emissive_texture", None),
+                face_uv=getattr(mesh, "face_uv", None),
+                point_time_codes=None if times is None else np.asarray(times, np.float64) * time_scale,
+                point_samples=getattr(mesh, "point_samples", None))
 
 
 def _progress(total: int, enabled: bool, desc: str):

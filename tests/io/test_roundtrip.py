@@ -11,7 +11,8 @@ pxr = pytest.importorskip("pxr")
 
 import warpwater as ww  # noqa: E402
 from warpwater.core import WarpwaterError  # noqa: E402
-from warpwater.io import CameraSpec, StageWriter, SunSpec, WaterMaterial, read_scene, read_water_frames  # noqa: E402
+from warpwater.io import (CameraSpec, StageWriter, SunSpec, WaterMaterial, read_scene, read_water_frames,  # noqa: E402
+                          validate_stage)
 from warpwater.io.usd import usd_attribute_value  # noqa: E402
 
 F32 = float(np.finfo(np.float32).eps)
@@ -202,3 +203,101 @@ def test_bodies_round_trip(tmp_path):
     # float32 stepping from the same start
     np.testing.assert_allclose(p2, p1, rtol=0, atol=1e-5)
     np.testing.assert_allclose(q2, q1, rtol=0, atol=1e-5)
+
+
+SCENERY = '''#usda 1.0
+(
+    upAxis = "Y"
+    metersPerUnit = 1
+    defaultPrim = "World"
+    timeCodesPerSecond = 8
+)
+def Xform "World"
+{
+    def Xform "Pond"
+    {
+        custom token warpwater:model = "sines"
+        custom double[] warpwater:wavelengths = [4, 7]
+        custom double[] warpwater:amplitudes = [0.1, 0.2]
+        custom double[] warpwater:directions = [20, 110]
+        custom double2 warpwater:size = (12, 12)
+        custom int2 warpwater:resolution = (9, 9)
+    }
+    def Mesh "Panel" (prepend apiSchemas = ["MaterialBindingAPI"])
+    {
+        int[] faceVertexCounts = [4]
+        int[] faceVertexIndices = [0, 1, 2, 3]
+        point3f[] points = [(-3, -0.5, 2), (3, -0.5, 2), (3, 3, 2), (-3, 3, 2)]
+        texCoord2f[] primvars:uvset = [(0, 0), (1, 0), (1, 1), (0, 1)] (interpolation = "vertex")
+        rel material:binding = </World/Mat>
+    }
+    def Mesh "Lift"
+    {
+        int[] faceVertexCounts = [4]
+        int[] faceVertexIndices = [0, 1, 2, 3]
+        point3f[] points.timeSamples = { 0: [(-2, -1, -3), (-2, -1, -1), (0, -1, -1), (0, -1, -3)],
+                                         8: [(-2, 1, -3), (-2, 1, -1), (0, 1, -1), (0, 1, -3)] }
+    }
+    def Material "Mat"
+    {
+        token outputs:surface.connect = </World/Mat/PS.outputs:surface>
+        def Shader "PS"
+        {
+            uniform token info:id = "UsdPreviewSurface"
+            color3f inputs:diffuseColor.connect = </World/Mat/Tex.outputs:rgb>
+            color3f inputs:emissiveColor = (0.05, 0.02, 0.01)
+            token outputs:surface
+        }
+        def Shader "Tex"
+        {
+            uniform token info:id = "UsdUVTexture"
+            asset inputs:file = @tex/wall.npy@
+            float2 inputs:st.connect = </World/Mat/St.outputs:result>
+            token inputs:wrapS = "clamp"
+            float4 inputs:scale = (0.8, 0.9, 1.1, 1)
+            float3 outputs:rgb
+        }
+        def Shader "St"
+        {
+            uniform token info:id = "UsdPrimvarReader_float2"
+            string inputs:varname = "uvset"
+            float2 outputs:result
+        }
+    }
+    def DomeLight "Sky"
+    {
+        asset inputs:texture:file = @tex/sky.npy@
+        float inputs:intensity = 1.5
+        color3f inputs:color = (0.9, 1, 0.8)
+        float3 xformOp:rotateXYZ = (0, 35, 0)
+        uniform token[] xformOpOrder = ["xformOp:rotateXYZ"]
+    }
+    def Camera "Camera"
+    {
+        matrix4d xformOp:transform = ( (1, 0, 0, 0), (0, 0.8944271910, -0.4472135955, 0), (0, 0.4472135955, 0.8944271910, 0), (0, 5, -9, 1) )
+        uniform token[] xformOpOrder = ["xformOp:transform"]
+    }
+}
+'''
+
+
+def test_textures_dome_and_animated_scenery_render_the_same_after_simulate(tmp_path, rng):
+    """Scenery textures (another primvar name), emissive colour, a textured dome light and a
+    time-sampled mesh are carried: scene and output (in another folder, another fps) render alike."""
+    (tmp_path / "src" / "tex").mkdir(parents=True)
+    np.save(tmp_path / "src" / "tex" / "wall.npy", rng.integers(0, 256, (4, 6, 3)).astype(np.uint8))
+    np.save(tmp_path / "src" / "tex" / "sky.npy", rng.uniform(0.1, 2.0, (16, 32, 3)).astype(np.float32))
+    src = tmp_path / "src" / "scene.usda"
+    src.write_text(SCENERY)
+    scene = ww.load_scene(src)
+    out = ww.simulate(scene, tmp_path / "out" / "o.usdc", frames=6, fps=10.0, progress=False)
+    assert validate_stage(out) == []
+    again = ww.load_scene(out)
+    assert again.dome is not None and again.dome.texture_file == scene.dome.texture_file
+    panel = next(m for m in again.meshes if m.path == "/World/Panel")
+    assert panel.diffuse_texture is not None and panel.diffuse_texture.varname == "uvset"
+    np.testing.assert_allclose(panel.emissive_color, (0.05, 0.02, 0.01), rtol=F32)
+    lift = next(m for m in again.meshes if m.path == "/World/Lift")
+    np.testing.assert_array_equal(lift.point_time_codes, [0.0, 10.0])  # 1 s at 10 codes/s
+    for t in (0.0, 0.4, 1.5):
+        np.testing.assert_allclose(_render(again, t), _render(scene, t), rtol=1e-5, atol=1e-6)

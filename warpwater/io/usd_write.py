@@ -6,7 +6,8 @@ Layout of a written stage::
       /World/Water          Mesh, warpwater:model + warpwater:<param>, points/normals/extent per frame
       /World/Camera         Camera (one matrix xformOp)
       /World/Sun            DistantLight (one matrix xformOp, -Z along the light direction)
-      /World/<scenery>      Mesh, static
+      /World/DomeLight      DomeLight (add_dome)
+      /World/<scenery>      Mesh (optionally textured, optionally time-sampled points)
       /World/Looks/...      Material + UsdPreviewSurface shader per mesh
 """
 
@@ -210,8 +211,10 @@ class StageWriter:
                 UsdGeom.Xform.Define(self._stage, parent)
         return path
 
-    def _material(self, prim, name: str, color, opacity: float, ior: float, roughness: float, metallic: float):
-        """Define /World/Looks/<name>_<n> (Material + UsdPreviewSurface) and bind it to ``prim``."""
+    def _material(self, prim, name: str, color, opacity: float, ior: float, roughness: float, metallic: float,
+                  emissive=None, textures: dict | None = None):
+        """Define /World/Looks/<name>_<n> (Material + UsdPreviewSurface) and bind it to ``prim``;
+        ``textures``: preview-surface input name -> a ``usd_read.TextureSpec`` (UsdUVTexture)."""
         from pxr import Gf, Sdf, UsdGeom, UsdShade
 
         if not self._stage.GetPrimAtPath(LOOKS):
@@ -227,12 +230,37 @@ class StageWriter:
         shader.CreateInput("ior", F.Float).Set(float(ior))
         shader.CreateInput("roughness", F.Float).Set(float(roughness))
         shader.CreateInput("metallic", F.Float).Set(float(metallic))
+        if emissive is not None:
+            shader.CreateInput("emissiveColor", F.Color3f).Set(Gf.Vec3f(*map(float, emissive)))
+        for k, (input_name, tex) in enumerate((textures or {}).items()):
+            self._texture(mat_path, k, shader.GetInput(input_name), tex)
         material.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
         UsdShade.MaterialBindingAPI.Apply(prim).Bind(material)
         gprim = UsdGeom.Gprim(prim)
         gprim.CreateDisplayColorAttr().Set([Gf.Vec3f(*map(float, color))])
         gprim.CreateDisplayOpacityAttr().Set([float(opacity)])
         return material
+
+    def _texture(self, mat_path: str, k: int, target, tex) -> None:
+        """A UsdUVTexture (file, wraps, scale, bias, colour space) reading the primvar
+        ``tex.varname`` through a UsdPrimvarReader_float2, its ``tex.channel`` output feeding ``target``."""
+        from pxr import Gf, Sdf, UsdShade
+
+        F = Sdf.ValueTypeNames
+        reader = UsdShade.Shader.Define(self._stage, f"{mat_path}/TexCoords_{k}")
+        reader.CreateIdAttr("UsdPrimvarReader_float2")
+        reader.CreateInput("varname", F.String).Set(str(tex.varname))
+        texture = UsdShade.Shader.Define(self._stage, f"{mat_path}/Texture_{k}")
+        texture.CreateIdAttr("UsdUVTexture")
+        texture.CreateInput("file", F.Asset).Set(Sdf.AssetPath(os.fspath(tex.file)))
+        texture.CreateInput("st", F.Float2).ConnectToSource(reader.ConnectableAPI(), "result")
+        for name, value in (("wrapS", tex.wrap_s), ("wrapT", tex.wrap_t), ("sourceColorSpace", tex.color_space)):
+            texture.CreateInput(name, F.Token).Set(str(value))
+        texture.CreateInput("scale", F.Float4).Set(Gf.Vec4f(*map(float, tex.scale), 1.0))
+        texture.CreateInput("bias", F.Float4).Set(Gf.Vec4f(*map(float, tex.bias), 0.0))
+        channel = str(tex.channel)
+        out = texture.CreateOutput(channel, F.Float3 if channel == "rgb" else F.Float)
+        target.ConnectToSource(out)
 
     def _define_mesh(self, path, face_indices: np.ndarray, uv: np.ndarray | None):
         from pxr import Sdf, UsdGeom, Vt
@@ -397,9 +425,27 @@ class StageWriter:
         light.CreateAngleAttr().Set(float(spec.angle))
         light.CreateColorAttr().Set(Gf.Vec3f(*map(float, spec.color)))
 
+    def add_dome(self, spec, prim_path: str = "/World/DomeLight") -> None:
+        """Define a ``UsdLux.DomeLight`` from a ``usd_read.DomeSpec`` (texture file written as its
+        resolved path, format, intensity, exposure, colour, transform)."""
+        from pxr import Gf, Sdf, UsdLux
+
+        m = _affine("dome.local_to_world", spec.local_to_world)
+        path = self._new_prim_path(prim_path)
+        light = UsdLux.DomeLight.Define(self._stage, path)
+        light.AddTransformOp().Set(Gf.Matrix4d(m.tolist()))
+        if spec.texture_file:
+            light.CreateTextureFileAttr().Set(Sdf.AssetPath(os.fspath(spec.texture_file)))
+        light.CreateTextureFormatAttr().Set(str(spec.texture_format))
+        light.CreateIntensityAttr().Set(float(check_finite("dome.intensity", spec.intensity)))
+        light.CreateExposureAttr().Set(float(check_finite("dome.exposure", spec.exposure)))
+        light.CreateColorAttr().Set(Gf.Vec3f(*map(float, check_color("dome.color", spec.color, None))))
+
     def add_mesh(self, prim_path: str, points: np.ndarray, face_indices: np.ndarray,
                  normals: np.ndarray | None = None, uv: np.ndarray | None = None,
-                 color=(0.5, 0.5, 0.5), local_to_world: np.ndarray | None = None) -> None:
+                 color=(0.5, 0.5, 0.5), local_to_world: np.ndarray | None = None, emissive_color=None,
+                 diffuse_texture=None, emissive_texture=None, face_uv: np.ndarray | None = None,
+                 point_time_codes=None, point_samples: np.ndarray | None = None) -> None:
         """Define static scenery: a triangle mesh with its own UsdPreviewSurface (diffuse ``color``).
 
         Args:
@@ -409,8 +455,15 @@ class StageWriter:
             local_to_world: optional (4, 4) matrix, row-vector convention (world = [p, 1] @ M,
                 translation in the last row, as :class:`MeshData` gives it), authored as the
                 mesh's xformOp:transform. Parents the writer creates are identity Xforms.
+            emissive_color: RGB ``emissiveColor`` (None: not authored, black).
+            diffuse_texture, emissive_texture: ``usd_read.TextureSpec`` of a UsdUVTexture feeding
+                diffuseColor / emissiveColor (its file written as the resolved path).
+            face_uv: (F, 3, 2) texture coordinates per triangle corner, authored as the
+                faceVarying primvar the textures read (``varname``, default ``st``).
+            point_time_codes, point_samples: (T,) time codes and (T, V, 3) points of an animated
+                mesh, authored as time samples of ``points``.
         """
-        from pxr import Gf, UsdGeom
+        from pxr import Gf, Sdf, UsdGeom, Vt
 
         points = _points_array("points", points, None, 3)
         count = points.shape[0]
@@ -418,18 +471,43 @@ class StageWriter:
         normals = None if normals is None else _points_array("normals", normals, count, 3)
         uv = None if uv is None else _points_array("uv", uv, count, 2)
         color = check_color("color", color, 1.0)
+        emissive = None if emissive_color is None else check_color("emissive_color", emissive_color, None)
         if local_to_world is not None:
             local_to_world = _affine("local_to_world", local_to_world)
+        textures = {k: v for k, v in (("diffuseColor", diffuse_texture), ("emissiveColor", emissive_texture))
+                    if v is not None}
+        varnames = {str(t.varname) for t in textures.values()}
+        if face_uv is not None:
+            face_uv = check_finite("face_uv", face_uv)
+            if face_uv.shape != (faces.shape[0], 3, 2):
+                raise WarpwaterError(f"face_uv must have shape ({faces.shape[0]}, 3, 2), got {face_uv.shape}")
+        if textures and (face_uv is None or len(varnames) != 1):
+            raise WarpwaterError("a textured mesh needs face_uv, and its textures one primvar name, got "
+                                 f"{sorted(varnames)} and face_uv {'None' if face_uv is None else 'given'}")
+        if point_samples is not None:
+            point_time_codes = check_finite("point_time_codes", point_time_codes).reshape(-1)
+            point_samples = check_finite("point_samples", point_samples)
+            if point_samples.shape != (point_time_codes.size, count, 3):
+                raise WarpwaterError(f"point_samples must have shape ({point_time_codes.size}, {count}, 3), "
+                                     f"got {point_samples.shape}")
         path = self._new_prim_path(prim_path)
-        mesh = self._define_mesh(path, faces, uv)
+        mesh = self._define_mesh(path, faces, None if face_uv is not None and "st" in varnames else uv)
         if local_to_world is not None:
             mesh.AddTransformOp().Set(Gf.Matrix4d(local_to_world.tolist()))
         mesh.CreatePointsAttr().Set(_vec3f(points))
         mesh.CreateExtentAttr().Set(_extent(points))
+        for tc, pts in zip(() if point_samples is None else point_time_codes, () if point_samples is None
+                           else point_samples):
+            mesh.GetPointsAttr().Set(_vec3f(pts), float(tc))
+            mesh.GetExtentAttr().Set(_extent(pts), float(tc))
         if normals is not None:
             mesh.CreateNormalsAttr().Set(_vec3f(normals))
             mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
-        self._material(mesh.GetPrim(), f"{path.name}_material", color, 1.0, 1.5, 0.5, 0.0)
+        if face_uv is not None and textures:
+            pv = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar(varnames.pop(), Sdf.ValueTypeNames.TexCoord2fArray,
+                                                         UsdGeom.Tokens.faceVarying)
+            pv.Set(Vt.Vec2fArray.FromNumpy(np.ascontiguousarray(face_uv.reshape(-1, 2), dtype=np.float32)))
+        self._material(mesh.GetPrim(), f"{path.name}_material", color, 1.0, 1.5, 0.5, 0.0, emissive, textures)
 
     # -- time and output -------------------------------------------------------------------------
     def set_time_range(self, start: float, end: float) -> None:
