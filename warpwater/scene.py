@@ -397,13 +397,25 @@ def _check_fps(scene: Scene, fps) -> float:
     return v
 
 
+def _check_start_time(start_time, frames: int, fps: float) -> float:
+    """A finite start time [s] at which float64 still resolves each frame's time to 1/1000 of a frame."""
+    start = float(check_finite("start_time", start_time))
+    t_end = abs(start) + (frames - 1) / fps
+    if np.spacing(t_end) > 1e-3 / fps:
+        limit = 1e-3 / fps / np.finfo(np.float64).eps
+        raise WarpwaterError(f"start_time must be within +-{limit:.3g} s at fps = {fps:g} (float64 resolves a time "
+                             f"near {t_end:.3g} s only to {np.spacing(t_end):.3g} s, over 1/1000 of a frame), "
+                             f"got {start_time!r}")
+    return start
+
+
 def _check_not_source(scene: Scene, out_path, overwrite: bool) -> None:
     """Refuse to write over the stage the scene was read from (unless ``overwrite``)."""
     src, out = scene.source_path, os.fspath(out_path)
     if overwrite or src is None or not os.path.exists(out) or not os.path.exists(src):
         return
     if os.path.samefile(src, out):
-        raise WarpwaterError(f"out_path {out!r} is the scene's own file {src!r}: simulating would overwrite the "
+        raise WarpwaterError(f"out_path (--out) {out!r} is the scene's own file {src!r}: simulating would overwrite the "
                              "authoring stage; write to another file, or pass overwrite=True (CLI: --force)")
 
 
@@ -457,7 +469,7 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
 
     frames = check_int("frames", frames, 1, MAX_FRAMES)
     fps = _check_fps(scene, fps)
-    start_time = float(check_finite("start_time", start_time))
+    start_time = _check_start_time(start_time, frames, fps)
     if not scene.water:
         raise WarpwaterError("scene has no water body to simulate")
     _check_not_source(scene, out_path, overwrite)

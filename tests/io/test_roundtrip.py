@@ -101,6 +101,7 @@ def test_simulate_load_simulate_is_the_same(tmp_path, rng, name, kind):
     out1 = ww.simulate(scene0, tmp_path / "out1.usda", frames=3, progress=False)
     scene1 = ww.load_scene(out1)
     out2 = ww.simulate(scene1, tmp_path / "out2.usdc", frames=3, progress=False)
+    assert validate_stage(out1) == [] and validate_stage(out2) == []
     a, b = read_water_frames(out1), read_water_frames(out2)
     assert list(a.time_codes) == list(b.time_codes) == [0.0, 1.0, 2.0]
     # the same float32 inputs (rest points, parameters, transform) through the same kernels:

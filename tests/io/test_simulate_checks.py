@@ -48,6 +48,14 @@ def test_start_time_must_be_finite(tmp_path, start):
         ww.simulate(_scene(), tmp_path / "o.usda", frames=2, start_time=start, progress=False)
 
 
+@pytest.mark.parametrize("start,fps", [(1e300, 24.0), (1e12, 24.0), (1.7e9, 1e6)])
+def test_start_time_must_resolve_the_frames(tmp_path, start, fps):
+    """Unix time at 24 fps is fine; where float64 cannot tell frames apart to 1/1000 it is refused."""
+    with pytest.raises(WarpwaterError, match=r"^start_time must be within \+-.* s at fps = .*over 1/1000 of a frame"):
+        ww.simulate(_scene(), tmp_path / "o.usda", frames=2, fps=fps, start_time=start, progress=False)
+    ww.simulate(_scene(), tmp_path / "o.usda", frames=2, fps=24.0, start_time=1.7e9, progress=False)
+
+
 def test_the_authoring_file_is_not_overwritten_unless_asked(tmp_path):
     src = tmp_path / "lake.usda"
     src.write_bytes(open(LAKE, "rb").read())
