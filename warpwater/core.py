@@ -48,11 +48,34 @@ class WarpwaterError(ValueError):
 # validation
 
 
-def _fmt(value) -> str:
-    arr = np.asarray(value)
-    if arr.ndim == 0:
+def _num(x) -> str:
+    """One number as plain text: ``-5``, ``0.25``, ``1e+30``, ``nan``."""
+    x = float(x)
+    if math.isfinite(x) and x.is_integer() and abs(x) < 1e16:
+        return str(int(x))
+    return f"{x:.6g}"
+
+
+def _fmt(value, limit: int = 8) -> str:
+    """``value`` for a message: plain numbers (``-5``, ``[-5, 2]``), at most ``limit`` of them."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
         return repr(value)
-    return np.array2string(arr, threshold=8, precision=6)
+    if arr.ndim == 0:
+        return _num(arr)
+    flat = arr.ravel()
+    text = ", ".join(_num(v) for v in flat[:limit])
+    if flat.size > limit:
+        text += f", ... ({flat.size} values)"
+    return f"[{text}]"
+
+
+def _got(arr: np.ndarray, bad: np.ndarray) -> str:
+    """``got X`` for a scalar, ``got [bad values] in [all values]`` for an array."""
+    if arr.ndim == 0:
+        return f"got {_fmt(arr)}"
+    return f"got {_fmt(arr[bad])} in {_fmt(arr)}" if arr.size > 1 else f"got {_fmt(arr)}"
 
 
 def check_finite(name: str, value) -> np.ndarray:
@@ -62,8 +85,7 @@ def check_finite(name: str, value) -> np.ndarray:
     except (TypeError, ValueError):
         raise WarpwaterError(f"{name} must be a number or an array of numbers, got {value!r}") from None
     if not np.all(np.isfinite(arr)):
-        bad = arr[~np.isfinite(arr)]
-        raise WarpwaterError(f"{name} must be finite (no NaN or inf), got {_fmt(bad)} in {_fmt(arr)}")
+        raise WarpwaterError(f"{name} must be finite (no NaN or inf), {_got(arr, ~np.isfinite(arr))}")
     return arr
 
 
@@ -73,7 +95,7 @@ def check_positive(name: str, value, *, allow_zero: bool = False) -> np.ndarray:
     bad = arr < 0.0 if allow_zero else arr <= 0.0
     if np.any(bad):
         rng = ">= 0" if allow_zero else "> 0"
-        raise WarpwaterError(f"{name} must be {rng}, got {_fmt(arr[bad])} in {_fmt(arr)}")
+        raise WarpwaterError(f"{name} must be {rng}, {_got(arr, bad)}")
     return arr
 
 
@@ -91,7 +113,7 @@ def check_range(name: str, value, lo: float | None = None, hi: float | None = No
         right = ")" if hi_open else "]"
         lo_s = "-inf" if lo is None else f"{lo:g}"
         hi_s = "inf" if hi is None else f"{hi:g}"
-        raise WarpwaterError(f"{name} must be in {left}{lo_s}, {hi_s}{right}, got {_fmt(arr[bad])}")
+        raise WarpwaterError(f"{name} must be in {left}{lo_s}, {hi_s}{right}, {_got(arr, bad)}")
     return arr
 
 
@@ -101,7 +123,8 @@ def check_int(name: str, value, lo: int | None = None, hi: int | None = None) ->
         if isinstance(value, (float, np.floating)) and math.isfinite(value) and float(value).is_integer():
             value = int(value)
         else:
-            raise WarpwaterError(f"{name} must be an integer, got {value!r}")
+            shown = _fmt(value) if isinstance(value, (float, np.floating)) else repr(value)
+            raise WarpwaterError(f"{name} must be an integer, got {shown}")
     value = int(value)
     if (lo is not None and value < lo) or (hi is not None and value > hi):
         lo_s = "-inf" if lo is None else str(lo)
@@ -179,12 +202,13 @@ MEMORY_HEADROOM = 0.8
 """Fraction of the free memory a single warpwater request may take before it is refused."""
 
 
-def check_memory(name: str, nbytes: float, device=None, what: str = "") -> int:
+def check_memory(name: str, nbytes: float, device=None, what: str = "", hint: str | None = None) -> int:
     """Raise before allocating when ``nbytes`` (an estimate of what a request will allocate) is
     more than ``MEMORY_HEADROOM`` of the free memory of ``device``; return it as an int.
 
     ``name`` is the parameter that sets the size (``resolution``, ``--width``), ``what`` says what
-    the memory is for. Where free memory cannot be told the request goes ahead."""
+    the memory is for, ``hint`` replaces the closing "choose a smaller ``name``". Where free
+    memory cannot be told the request goes ahead."""
     nbytes = int(nbytes)
     free = _available_bytes(device)
     if free is not None and nbytes > MEMORY_HEADROOM * free:
@@ -192,7 +216,7 @@ def check_memory(name: str, nbytes: float, device=None, what: str = "") -> int:
         label = f" for {what}" if what else ""
         raise WarpwaterError(
             f"{name}: needs about {format_bytes(nbytes)}{label} on {dev.alias}, but only "
-            f"{format_bytes(free)} is free; choose a smaller {name}")
+            f"{format_bytes(free)} is free; {hint or f'choose a smaller {name}'}")
     return nbytes
 
 
@@ -210,47 +234,184 @@ def format_bytes(n: float) -> str:
 # files
 
 
-def check_output_path(name: str, path: str | os.PathLike) -> str:
-    """Raise unless ``path``'s folder exists (or can be made) and is writable; return the path."""
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path)) or "."
-    if os.path.isdir(path):
-        raise WarpwaterError(f"{name} {path!r} is a folder; give a file path")
+NAME_MAX = 255
+"""Longest file name [bytes] where the file system does not say (Linux, macOS, Windows NTFS)."""
+
+TEMP_PREFIX = ".ww-"
+"""Temporary files of :func:`atomic_output` are ``.ww-XXXXXXXX.tmp<ext>`` beside the target: a short
+hidden name (so a 255-byte target name still fits) that keeps the extension writers choose the
+format by (USD, OpenEXR)."""
+
+
+def _name_max(folder: str) -> int:
     try:
-        os.makedirs(folder, exist_ok=True)
+        return int(os.pathconf(folder, "PC_NAME_MAX"))
+    except (OSError, ValueError, AttributeError):
+        return NAME_MAX
+
+
+def _split_missing(folder: str) -> tuple[str, list[str]]:
+    """(nearest existing ancestor of ``folder``, the missing folders below it, top first)."""
+    missing = []
+    cur = folder
+    while not os.path.lexists(cur):
+        missing.append(cur)
+        parent = os.path.dirname(cur)
+        if parent == cur:
+            break
+        cur = parent
+    return cur, missing[::-1]
+
+
+def _reason(exc: BaseException) -> str:
+    """A short reason from an OSError: ``No space left on device (ENOSPC)``."""
+    import errno
+
+    text = getattr(exc, "strerror", None) or " ".join(str(exc).split())[:200] or type(exc).__name__
+    code = errno.errorcode.get(getattr(exc, "errno", None) or -1)
+    return f"{text}, {code}" if code else text
+
+
+def check_output_path(name: str, path: str | os.PathLike) -> str:
+    """Raise unless a file can be written at ``path``; return the path. Creates nothing.
+
+    Checked: ``path`` is not a folder; the nearest existing folder above it is a folder (not a
+    file) in which a file can be created (tried with a temporary file, removed at once: this
+    sees read-only mounts, /proc and permissions as the process meets them); every missing
+    folder name and the file name fit the file system's name limit. Missing folders are made
+    by :func:`atomic_output` when the file is written (and removed again if the write fails).
+    """
+    path = os.fspath(path)
+    if not path:
+        raise WarpwaterError(f"{name} is empty; give a file path")
+    if os.path.isdir(path) or path.endswith(("/", os.sep)):
+        raise WarpwaterError(f"{name} {path!r} is a folder; give a file path")
+    full = os.path.abspath(path)
+    folder = os.path.dirname(full)
+    existing, missing = _split_missing(folder)
+    if not os.path.isdir(existing):
+        why = f"{missing[0]!r}: {existing!r} is a file, not a folder" if missing else \
+            f"{existing!r}: a file of that name exists"
+        raise WarpwaterError(f"{name} {path!r}: cannot create folder {why}")
+    limit = _name_max(existing)
+    for part in [os.path.basename(m) for m in missing] + [os.path.basename(full)]:
+        size = len(os.fsencode(part))
+        if size > limit:
+            raise WarpwaterError(f"{name}: the name {part[:24]!r}... is {size} bytes; the file system allows "
+                                 f"{limit} (give a shorter file or folder name)")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=TEMP_PREFIX, suffix=".tmp", dir=existing)
+        os.close(fd)
+        os.remove(probe)
     except OSError as exc:
-        raise WarpwaterError(f"{name} {path!r}: cannot create folder {folder!r} ({exc.strerror})") from None
-    if not os.access(folder, os.W_OK):
-        raise WarpwaterError(f"{name} {path!r}: folder {folder!r} is not writable")
+        what = f"cannot create folder {missing[0]!r}" if missing else f"cannot create files in {existing!r}"
+        raise WarpwaterError(f"{name} {path!r}: {what} ({_reason(exc)})") from None
     return path
+
+
+def _make_folders(folder: str) -> list[str]:
+    """Create ``folder`` and its missing parents; return the ones created (top first)."""
+    _, missing = _split_missing(folder)
+    created = []
+    try:
+        for m in missing:
+            os.mkdir(m)
+            created.append(m)
+    except BaseException:
+        _remove_folders(created)
+        raise
+    return created
+
+
+def _remove_folders(created: list[str]) -> None:
+    """Remove the folders :func:`_make_folders` created, deepest first, while they are empty."""
+    for m in reversed(created):
+        try:
+            os.rmdir(m)
+        except OSError:
+            return
+
+
+def _disk_full(folder: str) -> bool:
+    """Whether the file system holding ``folder`` has (almost) no space left for this process."""
+    try:
+        st = os.statvfs(folder)
+    except (OSError, AttributeError):
+        return False
+    return st.f_bavail * st.f_frsize < 1 << 16 or (st.f_files > 0 and st.f_favail == 0)
+
+
+def _first_line(exc: BaseException, limit: int = 160) -> str:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 @contextmanager
 def atomic_output(path: str | os.PathLike, name: str = "output path"):
     """Yield a temporary path beside ``path``; on success rename it onto ``path``.
 
-    The file at ``path`` is either the complete new file or untouched: on any exception the
-    temporary file is removed and the error propagates.
+    The file at ``path`` is either the complete new file or untouched. On any exception
+    (including KeyboardInterrupt, and SystemExit from a signal handler) the temporary file and
+    the folders made for it are removed. An OSError while making the folders, writing or
+    renaming (disk full, quota, read-only file system, permissions, a name too long) becomes one
+    short :class:`WarpwaterError` naming ``name``, the path and the reason; so does any other
+    error of the writer when the file system is then full (writers such as USD report a full
+    disk in their own words). Other errors propagate as they are.
     """
     path = check_output_path(name, path)
-    folder = os.path.dirname(os.path.abspath(path))
-    base, ext = os.path.splitext(os.path.basename(path))
-    fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".tmp{ext}", dir=folder)
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the permissions of a normally created file
+    full = os.path.abspath(path)
+    folder = os.path.dirname(full)
+    ext = os.path.splitext(full)[1]
+    if len(os.fsencode(TEMP_PREFIX + "XXXXXXXX.tmp" + ext)) > _name_max(_split_missing(folder)[0]):
+        ext = ""  # an absurdly long extension: the writer then needs no extension to pick the format
+    existed = os.path.exists(full)
+    created: list[str] = []
+    tmp = None
+
+    def failed(exc) -> WarpwaterError:
+        kept = "left unchanged" if existed else "not written"
+        return WarpwaterError(f"{name} {path!r}: cannot write ({exc}); the file was {kept}")
+
     try:
+        created = _make_folders(folder)
+        fd, tmp = tempfile.mkstemp(prefix=TEMP_PREFIX, suffix=".tmp" + ext, dir=folder)
+        os.close(fd)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the permissions of a normally created file
         yield tmp
-        os.replace(tmp, path)
+        os.replace(tmp, full)
+        tmp = None
+    except OSError as exc:
+        reason = _reason(exc)
+        other = getattr(exc, "filename", None)
+        if isinstance(other, str) and os.path.abspath(other) not in (full, os.path.abspath(tmp or full)):
+            reason += f" at {other!r}"  # a folder it had to make, or a file the writer touched
+        _cleanup(tmp, created)
+        raise failed(reason) from None
+    except Exception as exc:
+        full_disk = _disk_full(folder)  # before the temporary file is removed and frees its space
+        _cleanup(tmp, created)
+        if full_disk:
+            raise failed(f"no space left on device: {_first_line(exc)}") from None
+        raise
     except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+        _cleanup(tmp, created)
         raise
 
 
+def _cleanup(tmp: str | None, created: list[str]) -> None:
+    if tmp is not None:
+        try:
+            os.remove(tmp)
+        except OSError:
+            pass
+    _remove_folders(created)
+
+
 def write_atomic(path: str | os.PathLike, writer: Callable[[str], None], name: str = "output path") -> str:
-    """Call ``writer(tmp_path)`` and move the result onto ``path`` atomically; return ``path``."""
+    """Call ``writer(tmp_path)`` and move the result onto ``path`` atomically; return ``path``
+    (see :func:`atomic_output` for what is guaranteed on failure)."""
     with atomic_output(path, name) as tmp:
         writer(tmp)
     return os.fspath(path)

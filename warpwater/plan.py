@@ -333,15 +333,54 @@ def _body_samples(table, bound):
     return int(rows[-1][0]), float(rows[-1][2])
 
 
+TABLE_KINDS = ("cpu", "gpu", "cuda")
+
+
+def check_table_file(path, name: str = "table") -> str:
+    """Raise unless ``path`` holds a JSON object (a planner table); return the path. The version
+    and sections are checked by :func:`warpwater.bench.tables.load_table`."""
+    import json
+    import os
+
+    path = os.fspath(path)
+    try:
+        with open(path) as f:
+            data = json.load(f)
+    except (OSError, ValueError) as exc:
+        reason = getattr(exc, "strerror", None) or " ".join(str(exc).split())
+        raise WarpwaterError(f"{name} {path!r} cannot be read as JSON ({reason})") from None
+    if not isinstance(data, dict):
+        kind = {list: "a list", str: "a string", int: "a number", float: "a number", bool: "a boolean"}.get(
+            type(data), "null")
+        raise WarpwaterError(f"{name} {path!r} must hold a JSON object (a planner table from "
+                             f"`python -m warpwater.bench.tables`), got {kind}")
+    return path
+
+
+def _plan_table(table, device: str) -> dict:
+    """The table dict for :func:`plan`: ``table`` itself, the JSON file it names, or (None) the
+    shipped table of ``device``."""
+    import os
+
+    from .bench.tables import load_table
+
+    if table is None:
+        table = "gpu" if device in ("gpu", "cuda") else "cpu"
+    if isinstance(table, (str, os.PathLike)):
+        if os.fspath(table) not in TABLE_KINDS:
+            check_table_file(table)
+        table = load_table(os.fspath(table))
+    if not isinstance(table, dict):
+        raise WarpwaterError(f"table must be a planner table (a dict or a JSON file path), got {type(table).__name__}")
+    return table
+
+
 def plan(needs: SceneNeeds, table=None) -> Plan:
     """Choose the cheapest configuration meeting ``needs`` (module docstring) from ``table`` (a dict
     from :func:`warpwater.bench.tables.load_table`, a path, or None for the shipped table of
     ``needs.device``)."""
-    from .bench.tables import load_table
-
     needs = needs.validate()
-    if table is None or isinstance(table, str):
-        table = load_table(table or ("gpu" if needs.device in ("gpu", "cuda") else "cpu"))
+    table = _plan_table(table, needs.device)
     bound = DEFAULT_ERROR if needs.error is None else float(needs.error)
     sea = sea_state(needs)
     u = needs.wind_speed
@@ -577,23 +616,20 @@ def plan_scene(path, budget_ms=None, error=None, device=None, table=None, **over
 
 
 def add_plan_parser(subparsers):
-    p = subparsers.add_parser("plan", help="the cheapest water configuration that meets a scene's needs",
-                              description="Read a USD scene's water extent, camera, wind and bodies and pick the "
-                                          "cheapest wave model, resolution, cascades, reflection and caustics "
-                                          "methods and body samples that meet them, from measured tables.")
-    p.add_argument("scene", help="input stage (.usda/.usdc/.usd)")
-    p.add_argument("--budget-ms", type=float, default=None, help="frame budget for the water [ms]")
-    p.add_argument("--error", type=float, default=None, help="relative height error bound (default 1e-2)")
-    p.add_argument("--device", default="cpu", choices=("cpu", "cuda", "gpu"), help="which measured table")
-    p.add_argument("--table", default=None, help="a table JSON from `python -m warpwater.bench.tables`")
-    p.add_argument("--json", action="store_true", help="print the plan as JSON")
-    p.set_defaults(func=cmd_plan)
-    return p
+    """Add the ``plan`` subcommand (the parser is :func:`warpwater.cli.parsers.add_plan_parser`)."""
+    from .cli.parsers import add_plan_parser as add
+
+    return add(subparsers)
 
 
 def cmd_plan(args) -> int:
+    """Run ``warpwater plan``: print the plan; exit status 1 when it misses the budget or the
+    error bound (the plan is still printed), 0 when it meets both."""
     import json
+    import sys
 
+    if args.table is not None and args.table not in TABLE_KINDS:
+        check_table_file(args.table, "--table")
     result = plan_scene(args.scene, budget_ms=args.budget_ms, error=args.error, device=args.device,
                         table=args.table)
     if getattr(args, "json", False):
@@ -601,8 +637,17 @@ def cmd_plan(args) -> int:
         print(json.dumps(d, indent=1, default=float))
     else:
         print(result.explain())
+    missed = []
+    if not result.meets_budget:
+        missed.append(f"the budget of {result.needs.budget_ms:g} ms is not met ({result.total_ms:.2f} ms per frame)")
+    if not result.meets_error:
+        missed.append(f"the error bound {result.error_bound:.1e} is not met "
+                      f"({max(result.error, result.body_error):.2e})")
+    if missed:
+        print(f"warpwater plan: {'; '.join(missed)}", file=sys.stderr)
+        return 1
     return 0
 
 
 __all__ = ["CAUSTICS", "Plan", "REFLECTIONS", "SceneNeeds", "WAVE_MODELS", "add_plan_parser", "caustics_availability",
-           "cmd_plan", "plan", "plan_scene", "reflection_availability", "scene_needs", "sea_state"]
+           "check_table_file", "cmd_plan", "plan", "plan_scene", "reflection_availability", "scene_needs", "sea_state"]

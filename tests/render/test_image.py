@@ -1,5 +1,6 @@
 """Display transform and atomic PNG / NPY output."""
 
+import errno
 import os
 import struct
 import zlib
@@ -92,19 +93,20 @@ def test_save_png_is_atomic(tmp_path, monkeypatch):
         def write(self, data):
             self.f.write(data[: len(data) // 2])  # a partial write, then failure
             self.f.flush()
-            raise OSError("disk full")
+            raise OSError(errno.ENOSPC, "No space left on device")
 
         def __exit__(self, *exc):
             self.f.close()
 
     monkeypatch.setattr(image_mod, "open", FailingFile, raising=False)
-    with pytest.raises(OSError, match="disk full"):
+    # one short error naming the output and the reason, not the OSError of the writer
+    with pytest.raises(WarpwaterError, match=r"png path .*out\.png.*No space left on device, ENOSPC.*left unchanged"):
         save_png(path, np.full((4, 4, 3), 200, np.uint8))
     assert path.read_bytes() == before  # old file untouched
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.png"]  # no temp file left
-    with pytest.raises(OSError):
-        save_png(tmp_path / "new.png", np.zeros((2, 2, 3), np.uint8))
-    assert not (tmp_path / "new.png").exists()
+    with pytest.raises(WarpwaterError, match="not written"):
+        save_png(tmp_path / "sub" / "new.png", np.zeros((2, 2, 3), np.uint8))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.png"]  # nor the folder it made
 
 
 def test_save_png_rejects_bad_input(tmp_path):

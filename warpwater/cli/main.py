@@ -5,7 +5,11 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import re
+import signal
 import sys
+
+from .parsers import add_plan_parser, add_render_parser
 
 
 def _add_device(p: argparse.ArgumentParser):
@@ -49,12 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_device(p)
 
-    from warpwater.render.cli import add_render_parser
-
     add_render_parser(sub)
-
-    from warpwater.plan import add_plan_parser
-
     add_plan_parser(sub)
 
     p = sub.add_parser("bench", help="time and error of each technique against its reference",
@@ -122,6 +121,64 @@ COMMANDS = {"demo": cmd_demo, "simulate": cmd_simulate, "render": cmd_render, "b
             "plan": cmd_plan}
 
 
+class Terminated(BaseException):
+    """Raised by the SIGTERM handler of :func:`main`: like Ctrl-C, it unwinds the command, so every
+    output being written removes its temporary file (:func:`warpwater.core.atomic_output`)."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
+_CPP_LOCATION = re.compile(r"Error in '[^']*' at line \d+ in file [^:]*: ?")
+_CPP_NAMESPACE = re.compile(r"\b\w*pxrInternal_v\w*?__pxrReserved__::")
+
+
+def short_message(text: str, lines: int = 2, width: int = 400) -> str:
+    """``text`` in at most ``lines`` lines of at most ``width`` characters, without the C++
+    function names and source locations USD puts in its errors."""
+    text = _CPP_NAMESPACE.sub("", _CPP_LOCATION.sub("", str(text)))
+    rows = [" ".join(r.split()) for r in text.splitlines()]
+    rows = [r for r in rows if r] or ["(no message)"]
+    cut = len(rows) > lines
+    rows = rows[:lines]
+    rows = [r if len(r) <= width else r[:width - 3] + "..." for r in rows]
+    if cut and not rows[-1].endswith("..."):
+        rows[-1] += " ..."
+    return "\n".join(rows)
+
+
+def _run(command: str, args) -> int:
+    """Run one command; every failure ends in a short message on stderr and an exit code:
+    2 bad input or an unwritable output (WarpwaterError, OSError, out of memory), 130 Ctrl-C,
+    143 SIGTERM, 1 any other error (Warp, USD; ``WARPWATER_TRACEBACK=1`` shows the traceback)."""
+    from warpwater.core import WarpwaterError
+
+    def fail(text: str, code: int) -> int:
+        print(f"warpwater {command}: {short_message(text)}", file=sys.stderr)
+        return code
+
+    try:
+        return COMMANDS[command](args)
+    except WarpwaterError as exc:
+        return fail(f"error: {exc}", 2)
+    except KeyboardInterrupt:
+        return fail("interrupted", 130)
+    except Terminated:
+        return fail("terminated", 143)
+    except MemoryError:
+        return fail("error: out of memory; choose smaller sizes (--resolution, --width, --height, --frames)", 2)
+    except OSError as exc:
+        from warpwater.core import _reason
+
+        where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+        return fail(f"error: {_reason(exc)}{where}", 2)
+    except Exception as exc:  # noqa: BLE001 (Warp's and USD's RuntimeErrors, and anything unforeseen)
+        if os.environ.get("WARPWATER_TRACEBACK"):
+            raise
+        return fail(f"error: {type(exc).__name__}: {exc}", 1)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -133,16 +190,28 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
-    import warp as wp
-
-    wp.config.log_level = logging.WARNING  # keep the output to what the command says
-    from warpwater.core import WarpwaterError
-
     try:
-        return COMMANDS[args.command](args)
-    except WarpwaterError as exc:
-        print(f"warpwater {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread: leave signals alone
+        previous = None
+    try:
+        try:
+            import warp as wp
+
+            import warpwater
+
+            wp.config.log_level = logging.WARNING  # keep the output to what the command says
+            warpwater.load_all()  # every public name (and the "flow" wave model) for the command
+        except KeyboardInterrupt:
+            print(f"warpwater {args.command}: interrupted", file=sys.stderr)
+            return 130
+        except Terminated:
+            print(f"warpwater {args.command}: terminated", file=sys.stderr)
+            return 143
+        return _run(args.command, args)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

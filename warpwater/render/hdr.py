@@ -24,7 +24,7 @@ import os
 import numpy as np
 import warp as wp
 
-from ..core import KERNEL_OPTIONS, WarpwaterError, atomic_output
+from ..core import KERNEL_OPTIONS, WarpwaterError, atomic_output, check_memory, format_bytes
 
 wp.set_module_options(KERNEL_OPTIONS)
 
@@ -193,6 +193,23 @@ def _parse_header(raw: bytes, where: str) -> tuple[int, int, bool, float, int]:
     return height, width, parts[0] == "-Y", exposure, res_end + 1
 
 
+def min_data_bytes(width: int, height: int) -> int:
+    """Fewest bytes of pixel data that can encode ``height`` scanlines of ``width`` pixels: each
+    scanline starts with one literal pixel (4 bytes) and the old run-length code covers the rest
+    with k codes of 4 bytes, k the least with 256^k >= width (shifts 0, 8, 16; a new run-length
+    scanline needs more: 4 + 8 ceil(W / 127) bytes)."""
+    k, covered = 0, 1
+    while covered < width:
+        covered *= 256
+        k += 1
+    return height * (4 + 4 * k)
+
+
+DECODE_BYTES_PER_PIXEL = 40
+"""Memory :func:`read_hdr` allocates a pixel: RGBE bytes (4), float RGB on the device (12), the
+host copy (12) and, for bottom-to-top files, the flipped copy (12)."""
+
+
 def read_hdr(path, name: str = "image file", device="cpu") -> np.ndarray:
     """Read a Radiance ``.hdr`` file into linear RGB (H, W, 3) float32, row 0 = top.
 
@@ -207,6 +224,13 @@ def read_hdr(path, name: str = "image file", device="cpu") -> np.ndarray:
     except OSError as exc:
         raise WarpwaterError(f"{where}: cannot read ({exc.strerror})") from None
     height, width, top_down, exposure, start = _parse_header(raw, where)
+    need = min_data_bytes(width, height)
+    if len(raw) - start < need:  # a header claiming more pixels than the data can hold: refuse before allocating
+        raise WarpwaterError(f"{where}: the header claims {width} x {height} pixels, which need at least "
+                             f"{format_bytes(need)} of pixel data; the file has {format_bytes(len(raw) - start)} "
+                             "(truncated or corrupt)")
+    check_memory(f"{where} ({width} x {height} pixels)", DECODE_BYTES_PER_PIXEL * width * height + len(raw), device,
+                 "decoding", hint="use a smaller image")
     data = wp.array(np.frombuffer(raw, dtype=np.uint8), dtype=wp.uint8, device=device)
     pixels = wp.zeros(height * width * 4, dtype=wp.uint8, device=device)
     status = wp.zeros(2, dtype=int, device=device)
@@ -220,7 +244,7 @@ def read_hdr(path, name: str = "image file", device="cpu") -> np.ndarray:
     return img if top_down else img[::-1].copy()
 
 
-def save_hdr(path, linear, device=None) -> str:
+def save_hdr(path, linear, device=None, name: str = "HDR output") -> str:
     """Write linear RGB ((H, W, 3) numpy or an (H, W) vec3 ``wp.array``) as a flat RGBE ``.hdr``
     file, atomically. Values must be finite and >= 0; relative precision ~1/256 per pixel."""
     if isinstance(linear, wp.array):
@@ -240,7 +264,7 @@ def save_hdr(path, linear, device=None) -> str:
     pixels = wp.empty(h * w * 4, dtype=wp.uint8, device=rgb.device)
     wp.launch(_float_to_rgbe, dim=h * w, inputs=[rgb, pixels], device=rgb.device)
     header = f"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\nSOFTWARE=warpwater\n\n-Y {h} +X {w}\n".encode("ascii")
-    with atomic_output(path, "HDR output") as tmp:
+    with atomic_output(path, name) as tmp:
         with open(tmp, "wb") as f:
             f.write(header)
             f.write(pixels.numpy().tobytes())

@@ -14,7 +14,8 @@ Then the sRGB transfer function (IEC 61966-2-1): c' = 12.92 c for c <= 0.0031308
 PNG files are written with numpy and zlib only (8-bit RGB/RGBA/grey, filter type 0), linear
 float images as .npy (numpy) or .exr (32-bit float RGB through the optional ``OpenEXR``
 package), all through :func:`warpwater.core.atomic_output`: the target is either the complete
-new file or untouched.
+new file or untouched, and a failed write (disk full, permissions) is one short WarpwaterError
+naming the output.
 """
 
 import os
@@ -122,7 +123,7 @@ def encode_png(rgb) -> bytes:
             + _png_chunk(b"IDAT", zlib.compress(raw.tobytes(), 6)) + _png_chunk(b"IEND", b""))
 
 
-def save_png(path: str | os.PathLike, rgb) -> str:
+def save_png(path: str | os.PathLike, rgb, name: str = "png path") -> str:
     """Write an 8-bit PNG atomically. ``rgb``: uint8/float numpy array or a wp.array (read back).
 
     Returns the path.
@@ -130,25 +131,26 @@ def save_png(path: str | os.PathLike, rgb) -> str:
     if isinstance(rgb, wp.array):
         rgb = rgb.numpy()
     data = encode_png(rgb)
-    with atomic_output(path, "png path") as tmp:
+    with atomic_output(path, name) as tmp:
         with open(tmp, "wb") as f:
             f.write(data)
     return os.fspath(path)
 
 
-def save_npy(path: str | os.PathLike, linear) -> str:
+def save_npy(path: str | os.PathLike, linear, name: str = "npy path") -> str:
     """Write linear radiance as float32 .npy atomically ((H, W) vec3 wp.array -> (H, W, 3))."""
     arr = linear.numpy() if isinstance(linear, wp.array) else np.asarray(linear)
     arr = np.asarray(arr, dtype=np.float32)
-    with atomic_output(path, "npy path") as tmp:
+    with atomic_output(path, name) as tmp:
         with open(tmp, "wb") as f:
             np.save(f, arr)
     return os.fspath(path)
 
 
-def save_image(path: str | os.PathLike, linear: wp.array, exposure: float = 1.0, tonemap: str = "aces") -> str:
+def save_image(path: str | os.PathLike, linear: wp.array, exposure: float = 1.0, tonemap: str = "aces",
+               name: str = "png path") -> str:
     """Tone-map (:func:`to_srgb8`) and write a PNG; the only host readback is the 8-bit image."""
-    return save_png(path, to_srgb8(linear, exposure, tonemap))
+    return save_png(path, to_srgb8(linear, exposure, tonemap), name)
 
 
 OUTPUT_EXTENSIONS = (".png", ".exr", ".hdr", ".npy")
@@ -177,7 +179,7 @@ def check_output_extension(path: str | os.PathLike, name: str = "output image") 
     return ext
 
 
-def save_exr(path: str | os.PathLike, linear) -> str:
+def save_exr(path: str | os.PathLike, linear, name: str = "exr path") -> str:
     """Write linear radiance as a 32-bit float RGB OpenEXR file (ZIP compression), atomically."""
     openexr = exr_module()
     arr = linear.numpy() if isinstance(linear, wp.array) else np.asarray(linear)
@@ -185,21 +187,23 @@ def save_exr(path: str | os.PathLike, linear) -> str:
     if arr.ndim != 3 or arr.shape[2] != 3:
         raise WarpwaterError(f"linear must have shape (H, W, 3), got {arr.shape}")
     header = {"compression": openexr.ZIP_COMPRESSION, "type": openexr.scanlineimage}
-    with atomic_output(path, "exr path") as tmp:
+    with atomic_output(path, name) as tmp:
         with openexr.File(header, {"RGB": arr}) as f:
             f.write(tmp)
     return os.fspath(path)
 
 
-def save_output(path: str | os.PathLike, linear: wp.array, exposure: float = 1.0, tonemap: str = "aces") -> str:
-    """Write ``linear`` by extension: .png (tone-mapped sRGB), .exr, .hdr or .npy (linear)."""
-    ext = check_output_extension(path)
+def save_output(path: str | os.PathLike, linear: wp.array, exposure: float = 1.0, tonemap: str = "aces",
+                name: str = "output image") -> str:
+    """Write ``linear`` by extension: .png (tone-mapped sRGB), .exr, .hdr or .npy (linear);
+    ``name`` (``--out``) is what an error names."""
+    ext = check_output_extension(path, name)
     if ext == ".png":
-        return save_image(path, linear, exposure, tonemap)
+        return save_image(path, linear, exposure, tonemap, name)
     if ext == ".exr":
-        return save_exr(path, linear)
+        return save_exr(path, linear, name)
     if ext == ".hdr":
         from .hdr import save_hdr
 
-        return save_hdr(path, linear)
-    return save_npy(path, linear)
+        return save_hdr(path, linear, name=name)
+    return save_npy(path, linear, name)

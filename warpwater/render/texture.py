@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from ..core import WarpwaterError, check_choice, check_finite
+from ..core import WarpwaterError, check_choice, check_finite, check_memory, format_bytes
 
 WRAP_MODES = {"repeat": 0, "mirror": 1, "clamp": 2, "black": 3}
 WRAP_REPEAT = wp.constant(0)
@@ -47,12 +47,75 @@ def _rgb(arr: np.ndarray, where: str) -> np.ndarray:
     return arr[:, :, :3]
 
 
+LOAD_BYTES_PER_PIXEL = 112
+"""Peak host memory [bytes] :func:`load_image` needs a pixel beyond the decoder's own array: the
+float64 RGB copy (24), the sRGB decode's temporaries (3 x 24) and the float32 result (12)
+(tracemalloc: tests/render/test_image.py)."""
+
+DEFLATE_MAX_RATIO = 1032
+"""Largest expansion of deflate data (a 258-byte match in at least 2 bits): a PNG of N bytes holds
+at most ~1032 N bytes of scanlines."""
+
+
+def check_image_size(where: str, width: int, height: int, channels: int, itemsize: int,
+                     data_bytes: int | None = None, need_bytes: int | None = None) -> None:
+    """Raise before decoding an image whose declared ``width`` x ``height`` cannot be in the file
+    (``data_bytes`` on disk, ``need_bytes`` the fewest its encoding can take) or would not fit in
+    memory (the decoder's array of ``channels`` x ``itemsize`` bytes a pixel, plus
+    :data:`LOAD_BYTES_PER_PIXEL`)."""
+    if width < 1 or height < 1:
+        raise WarpwaterError(f"{where}: the image size {width} x {height} is empty")
+    if data_bytes is not None and need_bytes is not None and data_bytes < need_bytes:
+        raise WarpwaterError(f"{where}: the header claims {width} x {height} pixels, which need at least "
+                             f"{format_bytes(need_bytes)} of data; the file has {format_bytes(data_bytes)} "
+                             "(truncated or corrupt)")
+    pixels = int(width) * int(height)
+    check_memory(f"{where} ({width} x {height} pixels)", pixels * (channels * itemsize + LOAD_BYTES_PER_PIXEL),
+                 "cpu", "loading", hint="use a smaller image")
+
+
+def _read_npy(path: str, where: str) -> np.ndarray:
+    """np.load after checking the header's shape against the file size and free memory."""
+    from numpy.lib import format as npy_format
+
+    try:
+        with open(path, "rb") as f:
+            version = npy_format.read_magic(f)
+            read_header = {(1, 0): npy_format.read_array_header_1_0,
+                           (2, 0): npy_format.read_array_header_2_0}.get(version)
+            header = None if read_header is None else read_header(f)
+            offset = f.tell()
+    except Exception as exc:
+        raise WarpwaterError(f"{where}: cannot read .npy ({' '.join(str(exc).split())[:200]})") from None
+    if header is not None:  # (format 3.0 headers are left to np.load)
+        shape, _, dtype = header
+        if dtype.hasobject:
+            raise WarpwaterError(f"{where}: the .npy holds Python objects; save a numeric array")
+        count = int(np.prod(shape, dtype=np.int64)) if shape else 1
+        height = int(shape[0]) if len(shape) >= 1 else 1
+        width = int(shape[1]) if len(shape) >= 2 else 1
+        channels = max(count // max(height * width, 1), 1)
+        check_image_size(where, width, height, channels, dtype.itemsize, os.path.getsize(path) - offset,
+                         count * dtype.itemsize)
+    try:
+        return np.load(path, allow_pickle=False)
+    except Exception as exc:
+        raise WarpwaterError(f"{where}: cannot read .npy ({' '.join(str(exc).split())[:200]})") from None
+
+
 def _read_exr(path: str, where: str) -> np.ndarray:
     try:
         import OpenEXR
     except ImportError:
         raise WarpwaterError(f"{where}: reading .exr files needs the OpenEXR package "
                              "(pip install OpenEXR); or convert the image to .npy (float, linear)") from None
+    try:
+        with OpenEXR.File(path, header_only=True) as f:
+            lo, hi = (np.asarray(v, dtype=np.int64) for v in f.header()["dataWindow"])
+            channels = max(len(f.header().get("channels", [])), 1)
+    except Exception as exc:
+        raise WarpwaterError(f"{where}: cannot read EXR file {path!r} ({' '.join(str(exc).split())[:200]})") from None
+    check_image_size(where, int(hi[0] - lo[0] + 1), int(hi[1] - lo[1] + 1), channels, 4)
     try:
         with OpenEXR.File(path) as f:
             ch = f.channels()
@@ -91,10 +154,7 @@ def load_image(path, color_space: str = "auto", name: str = "image file") -> np.
         raise WarpwaterError(f"{where}: unsupported image extension {ext!r}; supported: {', '.join(IMAGE_EXTENSIONS)}")
     eight_bit = False
     if ext == ".npy":
-        try:
-            arr = np.load(path, allow_pickle=False)
-        except Exception as exc:
-            raise WarpwaterError(f"{where}: cannot read .npy ({exc})") from None
+        arr = _read_npy(path, where)
         if arr.dtype == np.uint8:
             eight_bit = True
             arr = arr.astype(np.float64) / 255.0
@@ -111,11 +171,18 @@ def load_image(path, color_space: str = "auto", name: str = "image file") -> np.
             raise WarpwaterError(f"{where}: reading {ext} files needs Pillow (pip install pillow); "
                                  "or convert the image to .npy (float, linear) or .exr") from None
         try:
-            with Image.open(path) as im:
+            with Image.open(path) as im:  # reads the header only
+                width, height = im.size
+                bands = len(im.getbands())
+                raw = width * height * bands * (2 if im.mode.startswith("I;16") else 4 if im.mode in ("I", "F") else 1)
+                need = (raw + height) // DEFLATE_MAX_RATIO if im.format == "PNG" else None
+                check_image_size(where, width, height, max(bands, 3), 4, os.path.getsize(path), need)
                 im = im.convert("RGB") if im.mode not in ("RGB", "L", "I;16", "I", "F") else im
                 arr = np.asarray(im)
+        except WarpwaterError:
+            raise
         except Exception as exc:
-            raise WarpwaterError(f"{where}: cannot read image ({exc})") from None
+            raise WarpwaterError(f"{where}: cannot read image ({' '.join(str(exc).split())[:200]})") from None
         if arr.dtype == np.uint8:
             eight_bit = True
             arr = arr.astype(np.float64) / 255.0
