@@ -22,5 +22,49 @@ def test_public_names_resolve():
 def test_python_m_help():
     out = subprocess.run([sys.executable, "-m", "warpwater", "--help"], capture_output=True, text=True)
     assert out.returncode == 0
-    for cmd in ("demo", "simulate", "bench"):
+    for cmd in ("demo", "simulate", "render", "plan", "bench"):
         assert cmd in out.stdout
+
+
+HELP_TIMED = r"""
+import contextlib, io, sys, time
+t0 = time.perf_counter()
+from warpwater.cli.main import main
+for argv in (["--help"], ["demo", "--help"], ["simulate", "--help"], ["render", "--help"], ["plan", "--help"],
+             ["bench", "--help"], ["--version"]):
+    with contextlib.redirect_stdout(io.StringIO()) as out:
+        try:
+            code = main(argv)
+        except SystemExit as exc:
+            code = exc.code
+    assert code in (0, None) and out.getvalue(), argv
+print(time.perf_counter() - t0, ",".join(m for m in ("warp", "numpy", "pxr") if m in sys.modules))
+"""
+
+
+def test_every_help_is_instant_and_imports_no_warp():
+    """`warpwater --help` and every subcommand's --help parse without Warp (or numpy, USD): the
+    parsers live in warpwater.cli.parsers and `import warpwater` is lazy."""
+    out = subprocess.run([sys.executable, "-c", HELP_TIMED], capture_output=True, text=True, check=True)
+    seconds, loaded = out.stdout.split()[0], out.stdout.split()[1:]
+    assert loaded == [], f"--help imported {loaded}"
+    assert float(seconds) < 1.0  # argparse only: ~0.05 s here, Warp's import alone takes ~1 s
+
+
+def test_import_is_lazy_and_complete():
+    """`import warpwater` loads no Warp; the first public name loads every name as an eager import
+    did, the "flow" wave model registered."""
+    code = ("import sys, warpwater; before = 'warp' in sys.modules; m = warpwater.SineWaves; "
+            "print(before, 'warp' in sys.modules, warpwater.model_class('flow').__name__, "
+            "all(n in dir(warpwater) for n in warpwater.__all__))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "True", "FlowWater", "True"]
+
+
+def test_unknown_attribute_is_an_attribute_error():
+    import pytest
+
+    import warpwater
+
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        warpwater.nope  # noqa: B018

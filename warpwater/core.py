@@ -341,11 +341,6 @@ def _disk_full(folder: str) -> bool:
     return st.f_bavail * st.f_frsize < 1 << 16 or (st.f_files > 0 and st.f_favail == 0)
 
 
-def _first_line(exc: BaseException, limit: int = 160) -> str:
-    text = " ".join(str(exc).split()) or type(exc).__name__
-    return text if len(text) <= limit else text[:limit - 3] + "..."
-
-
 @contextmanager
 def atomic_output(path: str | os.PathLike, name: str = "output path"):
     """Yield a temporary path beside ``path``; on success rename it onto ``path``.
@@ -356,7 +351,7 @@ def atomic_output(path: str | os.PathLike, name: str = "output path"):
     renaming (disk full, quota, read-only file system, permissions, a name too long) becomes one
     short :class:`WarpwaterError` naming ``name``, the path and the reason; so does any other
     error of the writer when the file system is then full (writers such as USD report a full
-    disk in their own words). Other errors propagate as they are.
+    disk in their own, long words). Other errors propagate as they are.
     """
     path = check_output_path(name, path)
     full = os.path.abspath(path)
@@ -392,8 +387,8 @@ def atomic_output(path: str | os.PathLike, name: str = "output path"):
     except Exception as exc:
         full_disk = _disk_full(folder)  # before the temporary file is removed and frees its space
         _cleanup(tmp, created)
-        if full_disk:
-            raise failed(f"no space left on device: {_first_line(exc)}") from None
+        if full_disk:  # the writer's own words (USD: C++ locations, the layer) say no more than this
+            raise failed(f"no space left on device; the writer stopped with {type(exc).__name__}") from None
         raise
     except BaseException:
         _cleanup(tmp, created)

@@ -132,12 +132,13 @@ def _on_sigterm(signum, frame):
 
 _CPP_LOCATION = re.compile(r"Error in '[^']*' at line \d+ in file [^:]*: ?")
 _CPP_NAMESPACE = re.compile(r"\b\w*pxrInternal_v\w*?__pxrReserved__::")
+_CPP_SYMBOL = re.compile(r"(?:\s+matching)?\s+[^\s']*(?:pxrInternal_|\w::\w)[^\s']*")
 
 
 def short_message(text: str, lines: int = 2, width: int = 400) -> str:
     """``text`` in at most ``lines`` lines of at most ``width`` characters, without the C++
     function names and source locations USD puts in its errors."""
-    text = _CPP_NAMESPACE.sub("", _CPP_LOCATION.sub("", str(text)))
+    text = _CPP_SYMBOL.sub("", _CPP_NAMESPACE.sub("", _CPP_LOCATION.sub("", str(text))))
     rows = [" ".join(r.split()) for r in text.splitlines()]
     rows = [r for r in rows if r] or ["(no message)"]
     cut = len(rows) > lines
