@@ -134,3 +134,73 @@ def test_bad_files(tmp_path, rng):
         save_hdr(tmp_path / "b.hdr", np.full((2, 2, 3), np.nan))
     with pytest.raises(WarpwaterError, match="output"):
         save_hdr(path / "c.hdr", np.ones((2, 2, 3)))  # parent is a file
+
+
+# --------------------------------------------------------------------------------------------
+# declared sizes are checked before allocating
+
+
+def encode_shortest(w, h, pixel=(100, 90, 80, 130)):
+    """The shortest file the format allows for a constant image: per scanline one literal pixel,
+    then old run-length codes whose counts are the base-256 digits of W - 1 (the shift grows by
+    8 per consecutive code)."""
+    row = bytearray(pixel)
+    rest = w - 1
+    while rest:
+        row += bytes([1, 1, 1, rest & 255])
+        rest >>= 8
+    head = f"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y {h} +X {w}\n".encode()
+    return head, bytes(row) * h
+
+
+def test_min_data_bytes_is_the_shortest_encoding(tmp_path, rng):
+    """The bound is tight: the shortest encoding decodes and has exactly min_data_bytes bytes;
+    one byte less is refused as too short for the header's size."""
+    from warpwater.render.hdr import min_data_bytes
+
+    for w in (1, 2, 256, 257, int(rng.integers(3, 255)), int(rng.integers(258, 70000))):
+        h = int(rng.integers(1, 6))
+        head, data = encode_shortest(w, h)
+        assert len(data) == min_data_bytes(w, h), w
+        path = tmp_path / "c.hdr"
+        path.write_bytes(head + data)
+        img = read_hdr(path)
+        np.testing.assert_array_equal(img, np.broadcast_to(reference_decode(np.array([[[100, 90, 80, 130]]], np.uint8)),
+                                                           (h, w, 3)).astype(np.float32))
+        path.write_bytes(head + data[:-1])
+        with pytest.raises(WarpwaterError, match=f"claims {w} x {h} pixels"):
+            read_hdr(path)
+
+
+def test_small_file_claiming_a_huge_image_allocates_nothing(tmp_path, monkeypatch):
+    """A 117-byte file whose header claims 23000^2 pixels: refused from the header and the file
+    size, before any Warp array (2.3 GB of RGBE bytes) is made."""
+    import warp as wp
+
+    head = b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 23000 +X 23000\n"
+    path = tmp_path / "bomb.hdr"
+    path.write_bytes(head + bytes(range(117 - len(head))))
+    assert path.stat().st_size == 117
+
+    def no_alloc(*a, **k):
+        raise AssertionError("allocated before checking the size")
+
+    for fn in ("zeros", "empty", "array"):
+        monkeypatch.setattr(wp, fn, no_alloc)
+    with pytest.raises(WarpwaterError, match=r"claims 23000 x 23000 pixels.*276\.0 KB.*the file has 64 B"):
+        read_hdr(path)
+    with pytest.raises(WarpwaterError, match="claims 23000 x 23000"):
+        load_image(path)
+
+
+def test_valid_but_huge_file_is_refused_by_memory(tmp_path, monkeypatch):
+    """A well-formed 65536 x 4096 file of 49 KB (run-length codes) would decode to 3.2 GB of floats:
+    with 1 GiB free it is refused by the estimate, naming the file and its size."""
+    import warpwater.core as core
+
+    head, data = encode_shortest(65536, 4096)
+    path = tmp_path / "wide.hdr"
+    path.write_bytes(head + data)
+    monkeypatch.setattr(core, "_available_bytes", lambda device=None: 1 << 30)
+    with pytest.raises(WarpwaterError, match=r"wide\.hdr' \(65536 x 4096 pixels\): needs about 10\.7 GB"):
+        read_hdr(path)

@@ -122,3 +122,74 @@ def test_save_npy(tmp_path, device):
     lin = rng.uniform(0, 5, (3, 4, 3)).astype(np.float32)
     path = save_npy(tmp_path / "x.npy", wp.array(lin, dtype=wp.vec3, device=device))
     np.testing.assert_array_equal(np.load(path), lin)
+
+
+# --------------------------------------------------------------------------------------------
+# image files (texture loader): declared sizes checked before decoding
+
+
+def _png_claiming(w, h, payload=b"\0" * 100):
+    def chunk(tag, data):
+        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
+            + chunk(b"IDAT", zlib.compress(payload)) + chunk(b"IEND", b""))
+
+
+def test_image_headers_claiming_more_than_the_file_holds(tmp_path):
+    pytest.importorskip("PIL")
+    from warpwater.render.texture import load_image
+
+    png = tmp_path / "bomb.png"
+    png.write_bytes(_png_claiming(9000, 9000))  # 243 MB of scanlines cannot come out of ~150 bytes
+    with pytest.raises(WarpwaterError, match=r"claims 9000 x 9000 pixels.*truncated or corrupt"):
+        load_image(png)
+    npy = tmp_path / "bomb.npy"
+    np.save(npy, np.zeros((4, 5, 3), np.float32))
+    raw = npy.read_bytes().replace(b"(4, 5, 3)", b"(40000, 50000, 3)")
+    npy.write_bytes(raw[:128])  # the header only: 24 GB claimed
+    with pytest.raises(WarpwaterError, match=r"claims 50000 x 40000 pixels, which need at least 24\.0 GB"):
+        load_image(npy)
+
+
+def test_exr_header_size_is_checked_against_memory(tmp_path, monkeypatch):
+    """An EXR whose dataWindow claims 30001^2 pixels (ZIP data can be tiny) is refused by the
+    memory estimate from its header, before OpenEXR allocates the pixels."""
+    openexr = pytest.importorskip("OpenEXR")
+    import warpwater.core as core
+    from warpwater.render.texture import load_image
+
+    path = tmp_path / "a.exr"
+    header = {"compression": openexr.ZIP_COMPRESSION, "type": openexr.scanlineimage}
+    with openexr.File(header, {"RGB": np.zeros((4, 5, 3), np.float32)}) as f:
+        f.write(str(path))
+    raw = path.read_bytes()
+    key = b"dataWindow\0box2i\0" + struct.pack("<i", 16)
+    at = raw.index(key) + len(key)
+    assert struct.unpack("<4i", raw[at:at + 16]) == (0, 0, 4, 3)
+    path.write_bytes(raw[:at] + struct.pack("<4i", 0, 0, 30000, 30000) + raw[at + 16:])
+    monkeypatch.setattr(core, "_available_bytes", lambda device=None: 8 << 30)
+    with pytest.raises(WarpwaterError, match=r"a\.exr' \(30001 x 30001 pixels\): needs about"):
+        load_image(path)
+
+
+def test_load_memory_estimate_bounds_the_peak(tmp_path, rng):
+    """tracemalloc peak of load_image (numpy's allocations) within the estimate check_image_size
+    uses, for 8-bit and float files decoded from sRGB (the heaviest path)."""
+    import tracemalloc
+
+    from warpwater.render.hdr import save_hdr
+    from warpwater.render.texture import LOAD_BYTES_PER_PIXEL, load_image
+
+    h, w = int(rng.integers(100, 200)), int(rng.integers(100, 200))
+    files = {"a.png": (3, 1), "f.npy": (3, 4), "b.npy": (3, 1), "c.hdr": (3, 4)}
+    save_png(tmp_path / "a.png", rng.integers(0, 256, (h, w, 3), dtype=np.uint8))
+    np.save(tmp_path / "f.npy", rng.random((h, w, 3)).astype(np.float32))
+    np.save(tmp_path / "b.npy", rng.integers(0, 256, (h, w, 3), dtype=np.uint8))
+    save_hdr(tmp_path / "c.hdr", rng.random((h, w, 3)).astype(np.float32))
+    for name, (channels, itemsize) in files.items():
+        load_image(tmp_path / name, "sRGB")  # warm (imports, kernels)
+        tracemalloc.start()
+        load_image(tmp_path / name, "sRGB")
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        assert peak <= h * w * (channels * itemsize + LOAD_BYTES_PER_PIXEL), (name, peak / (h * w))

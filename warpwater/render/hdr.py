@@ -210,11 +210,16 @@ DECODE_BYTES_PER_PIXEL = 40
 host copy (12) and, for bottom-to-top files, the flipped copy (12)."""
 
 
-def read_hdr(path, name: str = "image file", device="cpu") -> np.ndarray:
+def read_hdr(path, name: str = "image file", device="cpu", extra_bytes_per_pixel: int = 0) -> np.ndarray:
     """Read a Radiance ``.hdr`` file into linear RGB (H, W, 3) float32, row 0 = top.
 
+    The header's size is checked before any pixel memory is allocated: against the data
+    (:func:`min_data_bytes`) and against the free memory (:data:`DECODE_BYTES_PER_PIXEL`, plus
+    ``extra_bytes_per_pixel`` the caller will need).
+
     Raises:
-        WarpwaterError: not an RGBE file, an unsupported header, truncated or corrupt data.
+        WarpwaterError: not an RGBE file, an unsupported header, a size the data cannot hold or
+        the memory cannot take, truncated or corrupt data.
     """
     path = os.fspath(path)
     where = f"{name} {path!r}"
@@ -229,7 +234,7 @@ def read_hdr(path, name: str = "image file", device="cpu") -> np.ndarray:
         raise WarpwaterError(f"{where}: the header claims {width} x {height} pixels, which need at least "
                              f"{format_bytes(need)} of pixel data; the file has {format_bytes(len(raw) - start)} "
                              "(truncated or corrupt)")
-    check_memory(f"{where} ({width} x {height} pixels)", DECODE_BYTES_PER_PIXEL * width * height + len(raw), device,
+    check_memory(f"{where} ({width} x {height} pixels)", (DECODE_BYTES_PER_PIXEL + extra_bytes_per_pixel) * width * height + len(raw), device,
                  "decoding", hint="use a smaller image")
     data = wp.array(np.frombuffer(raw, dtype=np.uint8), dtype=wp.uint8, device=device)
     pixels = wp.zeros(height * width * 4, dtype=wp.uint8, device=device)

@@ -47,10 +47,10 @@ def _rgb(arr: np.ndarray, where: str) -> np.ndarray:
     return arr[:, :, :3]
 
 
-LOAD_BYTES_PER_PIXEL = 112
-"""Peak host memory [bytes] :func:`load_image` needs a pixel beyond the decoder's own array: the
-float64 RGB copy (24), the sRGB decode's temporaries (3 x 24) and the float32 result (12)
-(tracemalloc: tests/render/test_image.py)."""
+LOAD_BYTES_PER_PIXEL = 128
+"""Peak host memory [bytes] :func:`load_image` needs a pixel beside the decoder's own array: float64
+copies, the sRGB decode's temporaries and the float32 result (tracemalloc peak 123 B a pixel for
+8-bit PNG and sRGB-decoded float files, decoder array included; tests/render/test_image.py)."""
 
 DEFLATE_MAX_RATIO = 1032
 """Largest expansion of deflate data (a 258-byte match in at least 2 bits): a PNG of N bytes holds
@@ -163,7 +163,7 @@ def load_image(path, color_space: str = "auto", name: str = "image file") -> np.
     elif ext in (".hdr", ".pic"):
         from .hdr import read_hdr
 
-        arr = read_hdr(path, name)
+        arr = read_hdr(path, name, extra_bytes_per_pixel=LOAD_BYTES_PER_PIXEL)
     else:
         try:
             from PIL import Image
