@@ -68,3 +68,14 @@ def test_unknown_attribute_is_an_attribute_error():
 
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         warpwater.nope  # noqa: B018
+
+
+def test_flow_model_is_registered_however_the_package_is_entered():
+    """The lazy package still registers the "flow" wave model when the first import is a
+    submodule (the eager package import did it before)."""
+    for first in ("from warpwater.waves.base import model_class",
+                  "from warpwater.io import build_water_model; from warpwater.waves import model_class",
+                  "from warpwater.flow import FlowWater; from warpwater.waves import model_class"):
+        code = f"{first}; print(model_class('flow').__name__)"
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+        assert out.stdout.split()[-1] == "FlowWater", first

@@ -66,6 +66,14 @@ def test_huge_image_is_refused_before_allocating(tmp_path, capsys, monkeypatch):
     assert listing(tmp_path) == []
 
 
+def test_demo_refuses_a_huge_image_before_simulating(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(core, "_available_bytes", lambda device=None: 8 * GiB)
+    assert run("demo", "--out", tmp_path / "d", "--image-size", 32768, 32768, "--quiet") == 2
+    err, lines = stderr_lines(capsys)
+    assert_short(err, lines, "--image-size", "needs about")
+    assert listing(tmp_path) == []
+
+
 def test_scene_renderer_refuses_huge_frames(monkeypatch):
     from warpwater.render.scene_adapter import SceneRenderer
     from warpwater.scene import load_scene

@@ -74,6 +74,12 @@ def cmd_demo(args) -> int:
     out_dir = args.out
     if os.path.exists(out_dir) and not os.path.isdir(out_dir):
         raise ww.WarpwaterError(f"--out {out_dir!r} exists and is not a folder")
+    if not args.no_image:  # refuse an image too large for memory before minutes of simulation
+        from warpwater.core import check_int
+        from warpwater.render.scene_adapter import check_frame_memory
+
+        w, h = (check_int("--image-size", v, 1, 1 << 15) for v in args.image_size)
+        check_frame_memory(w, h, 1, args.device, name="--image-size")
     scene = ww.default_scene(resolution=args.resolution, bodies=not args.no_bodies)
     path = ww.simulate(scene, os.path.join(out_dir, "demo.usda"), frames=args.frames, fps=args.fps,
                        device=args.device, progress=not args.quiet)
