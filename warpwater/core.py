@@ -264,7 +264,7 @@ def _split_missing(folder: str) -> tuple[str, list[str]]:
 
 
 def _reason(exc: BaseException) -> str:
-    """A short reason from an OSError: ``No space left on device (ENOSPC)``."""
+    """A short reason from an OSError: ``No space left on device, ENOSPC``."""
     import errno
 
     text = getattr(exc, "strerror", None) or " ".join(str(exc).split())[:200] or type(exc).__name__
@@ -315,7 +315,12 @@ def _make_folders(folder: str) -> list[str]:
     created = []
     try:
         for m in missing:
-            os.mkdir(m)
+            try:
+                os.mkdir(m)
+            except FileExistsError:
+                if os.path.isdir(m):  # made meanwhile by another writer: not ours to remove
+                    continue
+                raise
             created.append(m)
     except BaseException:
         _remove_folders(created)
@@ -345,9 +350,9 @@ def _disk_full(folder: str) -> bool:
 def atomic_output(path: str | os.PathLike, name: str = "output path"):
     """Yield a temporary path beside ``path``; on success rename it onto ``path``.
 
-    The file at ``path`` is either the complete new file or untouched. On any exception
-    (including KeyboardInterrupt, and SystemExit from a signal handler) the temporary file and
-    the folders made for it are removed. An OSError while making the folders, writing or
+    The file at ``path`` is either the complete new file or untouched. On any exception,
+    KeyboardInterrupt and the ``warpwater`` command's SIGTERM exception included, the temporary
+    file and the folders made for it are removed. An OSError while making the folders, writing or
     renaming (disk full, quota, read-only file system, permissions, a name too long) becomes one
     short :class:`WarpwaterError` naming ``name``, the path and the reason; so does any other
     error of the writer when the file system is then full (writers such as USD report a full

@@ -159,12 +159,22 @@ def _run(command: str, args) -> int:
     """Run one command; every failure ends in a short message on stderr and an exit code:
     2 bad input or an unwritable output (WarpwaterError, OSError, out of memory), 130 Ctrl-C,
     143 SIGTERM, 1 any other error (Warp, USD; ``WARPWATER_TRACEBACK=1`` shows the traceback)."""
-    from warpwater.core import WarpwaterError
-
     def fail(text: str, code: int) -> int:
         print(f"warpwater {command}: {short_message(text)}", file=sys.stderr)
         return code
 
+    try:  # importing Warp and the package takes a second or more: Ctrl-C may come here too
+        import warp as wp
+
+        import warpwater
+        from warpwater.core import WarpwaterError
+
+        wp.config.log_level = logging.WARNING  # keep the output to what the command says
+        warpwater.load_all()  # every public name, as the commands expect
+    except KeyboardInterrupt:
+        return fail("interrupted", 130)
+    except Terminated:
+        return fail("terminated", 143)
     try:
         return COMMANDS[command](args)
     except WarpwaterError as exc:
@@ -202,19 +212,6 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError:  # not the main thread: leave signals alone
         previous = None
     try:
-        try:
-            import warp as wp
-
-            import warpwater
-
-            wp.config.log_level = logging.WARNING  # keep the output to what the command says
-            warpwater.load_all()  # every public name (and the "flow" wave model) for the command
-        except KeyboardInterrupt:
-            print(f"warpwater {args.command}: interrupted", file=sys.stderr)
-            return 130
-        except Terminated:
-            print(f"warpwater {args.command}: terminated", file=sys.stderr)
-            return 143
         return _run(args.command, args)
     finally:
         if previous is not None:
