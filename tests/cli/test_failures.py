@@ -11,6 +11,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -325,6 +326,40 @@ def test_signal_during_a_save_leaves_the_old_output(tmp_path, sig, code, word):
     lines = [ln for ln in err.splitlines() if ln.strip() and "Warp CUDA warning" not in ln]
     assert lines == [f"warpwater simulate: {word}"], err
     assert listing(tmp_path) == ["out.usda"] and out.read_bytes() == before
+
+
+def test_sigterm_during_a_real_usd_save(tmp_path):
+    """No patch: SIGTERM as soon as the save's temporary file appears (USD then also has its own
+    temporary file beside it). Afterwards only the output is there, and it is the old stage or
+    the complete new one."""
+    out = tmp_path / "out.usda"
+    old = "#usda 1.0\n(\n    doc = \"the earlier output\"\n)\n"
+    out.write_text(old)
+    env = dict(os.environ, PYTHONPATH=REPO)
+    proc = subprocess.Popen([sys.executable, "-m", "warpwater", "simulate", LAKE, "--out", str(out), "--frames", "24",
+                             "--resolution", "129", "--quiet"], cwd=REPO, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    seen = False
+    try:
+        deadline = time.monotonic() + 300
+        while proc.poll() is None and time.monotonic() < deadline:
+            if any(n.startswith(".ww-") for n in os.listdir(tmp_path)):
+                seen = True
+                proc.send_signal(signal.SIGTERM)
+                break
+            time.sleep(0.002)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert seen, "the save's temporary file never appeared"
+    assert proc.returncode in (0, 143), err
+    assert listing(tmp_path) == ["out.usda"]
+    text = out.read_text()
+    if text != old:  # the signal came after the rename: the new stage must be complete
+        assert pxr.Usd.Stage.Open(str(out)).GetPrimAtPath("/World").IsValid()
+    if proc.returncode == 143:
+        assert [ln for ln in err.splitlines() if ln.strip() and "Warp CUDA" not in ln] == ["warpwater simulate: terminated"]
 
 
 def test_ctrl_c_before_any_output(tmp_path):
