@@ -68,6 +68,9 @@ def test_unknown_attribute_is_an_attribute_error():
 
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         warpwater.nope  # noqa: B018
+    code = "import warpwater as ww; print(ww.io.StageWriter.__name__, ww.core.resolve_device.__name__)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["StageWriter", "resolve_device"]  # subpackages as attributes, as before
 
 
 def test_flow_model_is_registered_however_the_package_is_entered():

@@ -14,6 +14,7 @@ package is entered (``from warpwater.io import build_water_model`` included).
 import importlib
 import importlib.abc
 import importlib.machinery
+import importlib.util
 import sys
 
 __version__ = "0.1.0"
@@ -88,6 +89,9 @@ def __getattr__(name: str):
     if name in __all__:
         load_all()
         return globals()[name]
+    if not name.startswith("_") and importlib.util.find_spec(f"{__name__}.{name}") is not None:
+        load_all()  # a subpackage used as an attribute (``ww.io.StageWriter``), as after an eager import
+        return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module 'warpwater' has no attribute {name!r}")
 
 
