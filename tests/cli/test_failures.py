@@ -89,7 +89,7 @@ def test_frame_estimate_is_what_the_renderer_allocates():
     import warp as wp
 
     from warpwater.render.raytrace import Renderer
-    from warpwater.render.scene_adapter import frame_bytes
+    from warpwater.render.frame_memory import frame_bytes
 
     w, h = 37, 23
     r = Renderer(w, h, device="cpu", schedule="wavefront")
@@ -113,7 +113,8 @@ def test_pass_estimate_bounds_what_the_passes_allocate():
     import warp as wp
 
     from warpwater.render.cli import frame_passes
-    from warpwater.render.scene_adapter import PASS_BYTES_PER_PIXEL, SceneRenderer
+    from warpwater.render.frame_memory import PASS_BYTES_PER_PIXEL
+    from warpwater.render.scene_adapter import SceneRenderer
 
     sizes, totals = [(48, 32), (96, 64)], []
     for w, h in sizes:

@@ -76,7 +76,7 @@ def cmd_demo(args) -> int:
         raise ww.WarpwaterError(f"--out {out_dir!r} exists and is not a folder")
     if not args.no_image:  # refuse an image too large for memory before minutes of simulation
         from warpwater.core import check_int
-        from warpwater.render.scene_adapter import check_frame_memory
+        from warpwater.render.frame_memory import check_frame_memory
 
         w, h = (check_int("--image-size", v, 1, 1 << 15) for v in args.image_size)
         check_frame_memory(w, h, 1, args.device, name="--image-size")

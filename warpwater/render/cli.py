@@ -77,7 +77,8 @@ def cmd_render(args) -> int:
 
     from ..core import WarpwaterError, check_finite, check_int, check_output_path, check_positive, resolve_device
     from .image import check_output_extension, save_output
-    from .scene_adapter import SceneRenderer, check_frame_memory
+    from .frame_memory import check_frame_memory
+    from .scene_adapter import SceneRenderer
 
     width = check_int("--width", args.width, 1, 1 << 15)
     height = check_int("--height", args.height, 1, 1 << 15)
@@ -93,7 +94,8 @@ def cmd_render(args) -> int:
     fps = None if args.fps is None else float(check_positive("--fps", args.fps))
     passes = (getattr(args, "reflections", "raytrace"), getattr(args, "refraction", "raytrace"),
               getattr(args, "caustics", "none")) != ("raytrace", "raytrace", "none")
-    check_frame_memory(width, height, supersample, resolve_device(args.device), passes=passes, name="--width/--height")
+    check_frame_memory(width, height, supersample, resolve_device(args.device), passes=passes,
+                       name="--width/--height")
     if not os.path.isfile(args.scene):
         what = "is a folder, not a USD file" if os.path.isdir(args.scene) else "does not exist"
         raise WarpwaterError(f"scene {args.scene!r} {what}")

@@ -45,18 +45,10 @@ import warnings
 import numpy as np
 import warp as wp
 
-from ..core import (
-    KERNEL_OPTIONS,
-    RAY_BVH,
-    WarpwaterError,
-    check_finite,
-    check_int,
-    check_memory,
-    check_positive,
-    resolve_device,
-)
+from ..core import KERNEL_OPTIONS, RAY_BVH, WarpwaterError, check_finite, check_int, check_positive, resolve_device
 from .camera import make_camera
 from .environment import EnvironmentMap, Sun
+from .frame_memory import check_frame_memory
 from .image import save_image
 from .raytrace import Material, Renderer, RenderScene, RenderWater, SceneMesh, compute_vertex_normals
 from .texture import Texture, load_image
@@ -452,53 +444,6 @@ def _default_camera_spec(lo: np.ndarray, hi: np.ndarray):
 
 # --------------------------------------------------------------------------------------------
 # the renderer
-
-
-# --------------------------------------------------------------------------------------------
-# memory of a frame (checked before anything is allocated)
-
-FRAME_BYTES_PER_PIXEL = 108
-"""``Renderer.buffers`` a traced pixel: 7 vec3 arrays (colour, scene colour, position, normal, water
-position, normal and refracted position: 84 bytes) and 6 of 4 bytes (depth, material id, water
-mask, depth, Fresnel, refracted distance: 24 bytes)."""
-
-WAVEFRONT_BYTES_PER_PIXEL = 480
-"""The wavefront schedule's queues a traced pixel: two ray queues (44 bytes an entry) and two
-hit queues (76 bytes) of 2 entries a pixel (``WAVEFRONT_QUEUE_FACTOR``)."""
-
-PASS_BYTES_PER_PIXEL = 160
-"""The approximate passes together, a traced pixel (upper estimate from their allocations:
-hybrid / SSR / planar reflections ~90, screen-space refraction 28, caustics 12)."""
-
-IMAGE_BYTES_PER_PIXEL = 36
-"""Host memory to write an output pixel: the float RGB readback (12), an encoder copy (12) and
-the encoded bytes (at most 12)."""
-
-
-def frame_bytes(width: int, height: int, supersample: int = 1, wavefront: bool = False, passes: bool = False) -> int:
-    """Bytes the renderer allocates on its device for a ``width`` x ``height`` image traced at
-    ``supersample``^2 rays a pixel: the buffers, the wavefront queues, the passes and the
-    box-filtered image."""
-    traced = int(width) * int(supersample) * int(height) * int(supersample)
-    per = FRAME_BYTES_PER_PIXEL + (WAVEFRONT_BYTES_PER_PIXEL if wavefront else 0) + (PASS_BYTES_PER_PIXEL if passes else 0)
-    return traced * per + (int(width) * int(height) * 12 if supersample > 1 else 0)
-
-
-def check_frame_memory(width: int, height: int, supersample: int = 1, device=None, schedule: str = "auto",
-                       passes: bool = False, name: str = "width/height") -> int:
-    """Raise (naming ``name``) unless a frame of this size fits in the free memory of ``device``
-    (and the host, for the image written from it); returns the estimate in bytes."""
-    dev = resolve_device(device)
-    wavefront = schedule == "wavefront" or (schedule == "auto" and dev.is_cuda)
-    buffers = frame_bytes(width, height, supersample, wavefront, passes)
-    image = int(width) * int(height) * IMAGE_BYTES_PER_PIXEL
-    hint = f"choose a smaller {name}" + (" or --supersample" if supersample > 1 else "")
-    if dev.is_cuda:
-        check_memory(name, buffers, dev, f"{width} x {height} frame buffers", hint)
-        check_memory(name, image, "cpu", "the image read back", hint)
-    else:
-        check_memory(name, buffers + image, dev, f"{width} x {height} frame buffers and the image", hint)
-    return buffers + image
 
 
 class SceneRenderer:
