@@ -48,6 +48,7 @@ import warp as wp
 from ..core import KERNEL_OPTIONS, RAY_BVH, WarpwaterError, check_finite, check_int, check_positive, resolve_device
 from .camera import make_camera
 from .environment import EnvironmentMap, Sun
+from .frame_memory import check_frame_memory
 from .image import save_image
 from .raytrace import Material, Renderer, RenderScene, RenderWater, SceneMesh, compute_vertex_normals
 from .texture import Texture, load_image
@@ -489,6 +490,7 @@ class SceneRenderer:
         k = self.supersample
         check_int("width * supersample", width * k, 1, 1 << 15)
         check_int("height * supersample", height * k, 1, 1 << 15)
+        check_frame_memory(width, height, k, dev, renderer_options.get("schedule", "auto"))
         self.renderer = Renderer(width * k, height * k, dev, **renderer_options)
         self._color = wp.zeros((height, width), dtype=wp.vec3, device=dev) if k > 1 else None
         fps = float(check_positive("scene.fps", getattr(scene, "fps", 24.0)))
