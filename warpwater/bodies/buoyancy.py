@@ -151,7 +151,7 @@ def eval_water_wrench(model, water: WaveModel, state, t: float, water_density: f
         return
     kernel = water_wrench_kernel(water.Params, water.sample)
     wp.launch(kernel, dim=model.sample_count, device=device,
-              inputs=[water.params(device), float(t), state.body_q, state.body_qd, model.sample_body,
+              inputs=[water.params(device), water.kernel_time(t, device), state.body_q, state.body_qd, model.sample_body,
                       model.sample_point, model.sample_volume, model.body_cell_size, model.body_volume,
                       model.body_mass, model.body_linear_drag, model.body_quadratic_drag,
                       float(water_density), float(gravity), float(dt)],

@@ -158,6 +158,6 @@ def query_water(model: WaveModel, world_xz, t: float = 0.0, device=None) -> Wate
     if n == 0:
         return out
     kernel = query_water_kernel(model.Params, model.sample)
-    wp.launch(kernel, dim=n, device=device, inputs=[model.params(device), world_xz, t],
+    wp.launch(kernel, dim=n, device=device, inputs=[model.params(device), world_xz, model.kernel_time(t, device)],
               outputs=[out.height, out.velocity, out.normal, out.rest_xz])
     return out

@@ -6,6 +6,11 @@ map v and reset every cycle T). Its exact gradient gives the normals (eq. 7-9 of
 the mesher, the renderer's per-pixel normals and buoyancy all call the same ``flow_sample``.
 ``WaveSample.velocity`` = (v_x, dh/dt, v_z): the current itself, so floating bodies drift with
 it through drag.
+
+Time: h is periodic in t with period T (the cycle), so the sampler is handed the local time
+tau = t - t0 of :meth:`~warpwater.waves.base.WaveModel.kernel_time` and adds the anchor's
+remainder (t0 mod T), kept in float64 on the host and stored in a one-entry device array
+(``time_shift``, rewritten in place on re-anchoring); the kernel's time stays below W + T.
 """
 
 import os
@@ -25,12 +30,14 @@ class FlowWaterParams:
     flow: FlowMapParams
     adv: AdvectionParams
     level: float
+    time_shift: wp.array(dtype=float)  # (t0 mod T) [s] of the time anchor t0, one entry
 
 
 @wp.func
 def flow_water_sample(p: FlowWaterParams, xz: wp.vec2, t: float) -> WaveSample:
-    """d = (0, level + h, 0), dd/dx = (0, dh/dx, 0), dd/dz = (0, dh/dz, 0), velocity = (v_x, dh/dt, v_z)."""
-    a = advected_detail(p.flow, p.adv, xz, t)
+    """d = (0, level + h, 0), dd/dx = (0, dh/dx, 0), dd/dz = (0, dh/dz, 0), velocity = (v_x, dh/dt, v_z);
+    h at the time t + (t0 mod T), equal to h at the absolute time t0 + t (period T)."""
+    a = advected_detail(p.flow, p.adv, xz, t + p.time_shift[0])
     v = flow_sample(p.flow, xz)
     s = wave_sample_zero()
     s.displacement = wp.vec3(0.0, p.level + a[0], 0.0)
@@ -94,7 +101,25 @@ class FlowWater(WaveModel):
         p.flow = self.flow.params(device)
         p.adv = self.advection_params()
         p.level = self.level
+        p.time_shift = wp.array([self.time_shift], dtype=float, device=device)
         return p
+
+    @property
+    def time_shift(self) -> float:
+        """t0 mod T [s] (float64, in [0, T)) of the time anchor t0: the flow field at absolute time
+        t0 + tau is the one at local time tau + time_shift (h has period T)."""
+        return self.time_anchor % self.cycle
+
+    def _reanchor(self, t0):
+        shift = np.array([self.time_shift], dtype=np.float32)
+        for p in self._params_cache.values():
+            wp.copy(p.time_shift, wp.array(shift, dtype=float, device="cpu"))
+
+    def local_time(self, t: float, device=None) -> float:
+        """The periodic-equivalent time tau + (t0 mod T) in [0, W + T) for kernels that take an
+        :class:`AdvectionParams` and a time directly (``advect_grid``); float64."""
+        tau = self.kernel_time(t, device)
+        return tau + self.time_shift
 
     # -- grids ---------------------------------------------------------------------------------
     def advect_grid(self, origin, spacing, shape, t: float, device=None, out=None):
@@ -104,7 +129,7 @@ class FlowWater(WaveModel):
         out = out if out is not None else wp.empty(nx * nz, dtype=wp.vec4, device=device)
         wp.launch(advect_grid_kernel, dim=nx * nz, device=device,
                   inputs=[self.flow.params(device), self.advection_params(), wp.vec2(*map(float, origin)),
-                          wp.vec2(*map(float, spacing)), nx, float(t)], outputs=[out])
+                          wp.vec2(*map(float, spacing)), nx, float(self.local_time(t, device))], outputs=[out])
         return out
 
     def stretch(self, cycle: float | None = None, quantile: float = 1.0, device=None) -> float:

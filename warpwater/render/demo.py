@@ -2,8 +2,10 @@
 
 Topology is built once on the host (numpy, as for any rest grid); vertex displacement and
 normals of the ripples are computed in a kernel. The ripples are a demo height field,
-y = level + sum_k a_k sin(k_k . (x, z) + phi_k), not a wave model; pass a
-:class:`~warpwater.waves.WaveModel` to :func:`water_plane` for real waves.
+y = level + sum_k a_k sin(k_k . (x, z) - omega_k t + phi_k), omega_k = sqrt(g |k_k|), not a wave
+model; pass a :class:`~warpwater.waves.WaveModel` to :func:`water_plane` for real waves. Like the
+wave models, the kernel gets the local time tau = t - t0 (:func:`~warpwater.waves.base.split_time`)
+and phases re-anchored at t0 in float64 on the host, so any t is as accurate as t < 32 s.
 """
 
 import math
@@ -14,6 +16,7 @@ import warp as wp
 from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, check_positive, resolve_device
 from .camera import Camera, make_camera
 from .environment import EnvironmentMap, Sun
+from ..waves.base import anchored_phase, split_time
 from .raytrace import Material, RenderScene, SceneMesh, RenderWater
 
 wp.set_module_options(KERNEL_OPTIONS)
@@ -82,7 +85,8 @@ def box_mesh(center, half_extents, material: Material | None = None, device=None
 @wp.kernel
 def displace_ripples(rest: wp.array(dtype=wp.vec3), level: float, waves: wp.array(dtype=wp.vec4), t: float,
                      points: wp.array(dtype=wp.vec3), normals: wp.array(dtype=wp.vec3)):
-    """y = level + sum a sin(k.x - omega t + phi), N = normalize(-dy/dx, 1, -dy/dz); waves = (a, kx, kz, phi)."""
+    """y = level + sum a sin(k.x - omega t + phi), N = normalize(-dy/dx, 1, -dy/dz); waves = (a, kx, kz, phi),
+    omega = sqrt(9.81 |k|); t is the local time of the phases' anchor (RippleWater.update)."""
     i = wp.tid()
     p = rest[i]
     y = level
@@ -123,8 +127,10 @@ class RippleWater:
         for a, wl, ang, ph in ripples:
             k = 2.0 * math.pi / float(check_positive("ripple wavelength", wl))
             comps.append((float(a), k * math.cos(ang), k * math.sin(ang), float(ph)))
-        self.waves = wp.array(np.array(comps or [(0.0, 1.0, 0.0, 0.0)], dtype=np.float32), dtype=wp.vec4,
-                              device=self.device)
+        self._ripples = np.array(comps or [(0.0, 1.0, 0.0, 0.0)], dtype=np.float64)  # (a, kx, kz, phi)
+        self._omega = np.sqrt(9.81 * np.hypot(self._ripples[:, 1], self._ripples[:, 2]))  # as in the kernel
+        self._anchor = None
+        self.waves = wp.empty(len(self._ripples), dtype=wp.vec4, device=self.device)
         self.wave_model = wave_model
         pts = wp.clone(self.rest)
         self.normals = wp.zeros(points.shape[0], dtype=wp.vec3, device=self.device)
@@ -144,8 +150,14 @@ class RippleWater:
             wp.copy(self.normals, ev.normal)
             self.body.time = float(t)
         else:
+            t0, tau = split_time(t)
+            if t0 != self._anchor:  # phases phi - omega t0 in float64, rewritten in place
+                rows = self._ripples.copy()
+                rows[:, 3] = anchored_phase(rows[:, 3], self._omega, t0)
+                wp.copy(self.waves, wp.array(rows.astype(np.float32), dtype=wp.vec4, device="cpu"))
+                self._anchor = t0
             wp.launch(displace_ripples, dim=self.rest.shape[0],
-                      inputs=[self.rest, self.level, self.waves, float(t)],
+                      inputs=[self.rest, self.level, self.waves, tau],
                       outputs=[self.mesh.points, self.normals], device=self.device)
         self.mesh.refit()
 

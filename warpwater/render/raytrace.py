@@ -1586,8 +1586,8 @@ class RenderScene:
         w.rest = water.rest
         # Gf matrices are row-vector (p M); Warp's transform_point is column-vector (M p)
         w.local_to_world = wp.mat44(*np.asarray(water.local_to_world, np.float64).T.astype(np.float32).ravel())
-        w.t = float(water.time)
         model = water.model
+        w.t = model.kernel_time(water.time, device)  # local time; the model's phases are re-anchored
         return render_kernels(model.Params, model.sample), w, model.params(device)
 
 

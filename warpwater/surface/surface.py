@@ -10,7 +10,8 @@ import functools
 import numpy as np
 import warp as wp
 
-from ..core import KERNEL_OPTIONS, RAY_BVH, WarpwaterError, check_finite, check_int, check_positive, resolve_device
+from ..core import (KERNEL_OPTIONS, RAY_BVH, WarpwaterError, check_finite, check_int, check_memory, check_positive,
+                    resolve_device)
 from ..waves.base import WaveModel, wave_normal
 from .grid import build_grid_indices, build_grid_points
 
@@ -41,6 +42,21 @@ def displace_surface_kernel(params_type, sample_func):
     return wp.kernel(displace_surface, module="unique", module_options=KERNEL_OPTIONS)
 
 
+VERTEX_BYTES = 4 * 12 + 8
+"""Device bytes per vertex: rest, points, normals, velocities (vec3) and uv (vec2)."""
+FOAM_VERTEX_BYTES = 4 + 8
+"""Extra bytes per vertex for models with foam: the foam value and the world rest (x, z)."""
+FACE_BYTES = 12 + 64
+"""Bytes per triangle: three int32 indices, and the wp.Mesh BVH (46 B a triangle measured on the
+CPU for SAH trees of 0.5M-8M triangles; 64 leaves room for the builder's scratch)."""
+
+
+def surface_bytes(vertex_count: int, face_count: int, foam: bool = False) -> int:
+    """Estimated device memory [bytes] of a :class:`WaterSurface` (arrays and BVH)."""
+    per_vertex = VERTEX_BYTES + (FOAM_VERTEX_BYTES if foam else 0)
+    return int(vertex_count) * per_vertex + int(face_count) * FACE_BYTES
+
+
 @wp.kernel
 def world_rest_xz(rest: wp.array(dtype=wp.vec3), local_to_world: wp.mat44, out: wp.array(dtype=wp.vec2)):
     i = wp.tid()
@@ -59,6 +75,10 @@ class WaterSurface:
     Attributes (device arrays, length V unless noted): ``points`` [m], ``normals``, ``velocities``
     [m/s], ``uvs``, ``indices`` (3F int32), ``mesh`` (``wp.Mesh`` over ``points``, refitted on update),
     ``foam`` (per-vertex foam for models that have it, else None).
+
+    The memory a surface needs (:func:`surface_bytes`) is checked against the device's free
+    memory before anything is allocated; a request too large is refused with a
+    :class:`WarpwaterError` naming ``resolution`` (or ``rest_points``).
     """
 
     def __init__(self, model: WaveModel | None, size=(100.0, 100.0), resolution=(129, 129), center=(0.0, 0.0),
@@ -80,6 +100,8 @@ class WaterSurface:
             self.resolution = (nx, nz)
             self.size = (float(size[0]), float(size[1]))
             n = nx * nz
+            check_memory("resolution", surface_bytes(n, 2 * (nx - 1) * (nz - 1), model.has_foam), d,
+                         f"a {nx} x {nz} vertex water surface")
             self.rest = wp.empty(n, dtype=wp.vec3, device=d)
             self.uvs = wp.empty(n, dtype=wp.vec2, device=d)
             origin = wp.vec2(float(center[0] - size[0] / 2), float(center[1] - size[1] / 2))
@@ -99,6 +121,9 @@ class WaterSurface:
             if faces.min() < 0 or faces.max() >= rest_np.shape[0]:
                 raise WarpwaterError(f"faces index vertices in [0, {rest_np.shape[0] - 1}], got range "
                                      f"[{faces.min()}, {faces.max()}]")
+            check_memory("rest_points", surface_bytes(rest_np.shape[0], faces.shape[0],
+                                                      model is not None and model.has_foam), d,
+                         f"a water surface of {rest_np.shape[0]} vertices and {faces.shape[0]} triangles")
             self.resolution = None
             self.size = None
             self.rest = wp.array(rest_np.astype(np.float32), dtype=wp.vec3, device=d)
@@ -146,8 +171,9 @@ class WaterSurface:
         if self.model is not None:
             self.model.update(t, self.device)
             kernel = displace_surface_kernel(self.model.Params, self.model.sample)
+            tau = self.model.kernel_time(t, self.device)  # local time: phases re-anchored in float64
             wp.launch(kernel, self.vertex_count, device=self.device,
-                      inputs=[self.model.params(self.device), self.rest, self.local_to_world, self.world_to_local, t],
+                      inputs=[self.model.params(self.device), self.rest, self.local_to_world, self.world_to_local, tau],
                       outputs=[self.points, self.normals, self.velocities])
             if self.foam is not None:
                 self.model.foam_at(self._rest_xz, self.foam)

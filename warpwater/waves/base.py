@@ -17,9 +17,17 @@ Because tangents add, models combine by summing samples (:class:`LayeredWaves`).
 
 Meshing (``warpwater.surface``), rendering and buoyancy all launch kernels built by the
 factories below around ``Model.sample``, so every consumer evaluates the same function.
+
+Time: kernels compute in float32, whose spacing at t = 1e9 s is 64 s. No kernel is handed an
+absolute time: every launch passes ``model.kernel_time(t, device)``, the local time
+tau = t - t0 in [0, W) of :func:`split_time` (anchor t0 = floor(t / W) W, W = ``TIME_WINDOW``),
+after the model has re-anchored its phases in float64 on the host (phi_i' = phi_i - omega_i t0,
+reduced to (-pi, pi]) in its device arrays, in place. See :meth:`WaveModel.kernel_time` for the
+error bound.
 """
 
 import functools
+import math
 from typing import ClassVar
 
 import numpy as np
@@ -147,6 +155,37 @@ class WaveEvaluation:
 
 
 # --------------------------------------------------------------------------------------------
+# time: a float64 anchor on the host, a small float32 local time in the kernels
+
+TIME_WINDOW = 32.0
+"""W [s], a power of two: the local time tau = t - t0 handed to kernels lies in [0, W). Its
+float32 rounding costs at most omega W 2^-25 rad of phase (2.4e-5 rad for omega = 25 rad/s, a
+10 cm deep-water wave), below the float32 rounding of k x at |x| = 100 m for k >= 0.5 rad/m; the
+host re-anchors the phases once per W of animation (a few hundred bytes uploaded)."""
+
+
+def split_time(t: float) -> tuple[float, float]:
+    """(t0, tau) with t = t0 + tau exactly in float64: t0 = floor(t / W) W, tau in [0, W).
+
+    W is a power of two, so t / W, the floor and t0 are exact and so is t - t0 (for any finite t
+    below 2^53 W ~ 2.9e17 s; beyond, tau = 0). The split depends on t only, never on history, so
+    every consumer of a model at the same t sees the same anchor and bit-identical results."""
+    t = float(t)
+    if not math.isfinite(t):
+        raise WarpwaterError(f"t must be a finite time [s], got {t!r}")
+    t0 = math.floor(t / TIME_WINDOW) * TIME_WINDOW
+    return t0, t - t0
+
+
+def anchored_phase(phase, omega, t0: float) -> np.ndarray:
+    """phi - omega t0 reduced to (-pi, pi] in float64 (``atan2(sin x, cos x)``: the exact argument
+    reduction of the float64 sine, so the only error is the rounding of omega t0 itself,
+    ~2^-53 omega |t0|, the same as a float64 evaluation of omega t)."""
+    x = np.asarray(phase, dtype=np.float64) - np.asarray(omega, dtype=np.float64) * float(t0)
+    return np.arctan2(np.sin(x), np.cos(x))
+
+
+# --------------------------------------------------------------------------------------------
 # model base class and registry
 
 MODEL_REGISTRY: "dict[str, type[WaveModel]]" = {}
@@ -185,8 +224,9 @@ class WaveModel:
     """Base class: host-side parameters, their device struct, and evaluation helpers.
 
     Subclasses set ``Params`` (a ``@wp.struct``) and ``sample`` (a ``@wp.func``), implement
-    :meth:`_make_params` (fill the struct on a device) and the USD attribute round trip
-    (:meth:`to_attributes` / :meth:`from_attributes`).
+    :meth:`_make_params` (fill the struct on a device, for the current :attr:`time_anchor`) and
+    the USD attribute round trip (:meth:`to_attributes` / :meth:`from_attributes`). A model whose
+    ``sample`` reads t also implements :meth:`_reanchor`.
     """
 
     model_name: ClassVar[str] = ""
@@ -195,6 +235,47 @@ class WaveModel:
 
     def __init__(self):
         self._params_cache: dict[str, object] = {}
+        self._time_anchor = 0.0
+
+    # -- time ----------------------------------------------------------------------------------
+    @property
+    def time_anchor(self) -> float:
+        """t0 [s] the device phases are anchored at (``sample(params, xz, tau)`` is the field at t0 + tau)."""
+        return getattr(self, "_time_anchor", 0.0)
+
+    def kernel_time(self, t: float, device=None) -> float:
+        """The time to pass to ``sample`` in a kernel for absolute time ``t`` [s] (float64).
+
+        Splits t = t0 + tau (:func:`split_time`), re-anchors the model at t0 if it is not there
+        (host float64, device arrays rewritten in place: cached ``params`` structs stay valid)
+        and returns tau in [0, W), W = ``TIME_WINDOW`` = 32 s. Every launch that samples a model
+        must take its time from here, right before the launch.
+
+        Error bound (u = 2^-24, float32): each wave's kernel phase
+        theta = k D . x - omega tau + phi' differs from the float64 theta = k D . x - omega t + phi by
+
+            |d theta| <= 2^-53 omega |t|  +  u (pi + omega W / 2)  +  3 u (|k D . x| + omega W + pi)
+
+        (host rounding of omega t0; float32 rounding of phi' and tau; the kernel's float32 sum),
+        i.e. at most ~2e-5 rad + 1.8e-7 |k D . x| for omega <= 25 rad/s at any |t| <= 1e10 s,
+        independent of t but for the first term (3e-6 rad at t = 1e9 s, omega = 25 rad/s). The
+        flow model's cycle phase obeys the same bound with omega = 2 pi / T (docs/flow.md).
+        """
+        t0, tau = split_time(t)
+        self.set_time_anchor(t0)
+        return tau
+
+    def set_time_anchor(self, t0: float) -> None:
+        """Re-anchor the device phases at ``t0`` (a multiple of ``TIME_WINDOW``) if not there already."""
+        t0 = float(t0)
+        if t0 != self.time_anchor:
+            self._time_anchor = t0
+            self._reanchor(t0)
+
+    def _reanchor(self, t0: float) -> None:
+        """Rewrite, in place on every cached device, the device state that depends on the anchor
+        t0. The default does nothing: right for models whose ``sample`` ignores t (flat water,
+        the spectral ocean, which evolves its modes in :meth:`update`)."""
 
     # -- device parameters -------------------------------------------------------------------
     def params(self, device=None):
@@ -244,8 +325,9 @@ class WaveModel:
         n = rest_xz.shape[0]
         out = out or WaveEvaluation(n, device)
         kernel = eval_points_kernel(self.Params, self.sample)
+        tau = self.kernel_time(t, device)
         wp.launch(kernel, dim=n, device=device,
-                  inputs=[self.params(device), rest_xz, float(t)],
+                  inputs=[self.params(device), rest_xz, tau],
                   outputs=[out.displacement, out.normal, out.velocity, out.jacobian])
         return out
 
@@ -262,8 +344,9 @@ class WaveModel:
         origin = wp.vec2(float(center[0] - size[0] / 2), float(center[1] - size[1] / 2))
         out = wp.full(1, 1.0e30, dtype=float, device=device)
         kernel = min_jacobian_kernel(self.Params, self.sample)
+        tau = self.kernel_time(t, device)
         wp.launch(kernel, dim=nx * nz, device=device,
-                  inputs=[self.params(device), origin, spacing, nx, float(t), out])
+                  inputs=[self.params(device), origin, spacing, nx, tau, out])
         return float(out.numpy()[0])
 
     def __repr__(self):
@@ -307,13 +390,18 @@ class LayeredWaves(WaveModel):
 
     def __init__(self, layers):
         super().__init__()
+        if isinstance(layers, (str, bytes, WaveModel)) or not hasattr(layers, "__iter__"):
+            raise WarpwaterError(f"layers must be a list of wave models, got {type(layers).__name__}")
         layers = list(layers)
         if not layers:
             raise WarpwaterError("layers must hold at least one wave model, got an empty list")
-        names = [layer.model_name for layer in layers]
-        for layer in layers:
+        for i, layer in enumerate(layers):
             if not isinstance(layer, WaveModel) or isinstance(layer, LayeredWaves):
-                raise WarpwaterError(f"layers must be non-layered wave models, got {layer!r}")
+                allowed = sorted(cls.__name__ for name, cls in MODEL_REGISTRY.items() if name != "layered")
+                raise WarpwaterError(
+                    f"layers[{i}] must be a WaveModel other than LayeredWaves ({', '.join(allowed)}), "
+                    f"got {type(layer).__name__} {repr(layer)[:60]}")
+        names = [layer.model_name for layer in layers]
         if len(set(names)) != len(names):
             raise WarpwaterError(f"layers must have distinct model names, got {names}")
         self.layers = layers
@@ -322,6 +410,15 @@ class LayeredWaves(WaveModel):
     def update(self, t, device=None):
         for layer in self.layers:
             layer.update(t, device)
+
+    @property
+    def time_anchor(self):
+        return self.layers[0].time_anchor
+
+    def set_time_anchor(self, t0):
+        """Every layer at the same anchor t0 (each checks its own: a layer may also be used alone)."""
+        for layer in self.layers:
+            layer.set_time_anchor(t0)
 
     @property
     def has_foam(self):

@@ -132,9 +132,13 @@ class GerstnerWaves(WaveModel):
     def _make_params(self, device):
         w = self.waves
         p = GerstnerParams()
-        p.waves = w.device_rows(GerstnerWave, device)
+        p.waves = w.device_rows(GerstnerWave, device, self.time_anchor)
         p.count = len(w)
         return p
+
+    def _reanchor(self, t0):
+        for p in self._params_cache.values():
+            self.waves.write_rows(p.waves, GerstnerWave, t0)
 
     def to_attributes(self):
         w = self.waves

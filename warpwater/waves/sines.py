@@ -121,12 +121,16 @@ class SineWaves(WaveModel):
     def _make_params(self, device):
         w = self.waves
         p = SinesParams()
-        p.waves = w.device_rows(SineWave, device)
+        p.waves = w.device_rows(SineWave, device, self.time_anchor)
         p.count = len(w)
         p.sharpness = self.sharpness
         p.mean = sharpened_mean(self.sharpness)
         p.warp = self.warp
         return p
+
+    def _reanchor(self, t0):
+        for p in self._params_cache.values():
+            self.waves.write_rows(p.waves, SineWave, t0)
 
     def to_attributes(self):
         w = self.waves

@@ -61,15 +61,31 @@ class WaveSet:
     def __len__(self):
         return self.wavelength.shape[0]
 
-    def device_rows(self, struct_type, device):
-        """The waves as a ``wp.array`` of ``struct_type`` (a per-wave @wp.struct), filling the
-        fields it declares among wavenumber, angular_frequency, amplitude, phase, steepness, direction."""
-        import warp as wp
+    def rows(self, struct_type, t0: float = 0.0) -> np.ndarray:
+        """The waves as a numpy record array of ``struct_type`` (a per-wave @wp.struct), filling
+        the fields it declares among wavenumber, angular_frequency, amplitude, phase, steepness,
+        direction. ``phase`` is anchored at time ``t0`` [s]: phi_i - omega_i t0 reduced to
+        (-pi, pi] in float64 (:func:`~warpwater.waves.base.anchored_phase`), so a kernel given the
+        local time tau = t - t0 evaluates theta_i = k_i D_i . x - omega_i tau + phi_i'."""
+        from .base import anchored_phase
 
         rows = np.zeros(len(self), dtype=struct_type.numpy_dtype())
         for name in rows.dtype.names:
-            rows[name] = getattr(self, name)
-        return wp.array(rows, dtype=struct_type, device=device)
+            rows[name] = anchored_phase(self.phase, self.angular_frequency, t0) if name == "phase" \
+                else getattr(self, name)
+        return rows
+
+    def device_rows(self, struct_type, device, t0: float = 0.0):
+        """:meth:`rows` as a ``wp.array`` of ``struct_type`` on ``device``."""
+        import warp as wp
+
+        return wp.array(self.rows(struct_type, t0), dtype=struct_type, device=device)
+
+    def write_rows(self, out, struct_type, t0: float) -> None:
+        """Rewrite the device array ``out`` (from :meth:`device_rows`) in place, anchored at ``t0``."""
+        import warp as wp
+
+        wp.copy(out, wp.array(self.rows(struct_type, t0), dtype=struct_type, device="cpu"))
 
     @property
     def wavenumber(self) -> np.ndarray:
