@@ -98,3 +98,31 @@ def test_surface_bad_input(kw, match):
     model = SineWaves(WaveSet(wavelength=[10.0], amplitude=[0.1], direction=[0.0]))
     with pytest.raises(WarpwaterError, match=match):
         WaterSurface(model, **kw)
+
+
+def test_too_large_grid_is_refused_before_allocating(monkeypatch, rng):
+    """An 8192^2 grid needs ~14 GB (56 B a vertex, 76 B a triangle with its BVH): with 1 GB free it
+    is refused, naming ``resolution``, before any device array exists; so is a large authored mesh."""
+    import warpwater.core as core
+    import warpwater.surface.surface as surface_mod
+
+    model = SineWaves.fbm(octaves=2)
+    monkeypatch.setattr(core, "_available_bytes", lambda device=None: 10**9)
+
+    def no_alloc(*args, **kwargs):
+        raise AssertionError("allocated before the memory check")
+
+    with monkeypatch.context() as m:
+        m.setattr(surface_mod.wp, "empty", no_alloc)
+        m.setattr(surface_mod.wp, "array", no_alloc)
+        with pytest.raises(WarpwaterError, match=r"resolution: needs about 1[0-9]\.\d GB .*8192 x 8192"):
+            WaterSurface(model, resolution=(8192, 8192), device="cpu")
+        m.setattr(core, "_available_bytes", lambda device=None: 10**8)  # 1M vertices, 2M triangles: 208 MB
+        faces = rng.integers(0, 3, (2_000_000, 3))
+        with pytest.raises(WarpwaterError, match=r"rest_points: needs about 208\.0 MB"):
+            WaterSurface(model, rest_points=rng.uniform(-1, 1, (1_000_000, 3)), faces=faces, device="cpu")
+    # a grid that fits goes ahead, and the estimate covers every array the surface holds
+    surf = WaterSurface(model, resolution=(65, 33), device="cpu").update(0.0)
+    arrays = sum(a.capacity for a in (surf.rest, surf.uvs, surf.indices, surf.points, surf.velocities, surf.normals))
+    estimate = surface_mod.surface_bytes(surf.vertex_count, surf.face_count)
+    assert arrays <= estimate <= arrays + surface_mod.FACE_BYTES * surf.face_count

@@ -1,7 +1,7 @@
 """Wave models at large t (Unix time, long runs): every model vs a float64 numpy reference.
 
 Kernels compute in float32 and get the local time tau = t - t0 in [0, W) (W = TIME_WINDOW
-= 32 s) with phases re-anchored at t0 in float64 (warpwater/waves/base.py). Tolerances come from
+= 8 s) with phases re-anchored at t0 in float64 (warpwater/waves/base.py). Tolerances come from
 the stated bound on each wave's phase error (u = 2^-24):
 
     d_theta_i <= 2^-53 omega_i |t| + 4 u (k_i R + omega_i W + 2 pi),   R >= |D_i . q|,
@@ -28,7 +28,7 @@ from warpwater.waves.base import TIME_WINDOW, split_time
 U = 2.0**-24
 W = TIME_WINDOW
 XZ_RANGE = 50.0
-BOUNDARY = 31250000 * W  # = 1e9 exactly, an anchor boundary
+BOUNDARY = math.floor(1.0e9 / W) * W  # = 1e9 exactly (W a power of two), an anchor boundary
 TIMES = [1.0e9, 1.0e6, BOUNDARY - 2.0**-12, BOUNDARY + 2.0**-12, -1.0e9 + 0.37, 1.7e9 + 0.123]
 
 

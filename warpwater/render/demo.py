@@ -5,7 +5,7 @@ normals of the ripples are computed in a kernel. The ripples are a demo height f
 y = level + sum_k a_k sin(k_k . (x, z) - omega_k t + phi_k), omega_k = sqrt(g |k_k|), not a wave
 model; pass a :class:`~warpwater.waves.WaveModel` to :func:`water_plane` for real waves. Like the
 wave models, the kernel gets the local time tau = t - t0 (:func:`~warpwater.waves.base.split_time`)
-and phases re-anchored at t0 in float64 on the host, so any t is as accurate as t < 32 s.
+and phases re-anchored at t0 in float64 on the host, so any t is as accurate as a small one.
 """
 
 import math

@@ -157,18 +157,19 @@ class WaveEvaluation:
 # --------------------------------------------------------------------------------------------
 # time: a float64 anchor on the host, a small float32 local time in the kernels
 
-TIME_WINDOW = 32.0
-"""W [s], a power of two: the local time tau = t - t0 handed to kernels lies in [0, W). Its
-float32 rounding costs at most omega W 2^-25 rad of phase (2.4e-5 rad for omega = 25 rad/s, a
-10 cm deep-water wave), below the float32 rounding of k x at |x| = 100 m for k >= 0.5 rad/m; the
-host re-anchors the phases once per W of animation (a few hundred bytes uploaded)."""
+TIME_WINDOW = 8.0
+"""W [s], a power of two: the local time tau = t - t0 handed to kernels lies in [0, W). The
+time part of a wave's float32 phase, omega tau <= omega W, then rounds like the space part k x at
+|x| = W c (c = omega / k the phase speed: 100 m for a 100 m swell, 3 m for a 10 cm ripple), so at
+any t a wave is as accurate as float32 positions allow. The host re-anchors the phases once per
+W of animation (~0.2 ms on a CPU for 64 waves: a small array rewritten in place)."""
 
 
 def split_time(t: float) -> tuple[float, float]:
     """(t0, tau) with t = t0 + tau exactly in float64: t0 = floor(t / W) W, tau in [0, W).
 
     W is a power of two, so t / W, the floor and t0 are exact and so is t - t0 (for any finite t
-    below 2^53 W ~ 2.9e17 s; beyond, tau = 0). The split depends on t only, never on history, so
+    below 2^53 W ~ 7e16 s; beyond, tau = 0). The split depends on t only, never on history, so
     every consumer of a model at the same t sees the same anchor and bit-identical results."""
     t = float(t)
     if not math.isfinite(t):
@@ -248,18 +249,19 @@ class WaveModel:
 
         Splits t = t0 + tau (:func:`split_time`), re-anchors the model at t0 if it is not there
         (host float64, device arrays rewritten in place: cached ``params`` structs stay valid)
-        and returns tau in [0, W), W = ``TIME_WINDOW`` = 32 s. Every launch that samples a model
+        and returns tau in [0, W), W = ``TIME_WINDOW`` = 8 s. Every launch that samples a model
         must take its time from here, right before the launch.
 
         Error bound (u = 2^-24, float32): each wave's kernel phase
         theta = k D . x - omega tau + phi' differs from the float64 theta = k D . x - omega t + phi by
 
-            |d theta| <= 2^-53 omega |t|  +  u (pi + omega W / 2)  +  3 u (|k D . x| + omega W + pi)
+            |d theta| <= 2^-53 omega |t|  +  4 u (k (|x| + |z|) + omega W + 2 pi)
 
-        (host rounding of omega t0; float32 rounding of phi' and tau; the kernel's float32 sum),
-        i.e. at most ~2e-5 rad + 1.8e-7 |k D . x| for omega <= 25 rad/s at any |t| <= 1e10 s,
-        independent of t but for the first term (3e-6 rad at t = 1e9 s, omega = 25 rad/s). The
-        flow model's cycle phase obeys the same bound with omega = 2 pi / T (docs/flow.md).
+        (host rounding of omega t0, as in any float64 evaluation; float32 rounding of phi', tau and
+        the kernel's sum). Only the first term grows with t: 2.8e-7 rad for a 10 m wave (omega =
+        2.5 rad/s) at t = 1e9 s; the second is the small-t float32 error (6.2e-6 rad for that wave
+        near the origin, + 1.5e-7 rad per metre of |x| + |z|). The flow model's cycle phase t / T obeys
+        the same bound with omega = 2 pi / T and k = 0 (docs/flow.md).
         """
         t0, tau = split_time(t)
         self.set_time_anchor(t0)
@@ -269,6 +271,12 @@ class WaveModel:
         """Re-anchor the device phases at ``t0`` (a multiple of ``TIME_WINDOW``) if not there already."""
         t0 = float(t0)
         if t0 != self.time_anchor:
+            for key in self._params_cache:
+                if wp.get_device(key).is_capturing:
+                    raise WarpwaterError(
+                        f"t moves the wave phases' time anchor from {self.time_anchor:g} s to {t0:g} s during a "
+                        f"CUDA graph capture on {key} (the phases are re-uploaded then); capture at a time t in "
+                        f"[{t0:g}, {t0 + TIME_WINDOW:g}) after one step outside the capture")
             self._time_anchor = t0
             self._reanchor(t0)
 

@@ -13,6 +13,9 @@ J = det d(P_x, P_z)/d(x, z) of the horizontal map, so the surface folds where J 
 sum Q_i k_i A_i, hence the fold bound sum Q_i k_i A_i <= 1 (GPU Gems). The GPU Gems normal
 (-sum D_ix WA_i C_i, 1 - sum Q_i WA_i S_i, -sum D_iz WA_i C_i) drops the products of sums; it is
 exact for a single wave and is offered as :func:`gerstner_normal_gpugems`.
+
+The sampler's t is the local time tau = t - t0 and phi_i the phase anchored at t0 in float64
+(:meth:`~warpwater.waves.base.WaveModel.kernel_time`), so any t is as accurate as a small one.
 """
 
 import dataclasses
@@ -69,7 +72,8 @@ def gerstner_sample(p: GerstnerParams, xz: wp.vec2, t: float) -> WaveSample:
 
 @wp.func
 def gerstner_normal_gpugems(p: GerstnerParams, xz: wp.vec2, t: float) -> wp.vec3:
-    """GPU Gems normal N = (-sum D_x WA C, 1 - sum Q WA S, -sum D_z WA C), normalised, at rest point xz."""
+    """GPU Gems normal N = (-sum D_x WA C, 1 - sum Q WA S, -sum D_z WA C), normalised, at rest point xz
+    and local time t (``model.kernel_time(t)``, like every sampler)."""
     n = wp.vec3(0.0, 1.0, 0.0)
     for i in range(p.count):
         w = p.waves[i]

@@ -13,6 +13,9 @@ The gradient of H with respect to (x, z) is sum_i J_i^T grad W_i(q_i), J_i = dq_
 J_{i+1} = (I + w Hess W_i(q_i)) J_i; the same chain rule carries dq_i/dt for the velocity.
 Normals follow eq. (7)-(9): N = normalize(B x T) with B = (1, dH/dx, 0), T = (0, dH/dz, 1)
 (up to the orientation convention of ``wave_normal``).
+
+The sampler's t is the local time tau = t - t0 and phi_i the phase anchored at t0 in float64
+(:meth:`~warpwater.waves.base.WaveModel.kernel_time`), so any t is as accurate as a small one.
 """
 
 import numpy as np
