@@ -303,3 +303,34 @@ def test_layers_that_are_not_wave_models_are_clear_errors():
         LayeredWaves(model)
     with pytest.raises(WarpwaterError, match=r"layers\[0\] must be a WaveModel .*SineWaves.*got int"):
         LayeredWaves([3])
+
+
+def test_reanchor_rewrites_device_arrays_in_place(device, rng, monkeypatch):
+    """Cached params structs (and anything holding their arrays) stay valid: the anchor moves the
+    phases inside the same device arrays; during a CUDA graph capture a move is refused."""
+    import warpwater.waves.base as base
+
+    ws = random_waveset(rng, 5)
+    model = SineWaves(ws)
+    p = model.params(device)
+    ptr = p.waves.ptr
+    t = float(rng.uniform(1e8, 1e9))
+    model.evaluate(points(rng, 4), t, device=device)
+    t0 = split_time(t)[0]
+    assert model.params(device) is p and p.waves.ptr == ptr and model.time_anchor == t0
+    want = np.mod(ws.phase - ws.angular_frequency * t0 + np.pi, 2 * np.pi) - np.pi
+    np.testing.assert_allclose(p.waves.numpy()["phase"], want, rtol=0, atol=2.0**-53 * 25 * t + 4e-7)
+    flow = FlowWater(FlowMap.uniform((0.5, 0.0)), cycle=float(rng.uniform(0.5, 3.0)))
+    fp = flow.params(device)
+    fptr = fp.time_shift.ptr
+    flow.evaluate(points(rng, 4), t, device=device)
+    assert flow.params(device) is fp and fp.time_shift.ptr == fptr
+    np.testing.assert_allclose(fp.time_shift.numpy()[0], math.fmod(t0, flow.cycle), rtol=1e-6)
+
+    class Capturing:
+        is_capturing = True
+
+    monkeypatch.setattr(base.wp, "get_device", lambda key=None: Capturing())
+    with pytest.raises(WarpwaterError, match="during a CUDA graph capture"):
+        model.set_time_anchor(t0 + W)
+    model.set_time_anchor(t0)  # no move: nothing to upload, no error
