@@ -334,3 +334,31 @@ def test_reanchor_rewrites_device_arrays_in_place(device, rng, monkeypatch):
     with pytest.raises(WarpwaterError, match="during a CUDA graph capture"):
         model.set_time_anchor(t0 + W)
     model.set_time_anchor(t0)  # no move: nothing to upload, no error
+
+
+def test_render_and_demo_ripples_at_large_t(rng):
+    """The renderer's per-pixel wave normals get the model's local time, and the demo ripples
+    (y = sum a sin(k . x - sqrt(g |k|) t + phi), their own kernel) match float64 at t = 1e9 s."""
+    from warpwater.render.demo import RippleWater
+    from warpwater.render.raytrace import RenderScene
+
+    ripples = tuple((float(rng.uniform(0.01, 0.05)), float(rng.uniform(0.5, 3.0)), float(rng.uniform(0, 6.28)),
+                     float(rng.uniform(0, 6.28))) for _ in range(3))
+    water = RippleWater((10.0, 10.0), (24, 24), ripples=ripples, device="cpu")
+    t = 1.0e9 + float(rng.uniform(0, 100))
+    water.update(t)
+    rest = f32(water.rest.numpy())
+    y = np.zeros(len(rest))
+    for a, wl, ang, ph in ripples:
+        k = 2 * np.pi / wl
+        y += a * np.sin(k * (math.cos(ang) * rest[:, 0] + math.sin(ang) * rest[:, 2]) - math.sqrt(9.81 * k) * t + ph)
+    # phase bound of the module docstring with k < 12.6, |x| + |z| <= 10 m, omega < 11.2 rad/s
+    dth = 2.0**-53 * 11.2 * t + 4 * U * (12.6 * 10 + 11.2 * W + 2 * np.pi) + 1e-6  # + float32 omega: 7 u omega W
+    np.testing.assert_allclose(water.mesh.points.numpy()[:, 1], y, rtol=0, atol=sum(r[0] for r in ripples) * dth)
+
+    model = SineWaves(periodic_waves(rng, 3))
+    rw = RippleWater((10.0, 10.0), (8, 8), wave_model=model, device="cpu")
+    rw.update(t)
+    _, args, _ = RenderScene(water=rw.body).wave_args("cpu")
+    t0, tau = split_time(t)
+    assert args.t == pytest.approx(tau, abs=1e-5) and model.time_anchor == t0
