@@ -250,7 +250,8 @@ class WaveModel:
         Splits t = t0 + tau (:func:`split_time`), re-anchors the model at t0 if it is not there
         (host float64, device arrays rewritten in place: cached ``params`` structs stay valid)
         and returns tau in [0, W), W = ``TIME_WINDOW`` = 8 s. Every launch that samples a model
-        must take its time from here, right before the launch.
+        must take its time from here, right before the launch. The anchor belongs to the model:
+        every cached device moves with it (``device`` is accepted for symmetry with ``params``).
 
         Error bound (u = 2^-24, float32): each wave's kernel phase
         theta = k D . x - omega tau + phi' differs from the float64 theta = k D . x - omega t + phi by
@@ -271,7 +272,8 @@ class WaveModel:
         """Re-anchor the device phases at ``t0`` (a multiple of ``TIME_WINDOW``) if not there already."""
         t0 = float(t0)
         if t0 != self.time_anchor:
-            for key in self._params_cache:
+            uploads = type(self)._reanchor is not WaveModel._reanchor
+            for key in getattr(self, "_params_cache", {}) if uploads else ():
                 if wp.get_device(key).is_capturing:
                     raise WarpwaterError(
                         f"t moves the wave phases' time anchor from {self.time_anchor:g} s to {t0:g} s during a "
