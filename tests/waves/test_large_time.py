@@ -362,3 +362,22 @@ def test_render_and_demo_ripples_at_large_t(rng):
     _, args, _ = RenderScene(water=rw.body).wave_args("cpu")
     t0, tau = split_time(t)
     assert args.t == pytest.approx(tau, abs=1e-5) and model.time_anchor == t0
+
+
+def test_queries_at_large_t_equal_small_t(device, rng):
+    """query_water (bodies, scene placement) and min_jacobian at 1e9 + tau equal the same at tau
+    for a field of period 16 s: phases differ by ~2e-6 rad (host rounding of omega t0), so
+    heights by sum(A (1 + Q)) 2.5e-6 and the Jacobian by sum(Q k A) 2.5e-6, plus float32 rounding."""
+    from warpwater.bodies.water_query import query_water
+
+    ws = periodic_waves(rng, 4)
+    ws.steepness = np.full(4, 0.6 / np.sum(ws.wavenumber * ws.amplitude))
+    model = GerstnerWaves(ws)
+    tau = float(rng.uniform(0, 16))
+    xz = points(rng, 64)
+    big = query_water(model, xz, 1.0e9 + tau, device=device).height.numpy()
+    small = query_water(model, xz, (1.0e9 + tau) - 1.0e9, device=device).height.numpy()
+    np.testing.assert_allclose(big, small, rtol=0, atol=np.sum(ws.amplitude * (1 + ws.steepness)) * 2.5e-6 + 1e-6)
+    j_big = model.min_jacobian((40.0, 40.0), (65, 65), t=1.0e9 + tau, device=device)
+    j_small = model.min_jacobian((40.0, 40.0), (65, 65), t=(1.0e9 + tau) - 1.0e9, device=device)
+    assert j_big == pytest.approx(j_small, abs=0.6 * 2.5e-6 + 1e-6) and j_small < 0.95
