@@ -13,6 +13,9 @@ The gradient of H with respect to (x, z) is sum_i J_i^T grad W_i(q_i), J_i = dq_
 J_{i+1} = (I + w Hess W_i(q_i)) J_i; the same chain rule carries dq_i/dt for the velocity.
 Normals follow eq. (7)-(9): N = normalize(B x T) with B = (1, dH/dx, 0), T = (0, dH/dz, 1)
 (up to the orientation convention of ``wave_normal``).
+
+The sampler's t is the local time tau = t - t0 and phi_i the phase anchored at t0 in float64
+(:meth:`~warpwater.waves.base.WaveModel.kernel_time`), so any t is as accurate as a small one.
 """
 
 import numpy as np
@@ -121,12 +124,16 @@ class SineWaves(WaveModel):
     def _make_params(self, device):
         w = self.waves
         p = SinesParams()
-        p.waves = w.device_rows(SineWave, device)
+        p.waves = w.device_rows(SineWave, device, self.time_anchor)
         p.count = len(w)
         p.sharpness = self.sharpness
         p.mean = sharpened_mean(self.sharpness)
         p.warp = self.warp
         return p
+
+    def _reanchor(self, t0):
+        for p in self._params_cache.values():
+            self.waves.write_rows(p.waves, SineWave, t0)
 
     def to_attributes(self):
         w = self.waves
