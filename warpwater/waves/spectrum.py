@@ -13,7 +13,12 @@ Frequency spectra S(omega) [m^2 s]:
 * JONSWAP: S = alpha g^2 omega^-5 exp(-5/4 (omega_p / omega)^4) gamma^r,
   r = exp(-(omega - omega_p)^2 / (2 sigma^2 omega_p^2)), sigma = 0.07 (omega <= omega_p) or 0.09;
   fetch form alpha = 0.076 (U^2 / (g F))^0.22, omega_p = 22 (g^2 / (U F))^(1/3), gamma = 3.3;
-  Hs/Tp form: (1 - 0.287 ln gamma) x the PM(Hs, Tp) shape x gamma^r (DNV-RP-C205 normalisation).
+  Hs/Tp form: S = N PM(Hs, Tp) gamma^r Phi with N = 1 / I exact, where
+  I = 5 omega_p^4 integral omega^-5 exp(-5/4 (omega_p / omega)^4) gamma^r Phi d omega (float64
+  quadrature once per spectrum, :func:`shape_integral`), so 4 sqrt(m0) = Hs for every gamma and
+  depth (the approximation N ~ 1 - 0.287 ln gamma is 2.4e-3 off at gamma 3.3 and gives Hs 22 %
+  low at gamma 20). With a finite depth, Hs is that of the spectrum with the TMA factor Phi applied
+  (the local sea); the wind/fetch forms are attenuated by Phi instead.
 * TMA finite-depth factor Phi(omega_h), omega_h = omega sqrt(h / g) (Kitaigorodskii):
   Phi = omega_h^2 / 2 (omega_h <= 1), 1 - (2 - omega_h)^2 / 2 (1 < omega_h < 2), 1 (omega_h >= 2).
 
@@ -22,15 +27,21 @@ Directional spreading D(theta; omega), each integrating to 1 over theta in (-pi,
 * cos-2s (Longuet-Higgins): D = Q(s) |cos(theta / 2)|^(2 s), Q(s) = 2^(2s-1) / pi
   Gamma(s+1)^2 / Gamma(2s+1), with a constant s;
 * Hasselmann: the same lobe with s(omega) = 6.97 (omega / omega_p)^4.06 (omega <= omega_p) or
-  9.77 (omega / omega_p)^mu, mu = -2.33 - 1.45 (U omega_p / g - 1.17);
+  9.77 (omega / omega_p)^mu, mu = -2.33 - 1.45 (U omega_p / g - 1.17); in the Hs/Tp form without a
+  wind speed, U is the equivalent U_10 of the JONSWAP fetch laws: alpha = 0.076 (U omega_p / (22 g))^0.66
+  solved for U, with alpha = N 5/16 Hs^2 omega_p^4 / g^2 the spectrum's tail level (S -> alpha g^2 omega^-5),
+  alpha raised to 0.0081 (fully developed) for older seas;
 * Phillips: D = cos^2(theta) / pi (Tessendorf's |k^ . w^|^2, normalised).
 
 The wave-number spectrum over the (k_x, k_z) plane is S(k) = S(omega) D(theta) (d omega / d k) / k
 [m^4], so m0 = integral S(k) d^2k = integral S(omega) d omega. Tessendorf's Phillips spectrum is
 defined in k directly: P(k) = A exp(-1 / (k L)^2) / k^4 |k^ . w^|^2 exp(-k^2 l^2), L = U^2 / g.
-An optional swell adds a second, narrow JONSWAP(Hs, Tp) lobe with its own direction and s.
+An optional swell adds a second, narrow JONSWAP(Hs, Tp, gamma 3.3) lobe with its own direction and
+s, normalised exactly like the wind sea. :meth:`Spectrum.m0` is the float64 variance of the whole
+spectrum (Phillips: pi A L^2 / 2 integral_0^inf exp(-u - (l / L)^2 / u) du).
 """
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -45,6 +56,11 @@ SPECTRA = ("phillips", "pierson_moskowitz", "jonswap")
 SPREADINGS = ("cos2s", "hasselmann", "phillips")
 KIND_PHILLIPS, KIND_PM, KIND_JONSWAP = 0, 1, 2
 SPREAD_COS2S, SPREAD_HASSELMANN, SPREAD_PHILLIPS = 0, 1, 2
+DEFAULT_WIND_SPEED = 10.0
+"""U [m/s] of the wind/fetch forms and Phillips when ``wind_speed`` is not given."""
+SWELL_GAMMA = wp.constant(3.3)
+PHILLIPS_ALPHA = 0.0081
+"""Phillips' constant of a fully developed sea (Pierson-Moskowitz alpha)."""
 
 
 @wp.struct
@@ -60,12 +76,14 @@ class SpectrumParams:
     gamma: float
     hs_form: int  # 1: PM/JONSWAP in the Hs/Tp form (alpha unused), 0: wind/fetch form
     hs: float
+    hs_norm: float  # N = 1 / I of the Hs/Tp form (float64 quadrature on the host)
     spread_s: float
     cutoff: float  # Phillips small-wave suppression length l [m]
     swell_hs: float  # 0: no swell
     swell_omega_p: float
     swell_dir: wp.vec2
     swell_s: float
+    swell_norm: float  # N of the swell lobe
 
 
 # --------------------------------------------------------------------------------------------
@@ -135,9 +153,9 @@ def spectrum_omega(p: SpectrumParams, omega: float) -> float:
         return 0.0
     s = float(0.0)
     if p.hs_form == 1:
-        s = pm_hs_tp(omega, p.hs, p.omega_p)
+        s = pm_hs_tp(omega, p.hs, p.omega_p) * p.hs_norm
         if p.kind == 2:
-            s = s * (1.0 - 0.287 * wp.log(p.gamma)) * jonswap_peak(omega, p.omega_p, p.gamma)
+            s = s * jonswap_peak(omega, p.omega_p, p.gamma)
     else:
         g = p.g
         base = p.alpha * g * g / wp.pow(omega, 5.0)
@@ -235,8 +253,8 @@ def spectrum_k(p: SpectrumParams, kvec: wp.vec2) -> float:
         result = spectrum_omega(p, omega) * spreading(p, theta, omega) * dispersion_derivative(k, p.depth, p.g) / k
     if p.swell_hs > 0.0:
         omega = dispersion(k, p.depth, p.g)
-        sw = pm_hs_tp(omega, p.swell_hs, p.swell_omega_p) * (1.0 - 0.287 * wp.log(3.3)) * jonswap_peak(
-            omega, p.swell_omega_p, 3.3) * tma_factor(omega, p.depth, p.g)
+        sw = pm_hs_tp(omega, p.swell_hs, p.swell_omega_p) * p.swell_norm * jonswap_peak(
+            omega, p.swell_omega_p, SWELL_GAMMA) * tma_factor(omega, p.depth, p.g)
         ts = angle_between(k_hat, p.swell_dir)
         result += sw * cos2s(ts, p.swell_s) * dispersion_derivative(k, p.depth, p.g) / k
     return result
@@ -244,6 +262,53 @@ def spectrum_k(p: SpectrumParams, kvec: wp.vec2) -> float:
 
 # --------------------------------------------------------------------------------------------
 # host side
+
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
+
+
+def _gauss_panels(f, edges) -> float:
+    """Sum of 16-point Gauss-Legendre rules of f over the panels between sorted ``edges`` (float64)."""
+    a, b = edges[:-1, None], edges[1:, None]
+    half = 0.5 * (b - a)
+    return float(np.sum(half * _GL_W * f(half * _GL_X + 0.5 * (a + b))))
+
+
+@functools.lru_cache(maxsize=512)
+def shape_integral(gamma: float, omega_p: float, depth: float | None, g: float = GRAVITY) -> float:
+    """I = 5 omega_p^4 int_0^inf omega^-5 exp(-5/4 (omega_p/omega)^4) gamma^r Phi(omega) d omega, float64.
+
+    So int PM(Hs, Tp) gamma^r Phi d omega = I Hs^2 / 16 (I = 1 for gamma = 1 in deep water). In
+    x = omega / omega_p the integrand is 5 x^-5 exp(-5/4 x^-4) gamma^r Phi: Gauss-Legendre panels on
+    [0.3, X] with the kinks (x = 1, omega_h = 1, 2) as panel edges, plus the closed-form tail
+    1 - exp(-5/4 X^-4) beyond X, where gamma^r - 1 < 1e-16 and Phi = 1 (below x = 0.3 the integrand
+    is < e^-150). Relative error < 1e-13 against adaptive quadrature (tests).
+    """
+    c = math.inf if depth is None or depth <= 0.0 else omega_p * math.sqrt(depth / g)  # omega_h at x = 1
+    x_hi = max(1.9, 2.0 / c)
+    parts = [np.linspace(0.3, 1.0, 36), np.linspace(1.0, 1.9, 46)]
+    if x_hi > 1.9:
+        parts.append(np.geomspace(1.9, x_hi, 48))
+    parts.append([e for e in (1.0 / c, 2.0 / c) if 0.3 < e < x_hi])
+    edges = np.unique(np.concatenate(parts))
+    log_gamma = math.log(gamma)
+
+    def f(x):
+        sigma = np.where(x <= 1.0, 0.07, 0.09)
+        peak = np.exp(log_gamma * np.exp(-0.5 * ((x - 1.0) / sigma) ** 2))
+        wh = x * c if math.isfinite(c) else np.full_like(x, 2.0)
+        phi = np.where(wh <= 1.0, 0.5 * wh * wh, np.where(wh < 2.0, 1.0 - 0.5 * (2.0 - wh) ** 2, 1.0))
+        return 5.0 * x**-5 * np.exp(-1.25 * x**-4) * peak * phi
+
+    return _gauss_panels(f, edges) + (1.0 - math.exp(-1.25 * x_hi**-4))
+
+
+def phillips_integral(b: float) -> float:
+    """J(b) = int_0^inf exp(-u - b / u) du (= 2 sqrt(b) K_1(2 sqrt(b)), J(0) = 1), float64: the
+    trapezoid rule in s = ln u, which converges geometrically for this smooth, doubly decaying integrand."""
+    if b <= 0.0:
+        return 1.0
+    s = np.arange(min(math.log(b) - 5.0, -40.0), 4.0, 0.005)
+    return float(np.sum(np.exp(s - np.exp(s) - b * np.exp(-s))) * 0.005)
 
 
 def _direction(name, deg):
@@ -275,12 +340,15 @@ class Spectrum:
 
     Args:
         kind: "phillips", "pierson_moskowitz" or "jonswap".
-        wind_speed: U [m/s] (U_19.5 for PM; U_10 for JONSWAP's fetch law), > 0. Required except for
-            the Hs/Tp forms.
+        wind_speed: U [m/s] (U_19.5 for PM; U_10 for JONSWAP's fetch law), > 0. Not given: 10 m/s
+            for the wind/fetch forms and Phillips; in the Hs/Tp forms the equivalent U_10 derived from
+            Hs and Tp (module docstring; used only by the Hasselmann spreading) and
+            ``wind_from_hs_tp`` is True.
         direction: wind direction [deg] (0 = +x, 90 = +z), the mean travel direction of the sea.
         fetch: F [m] for JONSWAP's fetch form, > 0.
-        hs, tp: significant wave height [m] and peak period [s] for the Hs/Tp forms (PM, JONSWAP).
-        gamma: JONSWAP peak enhancement (>= 1), 3.3 by default.
+        hs, tp: significant wave height [m] and peak period [s] for the Hs/Tp forms (PM, JONSWAP):
+            4 sqrt(m0) = hs exactly (TMA factor included at finite depth).
+        gamma: JONSWAP peak enhancement in [1, 20], 3.3 by default.
         depth: water depth h [m], > 0, or None for deep water (finite depth changes the dispersion
             relation and applies the TMA factor).
         spreading: "cos2s" (constant ``spread_s``), "hasselmann" (s from omega / omega_p) or
@@ -292,7 +360,7 @@ class Spectrum:
     """
 
     kind: str = "jonswap"
-    wind_speed: float | None = 10.0
+    wind_speed: float | None = None
     direction: float = 0.0
     fetch: float | None = 100_000.0
     hs: float | None = None
@@ -305,6 +373,7 @@ class Spectrum:
     cutoff: float = 0.0
     swell: Swell | None = None
     g: float = field(default=GRAVITY)
+    wind_from_hs_tp: bool = field(default=False, init=False)
 
     def __post_init__(self):
         check_choice("kind", self.kind, SPECTRA)
@@ -318,10 +387,6 @@ class Spectrum:
                 raise WarpwaterError(f"the Hs/Tp form needs both hs and tp, got hs={self.hs!r}, tp={self.tp!r}")
             self.hs = float(check_positive("hs", self.hs))
             self.tp = float(check_positive("tp", self.tp))
-        if not self.hs_form or self.spreading == "hasselmann" or self.kind == "phillips":
-            if self.wind_speed is None:
-                raise WarpwaterError(f"{self.kind} spectrum needs wind_speed [m/s] > 0 (or hs and tp)")
-            self.wind_speed = float(check_positive("wind_speed", self.wind_speed))
         if self.kind == "jonswap" and not self.hs_form:
             if self.fetch is None:
                 raise WarpwaterError("the JONSWAP fetch form needs fetch [m] > 0 (or give hs and tp)")
@@ -329,6 +394,13 @@ class Spectrum:
         self.gamma = float(check_range("gamma", self.gamma, 1.0, 20.0))
         if self.depth is not None:
             self.depth = float(check_positive("depth", self.depth))
+        self.g = float(check_positive("g", self.g))
+        self.wind_from_hs_tp = self.wind_speed is None and self.hs_form
+        if self.wind_from_hs_tp:
+            self.wind_speed = self.equivalent_wind_speed()
+        elif self.wind_speed is None:
+            self.wind_speed = DEFAULT_WIND_SPEED
+        self.wind_speed = float(check_positive("wind_speed", self.wind_speed))
         self.spread_s = float(check_range("spread_s", self.spread_s, 0.0, 200.0, lo_open=True))
         self.amplitude = float(check_positive("amplitude", self.amplitude))
         self.cutoff = float(check_positive("cutoff", self.cutoff, allow_zero=True))
@@ -351,7 +423,48 @@ class Spectrum:
             return self.amplitude
         if self.kind == "jonswap" and not self.hs_form:
             return 0.076 * (self.wind_speed**2 / (self.g * self.fetch)) ** 0.22
-        return 0.0081
+        return PHILLIPS_ALPHA
+
+    @property
+    def hs_norm(self) -> float:
+        """N = 1 / I of the Hs/Tp form (1 in the wind/fetch forms), float64."""
+        if not self.hs_form:
+            return 1.0
+        gamma = self.gamma if self.kind == "jonswap" else 1.0
+        return 1.0 / shape_integral(gamma, 2.0 * math.pi / self.tp, self.depth, self.g)
+
+    def equivalent_wind_speed(self) -> float:
+        """U_10 [m/s] of the JONSWAP fetch laws with this Hs/Tp spectrum's omega_p and tail level
+        alpha = N 5/16 Hs^2 omega_p^4 / g^2: U omega_p / g = 22 (max(alpha, 0.0081) / 0.076)^(1 / 0.66).
+        A spectrum of the fetch form gives back its own wind; alpha below Phillips' 0.0081 (a sea
+        older than fully developed, e.g. Hs 2 m, Tp 8 s) counts as fully developed, U omega_p / g = 0.74."""
+        if not self.hs_form:
+            raise WarpwaterError("equivalent_wind_speed is defined for the Hs/Tp form (give hs and tp)")
+        w = 2.0 * math.pi / self.tp
+        alpha = self.hs_norm * 0.3125 * self.hs**2 * w**4 / self.g**2
+        return 22.0 * (max(alpha, PHILLIPS_ALPHA) / 0.076) ** (1.0 / 0.66) * self.g / w
+
+    def m0(self) -> float:
+        """Height variance of the whole spectrum, int S(k) d^2k [m^2], float64 (wind sea + swell)."""
+        if self.kind == "phillips":
+            big_l = self.wind_speed**2 / self.g
+            m = 0.5 * math.pi * self.amplitude * big_l**2 * phillips_integral((self.cutoff / big_l) ** 2)
+        elif self.hs_form:
+            m = self.hs**2 / 16.0
+        elif self.kind == "jonswap":
+            w = self.omega_p
+            m = self.alpha * self.g**2 / (5.0 * w**4) * shape_integral(self.gamma, w, self.depth, self.g)
+        else:  # PM: exp(-0.74 (omega_0/omega)^4) = exp(-5/4 (omega_p/omega)^4), omega_p = (0.592)^(1/4) omega_0
+            w = (0.74 / 1.25) ** 0.25 * self.g / self.wind_speed
+            m = self.alpha * self.g**2 / (5.0 * w**4) * shape_integral(1.0, w, self.depth, self.g)
+        if self.swell is not None:
+            m += self.swell.hs**2 / 16.0
+        return m
+
+    @property
+    def significant_height(self) -> float:
+        """H_s = 4 sqrt(m0) [m] of the whole spectrum (float64)."""
+        return 4.0 * math.sqrt(self.m0())
 
     def params(self) -> SpectrumParams:
         p = SpectrumParams()
@@ -359,13 +472,14 @@ class Spectrum:
         p.spreading = SPREADINGS.index(self.spreading)
         p.g = self.g
         p.depth = -1.0 if self.depth is None else self.depth
-        p.wind_speed = self.wind_speed or 0.0
+        p.wind_speed = self.wind_speed
         p.wind_dir = wp.vec2(*_direction("direction", self.direction))
         p.alpha = self.alpha
         p.omega_p = self.omega_p
         p.gamma = self.gamma
         p.hs_form = 1 if self.hs_form else 0
         p.hs = self.hs or 0.0
+        p.hs_norm = self.hs_norm
         p.spread_s = self.spread_s
         p.cutoff = self.cutoff
         if self.swell is None:
@@ -373,19 +487,22 @@ class Spectrum:
             p.swell_omega_p = 1.0
             p.swell_dir = wp.vec2(1.0, 0.0)
             p.swell_s = 1.0
+            p.swell_norm = 1.0
         else:
             p.swell_hs = self.swell.hs
             p.swell_omega_p = 2.0 * math.pi / self.swell.tp
             p.swell_dir = wp.vec2(*_direction("swell.direction", self.swell.direction))
             p.swell_s = self.swell.spread_s
+            p.swell_norm = 1.0 / shape_integral(3.3, p.swell_omega_p, self.depth, self.g)
         return p
 
     def to_attributes(self) -> dict:
+        """The inputs as ``warpwater:`` attributes (a wind derived from Hs/Tp is not written)."""
         attrs = {"spectrum": self.kind, "direction": self.direction, "gamma": self.gamma,
                  "spreading": self.spreading, "spread_s": self.spread_s}
         for name in ("wind_speed", "fetch", "hs", "tp", "depth"):
             v = getattr(self, name)
-            if v is not None:
+            if v is not None and not (name == "wind_speed" and self.wind_from_hs_tp):
                 attrs[name] = float(v)
         if self.kind == "phillips":
             attrs.update(amplitude=self.amplitude, cutoff=self.cutoff)
