@@ -27,11 +27,9 @@ def complex_h0(o):
     return h0[..., 0] + 1j * h0[..., 1]
 
 
-def test_maps_match_direct_sum(device, rng):
-    o = sea(patch_sizes=(200.0, 37.0), choppiness=rng.uniform(0.5, 1.2), seed=int(rng.integers(1000)), device=device)
-    t = rng.uniform(0, 50)
+def assert_maps_match_direct_sum(o, t, rng, tol):
     o.update(t)
-    m = o.params(device)
+    m = o.params(o.device)
     maps = {k: getattr(m, k).numpy() for k in ("displacement", "ddx", "ddz", "velocity")}
     h0, om = complex_h0(o), o.omega.numpy().astype(np.float64)
     n = o.resolution
@@ -46,7 +44,141 @@ def test_maps_match_direct_sum(device, rng):
                  ("dxz", got["ddz"][:, 0]), ("ht", got["velocity"][:, 1])]
         for name, value in pairs:
             scale = np.abs(ref[name]).max()
-            assert np.abs(value - ref[name]).max() < 1e-4 * scale, (c, name)
+            assert np.abs(value - ref[name]).max() < tol * scale, (c, name, t)
+
+
+def test_maps_match_direct_sum(device, rng):
+    o = sea(patch_sizes=(200.0, 37.0), choppiness=rng.uniform(0.5, 1.2), seed=int(rng.integers(1000)), device=device)
+    assert_maps_match_direct_sum(o, rng.uniform(0, 50), rng, 1e-4)
+
+
+def test_maps_at_unix_time_match_direct_sum(device, rng):
+    """t ~ 1e9 s (Unix time): the same modes summed in float64 (the reference's own phase error
+    |omega t| 2^-53 <= 1e-6 rad). The phase is float32-exact (<= 1.9e-7 rad, test_phase64.py) and
+    the FFTs add ~1e-6 of the maximum, so 1e-5 of the maximum holds; a float32 phase omega t is
+    ~100 rad off here and fails by O(1)."""
+    o = sea(patch_sizes=(200.0, 37.0), choppiness=rng.uniform(0.5, 1.2), seed=int(rng.integers(1000)), device=device)
+    assert_maps_match_direct_sum(o, 1.0e9 + rng.uniform(0, 1e3), rng, 1e-5)
+
+
+def test_evolved_modes_are_exact_at_unix_time(device, rng):
+    """h~(k, t) = h0 e^{-i omega t} + conj(h0(-k)) e^{i omega t} per mode at t ~ 1.7e9 vs an
+    80-bit long-double reference (phase error ~1e-9 rad): within 8 float32 epsilons of
+    (|h0(k)| + |h0(-k)|) (1 + |k_x|) (the phase rounding to float32, cos/sin, two complex products
+    and the packing with k_x h of channel 0)."""
+    from warpwater.waves.ocean import evolve_spectrum
+
+    o = sea(seed=int(rng.integers(1000)), device=device)
+    t = 1.7e9 + rng.uniform(0, 1e6)
+    n, L = o.resolution, o.patch_sizes[0]
+    import warp as wp
+
+    out = wp.zeros((6, n, n), dtype=wp.vec2, device=device)
+    from warpwater.waves.phase64 import split_time
+
+    wp.launch(evolve_spectrum, (1, n, n), inputs=[o.h0, o.omega, o._patch, n, *split_time(t)], outputs=[out],
+              device=device)
+    got = out.numpy()[0, ..., 0] + 1j * out.numpy()[0, ..., 1]
+    ld = np.longdouble
+    a = complex_h0(o)[0]
+    minus = (-np.arange(n)) % n
+    b = np.conj(a[minus][:, minus])
+    two_pi = ld("6.283185307179586476925286766559005768")
+    ph = o.omega.numpy()[0].astype(ld) * ld(t)
+    ph = (ph - np.round(ph / two_pi) * two_pi).astype(np.float64)  # exact to ~1e-9 rad
+    e = np.exp(-1j * ph)
+    h = a * e + b * np.conj(e)
+    kx = (2 * np.pi * np.fft.fftfreq(n, 1.0 / n) / L).astype(np.float32).astype(np.float64)[:, None]
+    ref = h - kx * h  # pack_pair(h, i k_x h)
+    bound = 8 * 2.0**-24 * (np.abs(a) + np.abs(b)) * (1 + np.abs(kx))
+    assert np.all(np.abs(got - ref) <= bound + 1e-30)
+    assert np.abs(ref).max() > 0
+
+
+def test_loop_period_holds_at_unix_time(device, rng):
+    """With loop period T the sea at t = 1e9 + x equals the sea at its equivalent time (1e9 + x) mod T:
+    T = 37 s, 1e9 = 27027027 T + 1 exactly. Maps within 1e-5 of the maximum (float32 FFT round-off);
+    height queries there agree too and the maps still match the float64 direct sum."""
+    T = 37.0
+    o = sea(loop_period=T, choppiness=1.0, seed=int(rng.integers(1000)), device=device)
+    x = float(rng.integers(0, 36)) + 0.25
+    o.update(1.0e9 + x)
+    a = o.params(device).displacement.numpy().copy()
+    o.update(1.0 + x)
+    b = o.params(device).displacement.numpy().copy()
+    assert np.abs(a - b).max() <= 1e-5 * np.abs(b).max()
+    pts = rng.uniform(-300, 300, (64, 2))
+    near, r0 = o.height_at(pts, t=1.0 + x)
+    h_near = near.height.numpy().copy()
+    far, r1 = o.height_at(pts, t=1.0e9 + x)
+    assert max(r0, r1) < 1e-3
+    np.testing.assert_allclose(far.height.numpy(), h_near, atol=1e-4 * np.abs(h_near).max())
+    assert_maps_match_direct_sum(o, 1.0e9 + x, rng, 1e-5)
+
+
+def test_height_query_at_unix_time(device, rng):
+    """height_at(t = 1e9): the choppy inversion converges, and the height at each returned rest point
+    is the bilinear lookup of the float64 direct-sum heights of its four texels (1e-5 of the
+    maximum, as for the maps)."""
+    o = sea(choppiness=1.0, wind=14.0, seed=int(rng.integers(1000)), device=device)
+    t = 1.0e9 + rng.uniform(0, 1e3)
+    pts = rng.uniform(-300, 300, (100, 2))
+    res, residual = o.height_at(pts, t=t)
+    assert residual < 1e-3
+    h = res.height.numpy().astype(np.float64)
+    n, L = o.resolution, o.patch_sizes[0]
+    u = res.rest_xz.numpy().astype(np.float64) * n / L
+    f = np.floor(u)
+    w = u - f
+    i0 = f.astype(int) % n
+    corners = [(i0 + d) % n for d in ((0, 0), (1, 0), (0, 1), (1, 1))]
+    ref = [ocean_direct_sum(complex_h0(o)[0], o.omega.numpy()[0], L, cij * L / n, t, 1.0)["height"]
+           for cij in corners]
+    bil = (ref[0] * (1 - w[:, 0]) + ref[1] * w[:, 0]) * (1 - w[:, 1]) + (ref[2] * (1 - w[:, 0]) + ref[3] * w[:, 0]) * w[:, 1]
+    assert np.abs(h - bil).max() < 1e-5 * np.abs(bil).max()
+    assert h.std() > 0.05
+
+
+def test_match_hs_rescales_the_realised_surface(device, rng):
+    """match_hs: the time-averaged spatial variance of the height map equals (Hs/4)^2. With loop
+    period T the average over M = 64 equally spaced times cancels every standing-wave term
+    e^{-2 i omega t} exactly (omega = n 2 pi / T, 0 < 2 n < M), so 4 sqrt(mean var) = Hs to float32
+    rounding of h0 and the FFT (1e-5, measured ~1e-7). Off (default) the realised Hs is the seed's
+    own (here within 40 %, and not equal to Hs), and h0 differs from the matched one by one factor."""
+    hs, tp = rng.uniform(1.0, 4.0), rng.uniform(5.0, 9.0)
+    spec = Spectrum("jonswap", hs=hs, tp=tp, direction=rng.uniform(0, 360))
+    seed, T, M = int(rng.integers(1000)), 40.0, 64
+    kw = dict(spectrum=spec, resolution=64, patch_sizes=(160.0,), choppiness=0.0, seed=seed, loop_period=T,
+              device=device)
+    on, off, default = sea(match_hs=True, **kw), sea(match_hs=False, **kw), sea(**kw)
+    assert not default.match_hs
+    np.testing.assert_array_equal(default.h0.numpy(), off.h0.numpy())
+    assert on.omega.numpy()[0][np.abs(complex_h0(on)[0]) > 0].min() > 2 * np.pi / T  # no static mode
+
+    def hs_realised(o):
+        var = []
+        for m in range(M):
+            o.update(m * T / M)
+            var.append(o.params(device).displacement.numpy()[0, :, :, 1].astype(np.float64).var())
+        return 4 * np.sqrt(np.mean(var))
+
+    assert hs_realised(on) == pytest.approx(hs, rel=1e-5)
+    assert 4 * np.sqrt(on.discrete_m0().sum()) == pytest.approx(hs, rel=1e-6)
+    h_off = hs_realised(off)
+    assert h_off == pytest.approx(4 * np.sqrt(off.discrete_m0().sum()), rel=1e-5)
+    assert h_off != pytest.approx(hs, rel=1e-4) and h_off == pytest.approx(hs, rel=0.4)
+    ratio = complex_h0(on) / np.where(complex_h0(off) == 0, 1, complex_h0(off))
+    live = np.abs(complex_h0(off)) > 0
+    np.testing.assert_allclose(ratio[live].real, hs / h_off, rtol=1e-5)
+
+
+def test_match_hs_over_cascades_and_forms():
+    """Several cascades: the sum of their variances is matched; the wind/fetch and Phillips forms
+    match the spectrum's float64 significant_height."""
+    for spec in (Spectrum("jonswap", wind_speed=11.0, fetch=6e4), Spectrum("phillips", wind_speed=9.0, cutoff=0.2,
+                                                                           spreading="phillips")):
+        o = SpectralOcean(spec, resolution=64, patch_sizes=(500.0, 90.0, 17.0), match_hs=True, choppiness=0.5)
+        assert 4 * np.sqrt(o.discrete_m0().sum()) == pytest.approx(spec.significant_height, rel=1e-6)
 
 
 def test_sampler_reads_maps_and_is_periodic(device, rng):
@@ -192,6 +324,14 @@ def test_attribute_round_trip():
     o = sea(patch_sizes=(300.0, 50.0), choppiness=0.8, seed=3, loop_period=20.0)
     again = SpectralOcean.from_attributes(o.to_attributes())
     np.testing.assert_array_equal(again.h0.numpy(), o.h0.numpy())
+    assert "match_hs" not in o.to_attributes()
+    # Hs/Tp form with the default Hasselmann spreading (no wind attribute) and match_hs
+    m = sea(spectrum=Spectrum("jonswap", hs=2.0, tp=8.0), match_hs=True, seed=4)
+    attrs = m.to_attributes()
+    assert attrs["match_hs"] is True and "wind_speed" not in attrs
+    again = SpectralOcean.from_attributes(attrs)
+    assert again.match_hs and again.spectrum.wind_speed == m.spectrum.wind_speed
+    np.testing.assert_array_equal(again.h0.numpy(), m.h0.numpy())
     with pytest.raises(WarpwaterError, match="unknown attributes"):
         SpectralOcean.from_attributes({**o.to_attributes(), "chopiness": 1.0})
 
@@ -202,6 +342,7 @@ def test_attribute_round_trip():
     ({"patch_sizes": (5000.0, 10.0)}, "ratios"), ({"choppiness": -1.0}, "choppiness"),
     ({"choppiness": float("nan")}, "choppiness"), ({"loop_period": 0.0}, "loop_period"),
     ({"choppiness": 4.0, "wind": 25.0, "max_folded_fraction": 0.001}, "folds the surface over .* 0.9%"),
+    ({"match_hs": "yes"}, "match_hs"),
 ])
 def test_bad_ocean_input(kw, match):
     with pytest.raises(WarpwaterError, match=match):

@@ -1,6 +1,7 @@
 """`warpwater bench ocean`: one spectral-ocean step (evolve + 6 inverse FFTs per cascade + maps +
 foam) for 1 and 4 cascades at several N, beside the same step written with numpy.fft (CPU) or
-torch.fft / cuFFT (CUDA), measured in the same run.
+torch.fft / cuFFT (CUDA), measured in the same run. The ocean reduces omega t mod 2 pi per mode in
+float64 (exact at any t); the baselines use a plain float32 phase, as a naive step would.
 
 Error: the ocean's height map at 64 random texels of cascade 0 against the float64 direct sum over
 every mode (:func:`warpwater.bench.reference.ocean_direct_sum`), relative to the map's max |h|.
@@ -82,11 +83,12 @@ def run(device=None, repeats=10, quick=False):
             ms = time_ms(step, device, repeats)
             h0 = ocean.h0.numpy()
             h0c = (h0[..., 0] + 1j * h0[..., 1]).astype(np.complex64)
-            om = ocean.omega.numpy()
+            om = ocean.omega.numpy()  # float64; the baselines keep numpy/torch's float32 phase omega t
+            om32 = om.astype(np.float32)
             if device.is_cuda and torch is not None:
                 tdev = torch.device(f"cuda:{device.ordinal}")
                 th0 = torch.from_numpy(h0c).to(tdev)
-                tom = torch.from_numpy(om).to(tdev)
+                tom = torch.from_numpy(om32).to(tdev)
                 idx = torch.fft.fftfreq(n, 1.0 / n, device=tdev)
                 kxs = [2 * np.pi * idx[:, None].expand(n, n) / p for p in ocean.patch_sizes]
                 kx = torch.stack(kxs)
@@ -103,7 +105,7 @@ def run(device=None, repeats=10, quick=False):
                 base_ms = time_ms(base, device, repeats)
                 baseline = "torch.fft (cuFFT) complex64, same step"
             else:
-                base_ms = time_host_ms(lambda: _baseline_step_numpy(h0c, om, ocean.patch_sizes, 1.5, 1.0),
+                base_ms = time_host_ms(lambda: _baseline_step_numpy(h0c, om32, ocean.patch_sizes, 1.5, 1.0),
                                        max(1, repeats // 3))
                 baseline = "numpy.fft complex64, same step"
             ocean.update(2.0)

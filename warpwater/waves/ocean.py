@@ -10,8 +10,14 @@ with xi ~ N(0, 1) hashed from (seed, cascade, i, j) (so the sea is the same on e
 at every resolution of the patch), S(k) the directional spectrum of :mod:`.spectrum` and
 omega(k) = sqrt(g k tanh(k h)). (Tessendorf writes exp(+i omega t) on h0(k), which sends the
 energy at k along -k; the sign here makes waves travel with the wind.) The variance of h is then
-sum_k S(k) dk^2 ~ m0. With a loop period T, omega is rounded down to a multiple of 2 pi / T so
-that h(t + T) = h(t).
+sum_k S(k) dk^2 ~ m0; one patch's realised variance 2 sum_k |h0|^2 scatters around it (chi^2 with
+~2 x the modes near the peak), and ``match_hs`` scales h0 by one factor so it equals
+(H_s / 4)^2 of the spectrum. With a loop period T, omega is rounded down to a multiple of 2 pi / T so
+that h(t + T) = h(t), and t is reduced mod T on the host (float64, exact).
+
+Large t: omega is float64 per mode and the phase omega t mod 2 pi is reduced exactly per mode
+(:func:`.phase64.phase_mod_2pi`), then rounded once to float32: within 1.2e-7 rad of the true
+phase for omega < 1024 rad/s and |omega t| < 1.7e12 rad, e.g. Unix time t ~ 2e9 s.
 
 Spectral derivatives give every other output from the same h~: choppy displacement
 D = sum i k/|k| h~ exp(i k x) (scaled by the choppiness lambda; this is minus Tessendorf's D, so
@@ -41,7 +47,8 @@ from ..core import (
                     check_range, resolve_device)
 from .base import WaveModel, WaveSample, register_model, wave_sample_zero
 from .fft import MAX_RESOLUTION, MIN_RESOLUTION, FFT2D
-from .spectrum import Spectrum, SpectrumParams, Swell, dispersion, spectrum_k
+from .phase64 import TWO_PI, phase_mod_2pi, split_time
+from .spectrum import Spectrum, SpectrumParams, Swell, spectrum_k
 
 wp.set_module_options(KERNEL_OPTIONS)
 
@@ -90,6 +97,14 @@ def conj(a: wp.vec2) -> wp.vec2:
 @wp.func
 def times_i(a: wp.vec2) -> wp.vec2:
     return wp.vec2(-a[1], a[0])
+
+
+@wp.func
+def dispersion64(k: wp.float64, depth: wp.float64, g: wp.float64) -> wp.float64:
+    """omega = sqrt(g k tanh(k h)) in float64 (deep water: h <= 0 or k h > 20)."""
+    if depth <= wp.float64(0.0) or k * depth > wp.float64(20.0):
+        return wp.sqrt(g * k)
+    return wp.sqrt(g * k * wp.tanh(k * depth))
 
 
 @wp.func
@@ -153,15 +168,16 @@ def ocean_foam(p: OceanParams, xz: wp.vec2) -> float:
 def init_spectrum(
     spec: SpectrumParams,
     patch: wp.array(dtype=float),
+    patch64: wp.array(dtype=wp.float64),
     band_lo: wp.array(dtype=float),
     band_hi: wp.array(dtype=float),
     n: int,
     seed: int,
-    omega_quantum: float,
+    omega_quantum: wp.float64,
     h0: wp.array3d(dtype=wp.vec2),
-    omega: wp.array3d(dtype=float),
+    omega: wp.array3d(dtype=wp.float64),
 ):
-    """h0(k) and omega(k) per cascade and mode; zero outside the cascade's band and at Nyquist."""
+    """h0(k) and omega(k) (float64) per cascade and mode; zero outside the cascade's band and at Nyquist."""
     c, m, l = wp.tid()
     i = mode_index(m, n)
     j = mode_index(l, n)
@@ -169,7 +185,7 @@ def init_spectrum(
     kv = wp.vec2(float(i) * dk, float(j) * dk)
     k = wp.length(kv)
     h0[c, m, l] = wp.vec2(0.0)
-    omega[c, m, l] = 0.0
+    omega[c, m, l] = wp.float64(0.0)
     if i == -n / 2 or j == -n / 2 or k < band_lo[c] or k >= band_hi[c] or k == 0.0:
         return
     # hash the wave vector, not the array index: the same (seed, cascade, i, j) at any N
@@ -178,8 +194,11 @@ def init_spectrum(
     xi = wp.randn(state)
     amp = 0.5 * wp.sqrt(wp.max(spectrum_k(spec, kv), 0.0)) * dk
     h0[c, m, l] = wp.vec2(xr, xi) * amp
-    w = dispersion(k, spec.depth, spec.g)
-    if omega_quantum > 0.0:
+    fi = wp.float64(i)
+    fj = wp.float64(j)
+    k64 = wp.sqrt(fi * fi + fj * fj) * (TWO_PI / patch64[c])
+    w = dispersion64(k64, wp.float64(spec.depth), wp.float64(spec.g))
+    if omega_quantum > wp.float64(0.0):
         w = wp.floor(w / omega_quantum) * omega_quantum
     omega[c, m, l] = w
 
@@ -187,13 +206,15 @@ def init_spectrum(
 @wp.kernel
 def evolve_spectrum(
     h0: wp.array3d(dtype=wp.vec2),
-    omega: wp.array3d(dtype=float),
+    omega: wp.array3d(dtype=wp.float64),
     patch: wp.array(dtype=float),
     n: int,
-    t: float,
+    t_hi: wp.float64,
+    t_lo: wp.float64,
     out: wp.array3d(dtype=wp.vec2),
 ):
-    """h~(k, t) and its derivative spectra, packed two real fields per complex channel."""
+    """h~(k, t) and its derivative spectra, packed two real fields per complex channel; the phase
+    omega t mod 2 pi (t = t_hi + t_lo, :func:`.phase64.split_time`) is reduced exactly per mode."""
     c, m, l = wp.tid()
     i = mode_index(m, n)
     j = mode_index(l, n)
@@ -203,8 +224,9 @@ def evolve_spectrum(
     k = wp.sqrt(kx * kx + kz * kz)
     a = h0[c, m, l]
     b = conj(h0[c, (n - m) % n, (n - l) % n])
-    w = omega[c, m, l]
-    ph = w * t
+    w64 = omega[c, m, l]
+    w = wp.float32(w64)
+    ph = phase_mod_2pi(w64, t_hi, t_lo)
     e_minus = wp.vec2(wp.cos(ph), -wp.sin(ph))
     h = complex_mul(a, e_minus) + complex_mul(b, conj(e_minus))
     ht = times_i(complex_mul(b, conj(e_minus)) - complex_mul(a, e_minus)) * w
@@ -265,6 +287,23 @@ def pack_maps(
 
 
 @wp.kernel
+def h0_energy(h0: wp.array3d(dtype=wp.vec2), out: wp.array2d(dtype=wp.float64)):
+    """out[c, m] = sum_l |h0[c, m, l]|^2 in float64 (one thread per row: the same order everywhere)."""
+    c, m = wp.tid()
+    acc = wp.float64(0.0)
+    for l in range(h0.shape[2]):
+        a = h0[c, m, l]
+        acc += wp.float64(a[0]) * wp.float64(a[0]) + wp.float64(a[1]) * wp.float64(a[1])
+    out[c, m] = acc
+
+
+@wp.kernel
+def scale_h0(h0: wp.array3d(dtype=wp.vec2), factor: float):
+    c, m, l = wp.tid()
+    h0[c, m, l] = h0[c, m, l] * factor
+
+
+@wp.kernel
 def sample_foam_points(p: OceanParams, rest_xz: wp.array(dtype=wp.vec2), out: wp.array(dtype=float)):
     i = wp.tid()
     out[i] = ocean_foam(p, rest_xz[i])
@@ -304,6 +343,10 @@ class SpectralOcean(WaveModel):
         foam_gain: foam per unit of (threshold - J).
         max_folded_fraction: refuse a choppiness that folds (J <= 0) more than this fraction of
             any cascade's texels at t = 0 (the error reports the measured fraction).
+        match_hs: scale the synthesised h0 by one factor so this patch's realised height variance
+            2 sum_k |h0|^2 (all cascades; the spatial variance averaged over time) equals
+            (spectrum.significant_height / 4)^2. Off by default: one seed's variance scatters around
+            the spectrum's (docs/ocean.md: ~8 % on H_s for the default 400 m patch).
         device: where the spectrum and maps live; sampling or updating on another device moves
             them there (one device at a time).
     """
@@ -315,7 +358,7 @@ class SpectralOcean(WaveModel):
     def __init__(self, spectrum: Spectrum | None = None, resolution: int = 256, patch_sizes=(400.0,),
                  choppiness: float = 1.0, seed: int = 0, loop_period: float | None = None,
                  foam_threshold: float = 0.3, foam_decay: float = 2.0, foam_gain: float = 2.0,
-                 max_folded_fraction: float = 0.5, device=None):
+                 max_folded_fraction: float = 0.5, match_hs: bool = False, device=None):
         super().__init__()
         self.spectrum = spectrum if spectrum is not None else Spectrum()
         if not isinstance(self.spectrum, Spectrum):
@@ -337,6 +380,9 @@ class SpectralOcean(WaveModel):
         self.foam_threshold = float(check_range("foam_threshold", foam_threshold, -1.0, 2.0))
         self.foam_decay = float(check_positive("foam_decay", foam_decay))
         self.foam_gain = float(check_positive("foam_gain", foam_gain))
+        if not isinstance(match_hs, (bool, np.bool_)):
+            raise WarpwaterError(f"match_hs must be True or False, got {match_hs!r}")
+        self.match_hs = bool(match_hs)
         self.band_lo, self.band_hi = cascade_bands(sizes, self.resolution)
         self._allocate(resolve_device(device))
         limit = float(check_range("max_folded_fraction", max_folded_fraction, 0.0, 1.0))
@@ -358,11 +404,12 @@ class SpectralOcean(WaveModel):
         sizes = self.patch_sizes
         shape = (c, n, n)
         self.h0 = wp.zeros(shape, dtype=wp.vec2, device=d)
-        self.omega = wp.zeros(shape, dtype=float, device=d)
+        self.omega = wp.zeros(shape, dtype=wp.float64, device=d)
         self._spectral = wp.zeros((CHANNELS * c, n, n), dtype=wp.vec2, device=d)
         self._fields = wp.zeros((CHANNELS * c, n, n), dtype=wp.vec2, device=d)
         self._fft = FFT2D(n, batch=CHANNELS * c, device=d)
         self._patch = wp.array(sizes.astype(np.float32), dtype=float, device=d)
+        self._patch64 = wp.array(sizes, dtype=wp.float64, device=d)
         self._maps = OceanParams()
         self._maps.displacement = wp.zeros(shape, dtype=wp.vec3, device=d)
         self._maps.ddx = wp.zeros(shape, dtype=wp.vec3, device=d)
@@ -379,7 +426,7 @@ class SpectralOcean(WaveModel):
             self._init_spectrum()
         else:
             self.h0.assign(wp.array(carried[0], dtype=wp.vec2, device=d))
-            self.omega.assign(wp.array(carried[1], dtype=float, device=d))
+            self.omega.assign(wp.array(carried[1], dtype=wp.float64, device=d))
         self.update(0.0)
 
     # -- spectrum ---------------------------------------------------------------------------------
@@ -389,8 +436,16 @@ class SpectralOcean(WaveModel):
         lo = wp.array(self.band_lo.astype(np.float32), dtype=float, device=self.device)
         hi = wp.array(np.minimum(self.band_hi, 3.0e38).astype(np.float32), dtype=float, device=self.device)
         wp.launch(init_spectrum, (c, n, n), device=self.device,
-                  inputs=[self.spectrum.params(), self._patch, lo, hi, n, self.seed, quantum],
+                  inputs=[self.spectrum.params(), self._patch, self._patch64, lo, hi, n, self.seed,
+                          wp.float64(quantum)],
                   outputs=[self.h0, self.omega])
+        if self.match_hs:
+            realised = float(self.discrete_m0().sum())
+            if realised <= 0.0:
+                raise WarpwaterError("match_hs: this ocean's patches hold no wave energy (no mode of the "
+                                     "spectrum lies in the resolved band); change patch_sizes or resolution")
+            factor = math.sqrt(self.spectrum.m0() / realised)
+            wp.launch(scale_h0, (c, n, n), inputs=[self.h0, factor], device=self.device)
 
     def save_spectrum(self, path) -> str:
         """Write h0 and omega with the model's settings to ``path`` (.npz), atomically."""
@@ -418,19 +473,22 @@ class SpectralOcean(WaveModel):
                 raise WarpwaterError(f"spectrum file {path!r} is for resolution {int(data['resolution'])} and patches "
                                      f"{data['patch_sizes']}, this ocean has {self.resolution} and {self.patch_sizes}")
             self.h0.assign(wp.array(data["h0"].astype(np.float32), dtype=wp.vec2, device=self.device))
-            self.omega.assign(wp.array(data["omega"].astype(np.float32), dtype=float, device=self.device))
+            self.omega.assign(wp.array(data["omega"].astype(np.float64), dtype=wp.float64, device=self.device))
         self.time = None
 
     # -- time stepping ----------------------------------------------------------------------------
     def update(self, t: float, device=None) -> None:
-        """Evolve the spectrum to time t, inverse-FFT every channel of every cascade, rebuild maps/foam."""
+        """Evolve the spectrum to time t [s] (float64: any t, e.g. Unix time, module docstring),
+        inverse-FFT every channel of every cascade, rebuild maps/foam."""
         if device is not None and resolve_device(device) != self.device:
             self._allocate(resolve_device(device))  # the ocean follows its consumer to another device
         t = float(check_finite("t", t))
         if self.time is not None and t == self.time:
             return
         c, n, d = len(self.patch_sizes), self.resolution, self.device
-        wp.launch(evolve_spectrum, (c, n, n), device=d, inputs=[self.h0, self.omega, self._patch, n, t],
+        phase_t = t if self.loop_period is None else math.fmod(t, self.loop_period)  # exact in float64
+        wp.launch(evolve_spectrum, (c, n, n), device=d,
+                  inputs=[self.h0, self.omega, self._patch, n, *map(wp.float64, split_time(phase_t))],
                   outputs=[self._spectral])
         self._fft.inverse(self._spectral, self._fields, scale=1.0)
         dt = 0.0 if self.time is None else abs(t - self.time)
@@ -488,15 +546,17 @@ class SpectralOcean(WaveModel):
     def discrete_m0(self) -> np.ndarray:
         """Time-averaged height variance per cascade of this realisation, 2 sum_k |h0(k)|^2 [m^2]
         (its expectation over seeds is sum_k S(k) dk^2 over the cascade's band)."""
-        h0 = self.h0.numpy().astype(np.float64)
-        return np.sum(h0[..., 0] ** 2 + h0[..., 1] ** 2, axis=(1, 2)) * 2.0
+        c, n = len(self.patch_sizes), self.resolution
+        rows = wp.empty((c, n), dtype=wp.float64, device=self.device)
+        wp.launch(h0_energy, (c, n), inputs=[self.h0], outputs=[rows], device=self.device)
+        return rows.numpy().sum(axis=1) * 2.0
 
     def memory_bytes(self) -> int:
         """Device bytes per cascade (spectrum, FFT channels and scratch, maps)."""
         n2 = self.resolution**2
-        # h0 (vec2) + omega + 6 complex channels in 4 arrays (spectrum, fields, FFT scratch and
-        # output) + 4 vec3 maps + foam
-        per_texel = 8 + 4 + CHANNELS * 8 * 4 + 4 * 12 + 4
+        # h0 (vec2) + omega (float64) + 6 complex channels in 4 arrays (spectrum, fields, FFT scratch
+        # and output) + 4 vec3 maps + foam
+        per_texel = 8 + 8 + CHANNELS * 8 * 4 + 4 * 12 + 4
         return per_texel * n2
 
     def to_attributes(self):
@@ -505,6 +565,8 @@ class SpectralOcean(WaveModel):
                      seed=self.seed, foam_threshold=self.foam_threshold, foam_decay=self.foam_decay)
         if self.loop_period is not None:
             attrs["loop_period"] = self.loop_period
+        if self.match_hs:
+            attrs["match_hs"] = True
         return attrs
 
     @classmethod
@@ -516,15 +578,14 @@ class SpectralOcean(WaveModel):
                      "hs": "hs", "tp": "tp", "gamma": "gamma", "depth": "depth", "spreading": "spreading",
                      "spread_s": "spread_s", "amplitude": "amplitude", "cutoff": "cutoff"}
         spec_kw = {v: attrs.pop(k) for k, v in spec_keys.items() if k in attrs}
-        if "hs" in spec_kw and "wind_speed" not in spec_kw:
-            spec_kw["wind_speed"] = None
         swell_keys = ("swell_hs", "swell_tp", "swell_direction", "swell_spread_s")
         if any(k in attrs for k in swell_keys):
             sw = {k[len("swell_"):]: attrs.pop(k) for k in swell_keys if k in attrs}
             if "hs" not in sw or "tp" not in sw:
                 raise WarpwaterError("a spectral ocean's swell needs warpwater:swell_hs and warpwater:swell_tp")
             spec_kw["swell"] = Swell(**sw)
-        model_keys = ("fft_resolution", "cascades", "choppiness", "seed", "loop_period", "foam_threshold", "foam_decay")
+        model_keys = ("fft_resolution", "cascades", "choppiness", "seed", "loop_period", "foam_threshold", "foam_decay",
+                      "match_hs")
         kw = {k: attrs.pop(k) for k in model_keys if k in attrs}
         reject_unknown("spectral", attrs, tuple(spec_keys) + swell_keys + model_keys)
         if "cascades" in kw:
