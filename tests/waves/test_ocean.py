@@ -134,7 +134,8 @@ def test_height_query_at_unix_time(device, rng):
     corners = [(i0 + d) % n for d in ((0, 0), (1, 0), (0, 1), (1, 1))]
     ref = [ocean_direct_sum(complex_h0(o)[0], o.omega.numpy()[0], L, cij * L / n, t, 1.0)["height"]
            for cij in corners]
-    bil = (ref[0] * (1 - w[:, 0]) + ref[1] * w[:, 0]) * (1 - w[:, 1]) + (ref[2] * (1 - w[:, 0]) + ref[3] * w[:, 0]) * w[:, 1]
+    wx, wz = w[:, 0], w[:, 1]
+    bil = (ref[0] * (1 - wx) + ref[1] * wx) * (1 - wz) + (ref[2] * (1 - wx) + ref[3] * wx) * wz
     assert np.abs(h - bil).max() < 1e-5 * np.abs(bil).max()
     assert h.std() > 0.05
 
