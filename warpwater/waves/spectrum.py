@@ -281,7 +281,7 @@ def shape_integral(gamma: float, omega_p: float, depth: float | None, g: float =
     x = omega / omega_p the integrand is 5 x^-5 exp(-5/4 x^-4) gamma^r Phi: Gauss-Legendre panels on
     [0.3, X] with the kinks (x = 1, omega_h = 1, 2) as panel edges, plus the closed-form tail
     1 - exp(-5/4 X^-4) beyond X, where gamma^r - 1 < 1e-16 and Phi = 1 (below x = 0.3 the integrand
-    is < e^-150). Relative error < 1e-13 against adaptive quadrature (tests).
+    is < e^-150). Agrees with adaptive quadrature to 3e-15 (200 random cases; tests assert 1e-9).
     """
     c = math.inf if depth is None or depth <= 0.0 else omega_p * math.sqrt(depth / g)  # omega_h at x = 1
     x_hi = max(1.9, 2.0 / c)
