@@ -346,7 +346,7 @@ class SpectralOcean(WaveModel):
         match_hs: scale the synthesised h0 by one factor so this patch's realised height variance
             2 sum_k |h0|^2 (all cascades; the spatial variance averaged over time) equals
             (spectrum.significant_height / 4)^2. Off by default: one seed's variance scatters around
-            the spectrum's (docs/ocean.md: ~8 % on H_s for the default 400 m patch).
+            the spectrum's (docs/ocean.md: ~9 % on H_s for a 400 m patch of a Tp = 8 s sea).
         device: where the spectrum and maps live; sampling or updating on another device moves
             them there (one device at a time).
     """
