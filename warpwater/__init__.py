@@ -6,16 +6,13 @@ usd-core and trimesh are imported inside the I/O functions that use them.
 
 The public names below load on first use (PEP 562 module ``__getattr__``): ``import warpwater``
 itself imports nothing, so the command line parses its arguments without loading Warp. The first
-public name used loads all of them together, as an eager import would. ``warpwater.flow``
-registers the "flow" wave model; it is imported right after ``warpwater.waves`` however the
-package is entered (``from warpwater.io import build_water_model`` included).
+public name used loads all of them together, as an eager import would. The wave-model registry
+imports the modules that register built-in models on its first look-up
+(``warpwater.waves.base.registered_models``), however the package is entered.
 """
 
 import importlib
-import importlib.abc
-import importlib.machinery
 import importlib.util
-import sys
 
 __version__ = "0.1.0"
 
@@ -41,37 +38,6 @@ __all__ = [
     "Scene", "WaterBody", "default_scene", "load_scene", "simulate", "scene",
     "Plan", "SceneNeeds", "plan", "plan_scene",
 ]
-
-
-class _ThenImport(importlib.abc.Loader):
-    """A package's own loader, then one more import once the package has run."""
-
-    def __init__(self, loader, then: str):
-        self.loader, self.then = loader, then
-
-    def create_module(self, spec):
-        return self.loader.create_module(spec)
-
-    def exec_module(self, module):
-        self.loader.exec_module(module)
-        importlib.import_module(self.then)
-
-
-class _RegisterFlow(importlib.abc.MetaPathFinder):
-    """Imports ``warpwater.flow`` (the "flow" wave model registers itself) after ``warpwater.waves``,
-    so the model registry is complete wherever the first import comes from."""
-
-    def find_spec(self, fullname, path, target=None):
-        if fullname != f"{__name__}.waves":
-            return None
-        spec = importlib.machinery.PathFinder.find_spec(fullname, path)
-        if spec is not None and spec.loader is not None:
-            spec.loader = _ThenImport(spec.loader, f"{__name__}.flow")
-        return spec
-
-
-if not any(isinstance(f, _RegisterFlow) for f in sys.meta_path):
-    sys.meta_path.insert(0, _RegisterFlow())
 
 
 def load_all() -> None:

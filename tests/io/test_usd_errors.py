@@ -53,7 +53,7 @@ def test_unit_table_knows_every_attribute_a_model_writes():
     """Drift check: each model's own attributes (to_attributes) have a dimension in the table."""
     from warpwater.bodies.spec import BodySolverSettings
     from warpwater.io.usd_physics import BODY_ATTRIBUTES
-    from warpwater.waves import MODEL_REGISTRY
+    from warpwater.waves.base import registered_models
 
     for asset in ASSETS:
         for data in read_scene(asset).water:
@@ -62,7 +62,7 @@ def test_unit_table_knows_every_attribute_a_model_writes():
             for layer in layers:
                 missing = set(layer.to_attributes()) - set(MODEL_UNITS[layer.model_name])
                 assert not missing, (layer.model_name, missing)
-    assert set(MODEL_UNITS) | {"layered"} == set(MODEL_REGISTRY)
+    assert set(MODEL_UNITS) | {"layered"} == set(registered_models())
     assert set(BODY_UNITS) == set(BODY_ATTRIBUTES)
     assert set(SOLVER_UNITS) == set(BodySolverSettings().to_attributes())
 

@@ -74,9 +74,9 @@ def test_evolved_modes_are_exact_at_unix_time(device, rng):
     import warp as wp
 
     out = wp.zeros((6, n, n), dtype=wp.vec2, device=device)
-    from warpwater.waves.phase64 import split_time
+    from warpwater.waves.phase64 import split_head_tail
 
-    wp.launch(evolve_spectrum, (1, n, n), inputs=[o.h0, o.omega, o._patch, n, *split_time(t)], outputs=[out],
+    wp.launch(evolve_spectrum, (1, n, n), inputs=[o.h0, o.omega, o._patch, n, *split_head_tail(t)], outputs=[out],
               device=device)
     got = out.numpy()[0, ..., 0] + 1j * out.numpy()[0, ..., 1]
     ld = np.longdouble

@@ -7,7 +7,7 @@ import numpy as np
 import warp as wp
 
 from warpwater.waves import phase64
-from warpwater.waves.phase64 import phase_mod_2pi, split_time
+from warpwater.waves.phase64 import phase_mod_2pi, split_head_tail
 
 
 def two_pi_exact() -> Fraction:
@@ -34,7 +34,7 @@ def test_two_pi_parts_and_time_split(rng):
         rest -= Fraction(c)
     assert phase64._C[3] == float(rest)
     for t in np.concatenate([[1e9, -1.7e9 - 0.3, 5e-324, 1e300], rng.uniform(-1e10, 1e10, 50)]):
-        hi, lo = split_time(t)
+        hi, lo = split_head_tail(t)
         assert Fraction(hi) + Fraction(lo) == Fraction(float(t))
         m = Fraction(hi) / Fraction(2) ** (math.frexp(hi)[1] - 27) if hi else Fraction(0)
         assert m.denominator == 1 and abs(m.numerator) < 2**27
@@ -49,7 +49,7 @@ def test_phase_is_exact_to_float32_rounding(device, rng):
     t = np.concatenate([10 ** rng.uniform(-3, 10, n // 2), -(10 ** rng.uniform(0, 10, n // 2))])
     t = np.clip(t, -1.7e12 / w, 1.7e12 / w)
     t[:4] = [0.0, 1.0e9, 1.7e9 + 0.125, 4.0e9]
-    hi, lo = np.array([split_time(x) for x in t]).T
+    hi, lo = np.array([split_head_tail(x) for x in t]).T
     out = wp.zeros(n, dtype=float, device=device)
     wp.launch(reduce_kernel, n, inputs=[wp.array(w, dtype=wp.float64, device=device),
                                         wp.array(hi, dtype=wp.float64, device=device),

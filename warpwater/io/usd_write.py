@@ -301,14 +301,16 @@ class StageWriter:
             local_to_world: optional (4, 4) prim transform, row-vector convention (world =
                 [p, 1] @ M), authored as ``xformOp:transform``; points are in this frame.
         """
-        from .. import waves  # noqa: F401  (imports register the models)
-        from ..waves.base import MODEL_REGISTRY
         from pxr import Gf, Sdf, UsdGeom
+
+        from ..waves.base import registered_models
+
+        models = registered_models()
 
         if material is not None:
             check_material(material)
-        if not isinstance(model_name, str) or not (model_name == STATIC_MODEL or model_name in MODEL_REGISTRY):
-            known = ", ".join(sorted([STATIC_MODEL, *MODEL_REGISTRY]))
+        if not isinstance(model_name, str) or not (model_name == STATIC_MODEL or model_name in models):
+            known = ", ".join(sorted([STATIC_MODEL, *models]))
             raise WarpwaterError(f"model_name must be one of {known}; got {model_name!r}")
         attrs = dict(model_attributes or {})
         if model_name == STATIC_MODEL and attrs:

@@ -203,13 +203,29 @@ def register_model(name: str):
     return wrap
 
 
+BUILTIN_MODEL_MODULES = ("warpwater.flow",)
+"""Modules past ``waves`` in the data flow that register a built-in model ("flow"); imported on
+the first registry look-up, so every entry point (``from warpwater.io import ...`` included) sees
+the whole registry."""
+
+
+def registered_models() -> "dict[str, type[WaveModel]]":
+    """The model registry with every built-in model in it (name -> class)."""
+    import importlib
+
+    for module in BUILTIN_MODEL_MODULES:
+        importlib.import_module(module)
+    return MODEL_REGISTRY
+
+
 def model_class(name: str) -> "type[WaveModel]":
     """The model class registered under ``name``, or a clear error listing the known names."""
+    models = registered_models()
     try:
-        return MODEL_REGISTRY[name]
+        return models[name]
     except KeyError:
         raise WarpwaterError(
-            f"unknown wave model {name!r}; known models: {', '.join(sorted(MODEL_REGISTRY))}"
+            f"unknown wave model {name!r}; known models: {', '.join(sorted(models))}"
         ) from None
 
 

@@ -47,7 +47,7 @@ from ..core import (
                     check_range, resolve_device)
 from .base import WaveModel, WaveSample, register_model, wave_sample_zero
 from .fft import MAX_RESOLUTION, MIN_RESOLUTION, FFT2D
-from .phase64 import TWO_PI, phase_mod_2pi, split_time
+from .phase64 import TWO_PI, phase_mod_2pi, split_head_tail
 from .spectrum import Spectrum, SpectrumParams, Swell, spectrum_k
 
 wp.set_module_options(KERNEL_OPTIONS)
@@ -214,7 +214,7 @@ def evolve_spectrum(
     out: wp.array3d(dtype=wp.vec2),
 ):
     """h~(k, t) and its derivative spectra, packed two real fields per complex channel; the phase
-    omega t mod 2 pi (t = t_hi + t_lo, :func:`.phase64.split_time`) is reduced exactly per mode."""
+    omega t mod 2 pi (t = t_hi + t_lo, :func:`.phase64.split_head_tail`) is reduced exactly per mode."""
     c, m, l = wp.tid()
     i = mode_index(m, n)
     j = mode_index(l, n)
@@ -488,7 +488,7 @@ class SpectralOcean(WaveModel):
         c, n, d = len(self.patch_sizes), self.resolution, self.device
         phase_t = t if self.loop_period is None else math.fmod(t, self.loop_period)  # exact in float64
         wp.launch(evolve_spectrum, (c, n, n), device=d,
-                  inputs=[self.h0, self.omega, self._patch, n, *map(wp.float64, split_time(phase_t))],
+                  inputs=[self.h0, self.omega, self._patch, n, *map(wp.float64, split_head_tail(phase_t))],
                   outputs=[self._spectral])
         self._fft.inverse(self._spectral, self._fields, scale=1.0)
         dt = 0.0 if self.time is None else abs(t - self.time)

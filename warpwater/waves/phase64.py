@@ -5,7 +5,7 @@ t = 1e6 s, and t = 1e9 s (Unix time) is not even representable to the second. A 
 product still loses |omega t| 2^-53 (5e-7 rad at 5 rad/s, 1e9 s). Here every rounding before the
 last is avoided, with no reliance on FMA contraction (CUDA compiles with --fmad=true):
 
-1. the host splits t = t_hi + t_lo with t_hi of <= 27 significant bits (:func:`split_time`);
+1. the host splits t = t_hi + t_lo with t_hi of <= 27 significant bits (:func:`split_head_tail`);
 2. per mode omega = w_hi + w_lo with w_hi = floor(omega 2^16) 2^-16 (<= 26 bits for omega < 1024
    rad/s), so p = w_hi t_hi is exact and s = w_hi t_lo + w_lo t_hi + w_lo t_lo is a small correction
    (|s| <= 2^-15 |omega t|, rounded to ~1e-11 rad);
@@ -39,7 +39,7 @@ OMEGA_GRID = wp.constant(wp.float64(65536.0))
 OMEGA_GRID_INV = wp.constant(wp.float64(1.0 / 65536.0))
 
 
-def split_time(t: float) -> tuple[float, float]:
+def split_head_tail(t: float) -> tuple[float, float]:
     """t = t_hi + t_lo exactly (float64), t_hi with at most 27 significant bits."""
     t = float(t)
     if t == 0.0 or not math.isfinite(t):
