@@ -140,3 +140,30 @@ def test_caustics_shading_passes():
                                base, atol=1e-7)
     with pytest.raises(WarpwaterError, match="integers"):
         CausticsTexture(waves=[(0.5, 1, 0.01, 1.0)])
+
+
+def _caustic_texture_f64(xz, t, tile, focus, waves):
+    """float64 reference of caustic_texture: I = 1 / max(|det(I + f H)|, 1/8), phases phi_k = k."""
+    hxx = hxz = hzz = 0.0
+    for k, (mx, mz, a, w) in enumerate(waves):
+        kx, kz = 2.0 * np.pi * mx / tile, 2.0 * np.pi * mz / tile
+        sn = np.sin(kx * xz[:, 0] + kz * xz[:, 1] - w * t + k)
+        hxx, hxz, hzz = hxx - a * kx * kx * sn, hxz - a * kx * kz * sn, hzz - a * kz * kz * sn
+    det = (1.0 + focus * hxx) * (1.0 + focus * hzz) - focus * focus * hxz * hxz
+    return 1.0 / np.maximum(np.abs(det), 0.125)
+
+
+@pytest.mark.parametrize("t", [0.7, 1.0e6 + 0.3, 1.0e9 + 5.25, -1.0e9])
+def test_caustic_texture_at_large_t(rng, t):
+    """The projected caustic pattern at any t (Unix time included) vs float64: the phase of each
+    wave is anchored in float64 (split_time), so the float32 kernel phase errs by
+    ~4 u (k |x| + w W + 2 pi) <= 4 * 6e-8 * (3.1 * 4 * 5 + 2.9 * 8 + 6.3) ~ 2e-5 rad; with the
+    default pattern's |dI/dphase| <= ~50 (det floored at 1/8, H ~ a k^2 ~ 0.1) that is <= 1e-3
+    in I (tolerance 2e-3 absolute + 1e-3 relative)."""
+    tex = CausticsTexture(tile=2.0, focus=1.0, device="cpu")
+    waves = tex.waves.numpy().astype(np.float64)
+    waves[:, 3] = tex._omega
+    xz = rng.uniform(-5.0, 5.0, size=(256, 2))
+    got = tex.intensity(xz, t)
+    ref = _caustic_texture_f64(xz, t, 2.0, 1.0, waves)
+    np.testing.assert_allclose(got, ref, rtol=1e-3, atol=2e-3)

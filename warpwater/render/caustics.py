@@ -29,6 +29,7 @@ import numpy as np
 import warp as wp
 
 from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, check_range, resolve_device
+from ..waves.base import anchored_phase, split_time
 from .camera import Camera
 from .optics import beer_lambert, fresnel_dielectric, refract
 from .raytrace import (
@@ -275,11 +276,14 @@ class CausticsMap:
 
 
 @wp.func
-def caustic_texture(x: float, z: float, t: float, tile: float, focus: float, waves: wp.array(dtype=wp.vec4)) -> float:
+def caustic_texture(x: float, z: float, t: float, tile: float, focus: float, waves: wp.array(dtype=wp.vec4),
+                    phases: wp.array(dtype=float)) -> float:
     """Tileable animated caustic intensity I = 1 / max(|det(I + f H)|, 1/8) - a focusing estimate of
     a periodic height field h = sum_k a_k sin(k . x - w_k t + phi_k) (H its Hessian, f the focus
     depth); wave vectors are integer multiples of 2 pi / tile, so I tiles with period ``tile``.
-    waves[k] = (m_x, m_z, a_k, w_k) with k = 2 pi (m_x, m_z) / tile; phase phi_k = k."""
+    waves[k] = (m_x, m_z, a_k, w_k) with k = 2 pi (m_x, m_z) / tile; ``t`` is the local time tau of
+    :func:`~warpwater.waves.base.split_time` and phases[k] = phi_k - w_k t0 (phi_k = k), anchored
+    in float64 on the host, so the pattern is right at any t."""
     hxx = float(0.0)
     hxz = float(0.0)
     hzz = float(0.0)
@@ -287,7 +291,7 @@ def caustic_texture(x: float, z: float, t: float, tile: float, focus: float, wav
         wv = waves[k]
         kx = 2.0 * wp.pi * wv[0] / tile
         kz = 2.0 * wp.pi * wv[1] / tile
-        sn = wp.sin(kx * x + kz * z - wv[3] * t + float(k))
+        sn = wp.sin(kx * x + kz * z - wv[3] * t + phases[k])
         hxx -= wv[2] * kx * kx * sn
         hxz -= wv[2] * kx * kz * sn
         hzz -= wv[2] * kz * kz * sn
@@ -297,7 +301,7 @@ def caustic_texture(x: float, z: float, t: float, tile: float, focus: float, wav
 
 @wp.kernel
 def texture_caustics_shade(cam: Camera, scene: SceneArgs, opts: RenderOptions, waves: wp.array(dtype=wp.vec4),
-                           tile: float, focus: float, strength: float, falloff: float, t_anim: float,
+                           phases: wp.array(dtype=float), tile: float, focus: float, strength: float, falloff: float, t_anim: float,
                            color: wp.array2d(dtype=wp.vec3), position: wp.array2d(dtype=wp.vec3),
                            normal: wp.array2d(dtype=wp.vec3), mask: wp.array2d(dtype=wp.int32),
                            fresnel: wp.array2d(dtype=float), out: wp.array2d(dtype=wp.vec3)):
@@ -328,7 +332,7 @@ def texture_caustics_shade(cam: Camera, scene: SceneArgs, opts: RenderOptions, w
     lw = wp.vec3(l[0] * eta, cos_t, l[2] * eta)
     xs = hp + lw * (depth / cos_t)
     e_flat = sun_irradiance_at(scene, opts, hp, fn, 1, depth)
-    ic = caustic_texture(xs[0], xs[2], t_anim, tile, focus, waves)
+    ic = caustic_texture(xs[0], xs[2], t_anim, tile, focus, waves, phases)
     s = strength * wp.exp(-depth / falloff)
     albedo = surface_albedo(scene, hs.mesh, hs.face, hs.u, hs.v)
     k = (1.0 - fresnel[i, j]) / (scene.water_ior * scene.water_ior)
@@ -362,8 +366,21 @@ class CausticsTexture:
         if np.any(w[:, :2] != np.round(w[:, :2])):
             raise WarpwaterError("waves' m_x, m_z must be integers (the pattern tiles)")
         self.waves = wp.array(w.astype(np.float32), dtype=wp.vec4, device=self.device)
+        self._omega = w[:, 3].copy()  # float64, for the phase anchor
+        self.phases = wp.array(np.arange(len(w), dtype=np.float32), dtype=float, device=self.device)
+        self._anchor = 0.0
         self.time = None
         """Animation time [s]; None = the water's time (RenderWater.time)."""
+
+    def kernel_time(self, t: float) -> float:
+        """Local time tau for the kernels, with ``phases`` re-anchored in place to t0 (t = t0 + tau,
+        :func:`~warpwater.waves.base.split_time`; bound as in ``WaveModel.kernel_time``)."""
+        t0, tau = split_time(t)
+        if t0 != self._anchor:
+            phi = anchored_phase(np.arange(len(self._omega), dtype=np.float64), self._omega, t0)
+            self.phases.assign(wp.array(phi.astype(np.float32), dtype=float, device=self.device))
+            self._anchor = t0
+        return float(tau)
 
     def intensity(self, xz, t: float = 0.0) -> np.ndarray:
         """I at (N, 2) points (readback; for tests and previews)."""
@@ -371,7 +388,7 @@ class CausticsTexture:
         pa = wp.array(np.ascontiguousarray(p, np.float32), dtype=wp.vec2, device=self.device)
         out = wp.empty(len(p), dtype=float, device=self.device)
         wp.launch(eval_caustic_texture, dim=len(p), device=self.device,
-                  inputs=[pa, float(t), self.tile, self.focus, self.waves], outputs=[out])
+                  inputs=[pa, self.kernel_time(t), self.tile, self.focus, self.waves, self.phases], outputs=[out])
         return out.numpy()
 
     def apply(self, renderer, scene, camera, buffers: dict, color) -> wp.array:
@@ -380,17 +397,17 @@ class CausticsTexture:
         out = wp.zeros(shape, dtype=wp.vec3, device=dev)
         t = float(getattr(scene.water, "time", 0.0) or 0.0) if self.time is None else self.time
         wp.launch(texture_caustics_shade, dim=shape, device=dev,
-                  inputs=[camera, scene.device_args(dev), renderer.options, self.waves, self.tile, self.focus,
-                          self.strength, self.falloff, t, color, buffers["water_position"],
+                  inputs=[camera, scene.device_args(dev), renderer.options, self.waves, self.phases, self.tile,
+                          self.focus, self.strength, self.falloff, self.kernel_time(t), color, buffers["water_position"],
                           buffers["water_normal"], buffers["water_mask"], buffers["water_fresnel"]], outputs=[out])
         return out
 
 
 @wp.kernel
 def eval_caustic_texture(p: wp.array(dtype=wp.vec2), t: float, tile: float, focus: float,
-                         waves: wp.array(dtype=wp.vec4), out: wp.array(dtype=float)):
+                         waves: wp.array(dtype=wp.vec4), phases: wp.array(dtype=float), out: wp.array(dtype=float)):
     k = wp.tid()
-    out[k] = caustic_texture(p[k][0], p[k][1], t, tile, focus, waves)
+    out[k] = caustic_texture(p[k][0], p[k][1], t, tile, focus, waves, phases)
 
 
 __all__ = ["CausticsMap", "CausticsTexture", "caustic_texture"]
