@@ -44,7 +44,7 @@ MODEL_UNITS: dict[str, dict[str, str]] = {
         "depth": L, "spreading": NONE, "spread_s": NONE, "amplitude": NONE, "cutoff": L,
         "swell_hs": L, "swell_tp": NONE, "swell_direction": NONE, "swell_spread_s": NONE,
         "fft_resolution": NONE, "cascades": L, "choppiness": NONE, "seed": NONE, "loop_period": NONE,
-        "foam_threshold": NONE, "foam_decay": NONE,
+        "foam_threshold": NONE, "foam_decay": NONE, "match_hs": NONE,
     },
     "flow": {
         "flow_center": L, "flow_size": L, "flow_map": NONE, "flow_max_speed": V, "flow_values": V,
