@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warpwater.bodies import BodyBuilder, BodySolver
+from warpwater.bodies import BodyBuilder, BodySolver, hull
 from warpwater.bodies.cell_cut import eval_cuboid_cut
 from warpwater.waves.flat import FlatWater
 
@@ -86,51 +86,57 @@ def test_cuboid_cut_vs_reference(device, rng):
 
 
 def test_sphere_cap_volume(device, rng):
-    """Submerged volume and buoyancy of spheres at several immersions d, water level offset."""
-    r, level = rng.uniform(0.3, 1.0), rng.uniform(-1.0, 1.0)
+    """Submerged volume and buoyancy of spheres (default resolution) at several immersions d."""
+    r, level = rng.uniform(0.25, 2.0), rng.uniform(-1.0, 1.0)
     depths = np.linspace(0.05, 1.95, 9) * r
     b = BodyBuilder()
     for k, d in enumerate(depths):
-        b.add_sphere(r, density=300.0, position=(3 * (k % 6), level + r - d, 3 * (k // 6)), orientation=random_quat(rng),
-                     samples_per_axis=12)
+        b.add_sphere(r, density=300.0, position=(5 * (k % 6), level + r - d, 5 * (k // 6)), orientation=random_quat(rng))
     model = b.finalize(device)
     state = model.state()
     BodySolver().eval_forces(model, FlatWater(level=level), state)
     cap = np.pi * depths**2 * (3 * r - depths) / 3
     v_sub = state.body_submerged_volume.numpy()
-    # voxel boundary error at 12 cells across: measured <= 0.1% of V (see convergence test)
-    np.testing.assert_allclose(v_sub, cap, atol=3e-3 * 4 / 3 * np.pi * r**3)
+    # the hull's measured draft error k r (hull.SPHERE_LEVELS) times the waterplane A <= pi r^2 bounds
+    # the volume error; x1.5 for orientations not in the measurement, + float32 sums (~1e-6 V)
+    k = hull.SPHERE_LEVELS[hull.sphere_level(r)][1]
+    np.testing.assert_allclose(v_sub, cap, atol=1.5 * k * r * np.pi * r**2 + 1e-6 * r**3)
     f = state.body_f.numpy()
-    # Archimedes, eq. (13); two float32 sums over ~1100 samples: ~1100 * 6e-8 each
-    np.testing.assert_allclose(f[:, 1], RHO * G * v_sub, rtol=2e-4)
+    # Archimedes, eq. (13), same float32 sum
+    np.testing.assert_allclose(f[:, 1], RHO * G * v_sub, rtol=1e-5)
     np.testing.assert_allclose(f[:, [0, 2]], 0.0, atol=1e-3)
 
 
-def test_sphere_volume_converges(device, rng):
-    """Error of the submerged volume vs samples per axis n: fitted rate ~ n^-2 or better.
+def test_hull_wrench_vs_float64(device, rng):
+    """Spheres, capsules and meshes on steep Gerstner waves: buoyancy from the clipped hull
+    (hull.py eqs. 1-2) + sample drag + damping vs the float64 numpy reference on the model's own
+    vertices (bench.bodies_bench.reference_wrench). float32 vertex depths carry ~1e-7 |y| + the
+    height query's 5e-6 m (docs/bodies.md), over hull areas ~r^2: relative error ~1e-5."""
+    trimesh = pytest.importorskip("trimesh")
+    from warpwater.bench.bodies_bench import reference_wrench
+    from warpwater.waves import GerstnerWaves
 
-    The per-sphere error changes sign with the cut's position in the voxel, so the rms is taken
-    over 24 random depths/orientations; with 6 spheres 2 % of seeds fitted a rate below 1.5, with 24
-    the lowest of 200 seeds was n^-1.97 (median n^-2.5) and the n = 16 error at most 2e-4."""
-    r, level = 0.5, rng.uniform(-0.5, 0.5)
-    depths = rng.uniform(0.1, 1.9, 24) * r
-    quats = [random_quat(rng) for _ in depths]
-    ns = [4, 8, 16]
-    errors = []
-    for n in ns:
-        b = BodyBuilder()
-        for k, d in enumerate(depths):
-            b.add_sphere(r, density=300.0, position=(3 * (k % 6), level + r - d, 3 * (k // 6)), orientation=quats[k],
-                         samples_per_axis=n)
-        model = b.finalize(device)
-        state = model.state()
-        BodySolver().eval_forces(model, FlatWater(level=level), state)
-        cap = np.pi * depths**2 * (3 * r - depths) / 3
-        err = (state.body_submerged_volume.numpy() - cap) / (4 / 3 * np.pi * r**3)
-        errors.append(np.sqrt(np.mean(err**2)))
-    rate = -np.polyfit(np.log(ns), np.log(errors), 1)[0]
-    print(f"rms relative volume error {dict(zip(ns, errors))}, rate n^-{rate:.2f}")
-    assert errors[-1] < 1e-3 and rate > 1.5
+    water = GerstnerWaves.from_wind(wind_speed=9.0, count=8, seed=int(rng.integers(100)), steepness=0.8)
+    ico = trimesh.creation.icosphere(subdivisions=2, radius=0.6)
+    b = BodyBuilder()
+    for k in range(8):
+        pos = (rng.uniform(-20, 20), rng.uniform(-0.8, 0.8), rng.uniform(-20, 20))
+        opts = dict(density=rng.uniform(100, 900), position=pos, orientation=random_quat(rng),
+                    linear_velocity=rng.normal(size=3), angular_velocity=rng.normal(size=3))
+        [lambda: b.add_sphere(rng.uniform(0.3, 1.5), **opts),
+         lambda: b.add_capsule(rng.uniform(0.2, 0.6), rng.uniform(0.3, 1.2), **opts),
+         lambda: b.add_mesh(ico.vertices, ico.faces, **opts),
+         lambda: b.add_box(rng.uniform(0.3, 0.8, 3), **opts)][k % 4]()
+    model = b.finalize(device)
+    state = model.state()
+    t = rng.uniform(0, 100)
+    BodySolver().eval_forces(model, water, state, t)
+    fr, tr = reference_wrench(model, water, state.body_q.numpy(), state.body_qd.numpy(), t)
+    f = state.body_f.numpy().astype(np.float64)
+    scale = (RHO * G * model.host_volume)[:, None]
+    assert np.all(f[:, 1] > 0.0)  # every body straddles the surface or is submerged
+    np.testing.assert_allclose(f[:, :3] / scale, fr / scale, atol=3e-5)
+    np.testing.assert_allclose(f[:, 3:] / scale, tr / scale, atol=3e-5)  # arms <= 2 m
 
 
 @pytest.mark.parametrize("axis", [0, 2])
@@ -167,7 +173,7 @@ def test_fully_submerged_any_shape(device, rng):
     cone = trimesh.creation.cone(radius=0.4, height=1.0)
     b = BodyBuilder()
     b.add_box(rng.uniform(0.2, 0.6, 3), density=2000.0, orientation=random_quat(rng))
-    b.add_sphere(0.4, density=2000.0, position=(3, 0, 0), orientation=random_quat(rng), samples_per_axis=6)
+    b.add_sphere(0.4, density=2000.0, position=(3, 0, 0), orientation=random_quat(rng))
     b.add_capsule(0.3, 0.4, density=2000.0, position=(6, 0, 0), orientation=random_quat(rng))
     b.add_mesh(cone.vertices, cone.faces, density=2000.0, position=(9, 0, 0), orientation=random_quat(rng))
     model = b.finalize(device)

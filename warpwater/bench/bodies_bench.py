@@ -25,6 +25,7 @@ from ..bodies import BodyBuilder, BodySolver
 from ..core import GRAVITY, WATER_DENSITY, resolve_device
 from ..waves import FlatWater, GerstnerWaves, SineWaves, fbm_waves
 from . import reference as ref
+from .hull_reference import hull_moments_np
 from .timing import time_host_ms, time_ms
 
 _EPS_T = 1e-4  # [s] central difference for the particle velocity dP/dt
@@ -113,9 +114,27 @@ def _quat_matrix(q):
                      np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1)], 1)
 
 
+def reference_hull(model, water, body_q, t):
+    """float64 submerged volume (B,) and moment M (B, 3) of the model's hull bodies
+    (``bodies/hull.py`` eqs. 1-2) at poses ``body_q`` (B, 7), depths from :func:`reference_query`."""
+    q = np.asarray(body_q, dtype=np.float64)
+    vb = model.hull_vertex_body.numpy()
+    rot = _quat_matrix(q[:, 3:] / np.linalg.norm(q[:, 3:], axis=1, keepdims=True))
+    r = np.einsum("nij,nj->ni", rot[vb], model.hull_vertex.numpy().astype(np.float64))
+    p = q[vb, :3] + r
+    eta = reference_query(water, p[:, [0, 2]], t)[0]
+    vol, mom = hull_moments_np(r, eta - p[:, 1], model.hull_triangle.numpy().astype(np.int64))
+    tb = model.hull_triangle_body.numpy()
+    nb = len(q)
+    mb = np.zeros((nb, 3))
+    np.add.at(mb, tb, mom)
+    return np.bincount(tb, weights=vol, minlength=nb), mb
+
+
 def reference_wrench(model, water, body_q, body_qd, t, rho=WATER_DENSITY, g=GRAVITY):
     """float64 (force, torque about the COM) (B, 3) each of buoyancy + drag + angular damping
-    (``buoyancy.py`` eqs. 1-3, no drag cap) for a :class:`BodyModel`'s samples at poses
+    (``buoyancy.py`` eqs. 1-3, no drag cap; hull bodies' buoyancy by :func:`reference_hull`)
+    for a :class:`BodyModel`'s samples at poses
     ``body_q`` (B, 7) and twists ``body_qd`` (B, 6)."""
     q = np.asarray(body_q, dtype=np.float64)
     qd = np.asarray(body_qd, dtype=np.float64)
@@ -137,13 +156,19 @@ def reference_wrench(model, water, body_q, body_qd, t, rho=WATER_DENSITY, g=GRAV
     lam2 = model.body_quadratic_drag.numpy().astype(np.float64)[sb]
     k = rho * vsub * (lam1 + lam2 * np.linalg.norm(v_rel, axis=1))
     f = -k[:, None] * v_rel
-    f[:, 1] += rho * g * vsub
+    hull_body = model.body_hull.numpy()[sb] != 0  # buoyancy from the hull (bodies/hull.py) instead
+    f[:, 1] += np.where(hull_body, 0.0, rho * g * vsub)
     nb = len(q)
     force = np.zeros((nb, 3))
     torque = np.zeros((nb, 3))
     np.add.at(force, sb, f)
     np.add.at(torque, sb, np.cross(r, f))
-    vsub_b = np.bincount(sb, weights=vsub, minlength=nb)
+    vsub_b = np.bincount(sb, weights=np.where(hull_body, 0.0, vsub), minlength=nb)
+    if model.hull_triangle_count:
+        hv, hm = reference_hull(model, water, q, t)
+        vsub_b += hv
+        force[:, 1] += rho * g * hv
+        torque += rho * g * np.column_stack([-hm[:, 2], np.zeros(nb), hm[:, 0]])
     inertia = model.body_inertia.numpy().astype(np.float64)
     i_world = rot @ inertia @ np.transpose(rot, (0, 2, 1))
     frac_b = vsub_b / model.body_volume.numpy().astype(np.float64)
@@ -312,5 +337,5 @@ def run(device=None, repeats=10, quick=False):
     return rows
 
 
-__all__ = ["cuboid_cut_np", "reference_query", "reference_wrench", "run"]
+__all__ = ["cuboid_cut_np", "reference_hull", "reference_query", "reference_wrench", "run"]
 

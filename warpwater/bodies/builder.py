@@ -10,7 +10,7 @@ import numpy as np
 import warp as wp
 
 from ..core import WarpwaterError, check_finite, check_positive, resolve_device
-from . import shapes
+from . import hull, shapes
 from .model import BodyModel
 
 DEFAULT_LINEAR_DRAG = 1.0
@@ -90,7 +90,8 @@ class BodyBuilder:
         points, volumes, cell = shapes.sample_shape(shapes.SHAPE_SPHERE, -ext / 2, ext / 2, counts, radius=r,
                                                     exact_volume=volume)
         shape = {"type": "sphere", "radius": r}
-        return self._append(shape, volume, unit_inertia, points, volumes, cell, ext, np.zeros(3), opts)
+        return self._append(shape, volume, unit_inertia, points, volumes, cell, ext, np.zeros(3), opts,
+                            hull.sphere_hull(r))
 
     def add_capsule(self, radius, half_height, density=None, mass=None, **options) -> int:
         """Capsule along the local Y axis: cylinder of ``radius`` [m] and length 2 ``half_height`` [m]
@@ -104,7 +105,8 @@ class BodyBuilder:
         points, volumes, cell = shapes.sample_shape(shapes.SHAPE_CAPSULE, -ext / 2, ext / 2, counts, radius=r,
                                                     half_height=h, exact_volume=volume)
         shape = {"type": "capsule", "radius": r, "half_height": h}
-        return self._append(shape, volume, unit_inertia, points, volumes, cell, ext, np.zeros(3), opts)
+        return self._append(shape, volume, unit_inertia, points, volumes, cell, ext, np.zeros(3), opts,
+                            hull.capsule_hull(r, h))
 
     def add_mesh(self, vertices, faces, density=None, mass=None, **options) -> int:
         """Closed triangle mesh: ``vertices`` (V, 3) [m], ``faces`` (F, 3) vertex indices, wound
@@ -126,7 +128,8 @@ class BodyBuilder:
                                                     exact_volume=volume)
         shape = {"type": "mesh", "vertices": np.asarray(tm.vertices, dtype=np.float64),
                  "faces": np.asarray(tm.faces, dtype=np.int64)}
-        return self._append(shape, volume, unit_inertia, points, volumes, cell, upper - lower, com, opts)
+        return self._append(shape, volume, unit_inertia, points, volumes, cell, upper - lower, com, opts,
+                            (local, np.asarray(tm.faces, dtype=np.int64)))
 
     def add_samples(self, points, volumes, cell_size=None, density=None, mass=None, inertia=None,
                     **options) -> int:
@@ -203,7 +206,7 @@ class BodyBuilder:
             raise WarpwaterError(f"name must be a string or None, got {opts['name']!r}")
         return opts
 
-    def _append(self, shape, volume, unit_inertia, points, volumes, cell, extent, com, opts) -> int:
+    def _append(self, shape, volume, unit_inertia, points, volumes, cell, extent, com, opts, hull_mesh=None) -> int:
         if opts["density"] is not None:
             density = opts["density"]
             mass = density * volume
@@ -216,6 +219,8 @@ class BodyBuilder:
             "shape": shape, "name": opts["name"], "volume": volume, "mass": mass, "density": density,
             "inertia": unit_inertia * density,
             "points": points, "volumes": volumes, "cell": cell,
+            # closed surface (body-frame vertices, faces) carrying the buoyancy (hull.py); None: the samples do
+            "hull": hull_mesh,
             "waterplane_bound": shapes.waterplane_area_bound(extent),
             "com": com,
             # `position` places the shape's own origin; the body frame (centre of mass) is R com from it
@@ -274,6 +279,8 @@ class BodyBuilder:
         model.sample_point = arr(points, wp.vec3)
         model.sample_volume = arr(volumes, float)
 
+        _finalize_hulls(model, bodies, device)
+
         pose = np.concatenate([col("position", (3,)), col("orientation", (4,))], axis=1)
         twist = np.concatenate([col("linear_velocity", (3,)), col("angular_velocity", (3,))], axis=1)
         model.body_q = arr(pose, wp.transform)
@@ -288,6 +295,35 @@ class BodyBuilder:
         model.host_linear_drag = col("linear_drag")
         model.host_angular_drag = col("angular_drag")
         return model
+
+
+def _finalize_hulls(model, bodies, device) -> None:
+    """Concatenate the bodies' hull meshes (``hull.py``) into the model's ``hull_*`` arrays."""
+    verts, vbody, tris, tbody, flag = [], [], [], [], []
+    offset = 0
+    for b, body in enumerate(bodies):
+        flag.append(0 if body["hull"] is None else 1)
+        if body["hull"] is None:
+            continue
+        v, f = body["hull"]
+        verts.append(np.asarray(v, dtype=np.float64))
+        vbody.append(np.full(len(v), b, dtype=np.int32))
+        tris.append(np.asarray(f, dtype=np.int64) + offset)
+        tbody.append(np.full(len(f), b, dtype=np.int32))
+        offset += len(v)
+    cat = (lambda xs, shape, dt: np.concatenate(xs).astype(dt) if xs else np.zeros(shape, dtype=dt))
+    v = cat(verts, (0, 3), np.float32)
+    model.hull_vertex = wp.array(v, dtype=wp.vec3, device=device)
+    model.hull_vertex_body = wp.array(cat(vbody, 0, np.int32), dtype=wp.int32, device=device)
+    model.hull_triangle = wp.array(cat(tris, (0, 3), np.int32), dtype=wp.vec3i, device=device)
+    model.hull_triangle_body = wp.array(cat(tbody, 0, np.int32), dtype=wp.int32, device=device)
+    model.body_hull = wp.array(np.asarray(flag, dtype=np.int32), dtype=wp.int32, device=device)
+    model.hull_vertex_count = len(v)
+    model.hull_triangle_count = int(sum(len(f) for f in tris))
+    model.hull_r = wp.zeros(len(v), dtype=wp.vec3, device=device)
+    model.hull_depth = wp.zeros(len(v), dtype=float, device=device)
+    model.host_hull_triangles = np.array([0 if body["hull"] is None else len(body["hull"][1]) for body in bodies],
+                                         dtype=np.int64)
 
 
 __all__ = ["BodyBuilder", "DEFAULT_LINEAR_DRAG", "DEFAULT_QUADRATIC_DRAG", "DEFAULT_ANGULAR_DRAG"]

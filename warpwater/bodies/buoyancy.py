@@ -45,6 +45,7 @@ import warp as wp
 from ..core import KERNEL_OPTIONS, WarpwaterError
 from ..waves.base import WaveModel
 from .cell_cut import cuboid_cut
+from .hull import hull_triangle_buoyancy, hull_vertex_kernel_fn
 from .water_query import height_at
 
 wp.set_module_options(KERNEL_OPTIONS)
@@ -71,6 +72,7 @@ def water_wrench_kernel(params_type, sample_func):
         water_density: float,
         gravity: float,
         dt: float,
+        body_hull: wp.array(dtype=wp.int32),
         body_f: wp.array(dtype=wp.spatial_vector),
         body_submerged_volume: wp.array(dtype=float),
     ):
@@ -95,7 +97,10 @@ def water_wrench_kernel(params_type, sample_func):
         r = r + rot * wp.cw_mul(wp.vec3(cut[0], cut[1], cut[2]), c)
         vol = sample_volume[i]
         vsub = frac * vol
+        hull_body = body_hull[b] != 0  # buoyancy and V_sub from the hull triangles (hull.py)
         f = wp.vec3(0.0, water_density * gravity * vsub, 0.0)
+        if hull_body:
+            f = wp.vec3(0.0)
 
         qd = body_qd[b]
         v_rel = wp.spatial_top(qd) + wp.cross(wp.spatial_bottom(qd), r) - water.velocity
@@ -105,9 +110,31 @@ def water_wrench_kernel(params_type, sample_func):
         f = f - k * v_rel
 
         wp.atomic_add(body_f, b, wp.spatial_vector(f, wp.cross(r, f)))
-        wp.atomic_add(body_submerged_volume, b, vsub)
+        if not hull_body:
+            wp.atomic_add(body_submerged_volume, b, vsub)
 
     return wp.kernel(accumulate_water_wrench, module="unique", module_options=KERNEL_OPTIONS)
+
+
+@functools.cache
+def hull_vertex_kernel(params_type, sample_func):
+    """``hull.hull_vertex_kernel_fn`` built once per wave model type."""
+    return hull_vertex_kernel_fn(params_type, sample_func)
+
+
+def eval_hull_buoyancy(model, water: WaveModel, state, t: float, water_density: float, gravity: float) -> None:
+    """Add the hull buoyancy (``hull.py`` eqs. 1-2) of the hull bodies into ``state.body_f`` and
+    ``state.body_submerged_volume``: vertex depths, then the clipped triangles."""
+    device = model.device
+    kernel = hull_vertex_kernel(water.Params, water.sample)
+    wp.launch(kernel, dim=model.hull_vertex_count, device=device,
+              inputs=[water.params(device), float(t),
+                      state.body_q, model.hull_vertex_body, model.hull_vertex],
+              outputs=[model.hull_r, model.hull_depth])
+    wp.launch(hull_triangle_buoyancy, dim=model.hull_triangle_count, device=device,
+              inputs=[model.hull_triangle, model.hull_triangle_body, model.hull_r, model.hull_depth,
+                      float(water_density), float(gravity)],
+              outputs=[state.body_f, state.body_submerged_volume])
 
 
 @wp.kernel
@@ -147,15 +174,17 @@ def eval_water_wrench(model, water: WaveModel, state, t: float, water_density: f
     device = model.device
     state.body_f.zero_()
     state.body_submerged_volume.zero_()
-    if model.sample_count == 0:
+    if model.sample_count == 0 and model.hull_triangle_count == 0:
         return
     kernel = water_wrench_kernel(water.Params, water.sample)
     wp.launch(kernel, dim=model.sample_count, device=device,
               inputs=[water.params(device), float(t), state.body_q, state.body_qd, model.sample_body,
                       model.sample_point, model.sample_volume, model.body_cell_size, model.body_volume,
                       model.body_mass, model.body_linear_drag, model.body_quadratic_drag,
-                      float(water_density), float(gravity), float(dt)],
+                      float(water_density), float(gravity), float(dt), model.body_hull],
               outputs=[state.body_f, state.body_submerged_volume])
+    if model.hull_triangle_count:
+        eval_hull_buoyancy(model, water, state, t, water_density, gravity)
     wp.launch(add_angular_damping, dim=model.body_count, device=device,
               inputs=[state.body_q, state.body_qd, model.body_inertia, model.body_volume, model.body_angular_drag,
                       state.body_submerged_volume],

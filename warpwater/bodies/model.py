@@ -48,6 +48,26 @@ class BodyModel:
         self.sample_volume: wp.array | None = None
         """Volume represented by the sample [m^3], float32."""
 
+        self.body_hull: wp.array | None = None
+        """1 where the body's buoyancy comes from its hull triangles (sphere, capsule, mesh;
+        ``hull.py``), 0 where it comes from its samples (box, ``add_samples``), int32."""
+        self.hull_vertex_count: int = 0
+        self.hull_triangle_count: int = 0
+        self.hull_vertex: wp.array | None = None
+        """Hull vertices in the body frame [m], ``wp.vec3`` (all bodies' hulls concatenated)."""
+        self.hull_vertex_body: wp.array | None = None
+        """Body owning each hull vertex, int32."""
+        self.hull_triangle: wp.array | None = None
+        """Hull triangles (outward wound) as indices into ``hull_vertex``, ``wp.vec3i``."""
+        self.hull_triangle_body: wp.array | None = None
+        """Body owning each hull triangle, int32."""
+        self.hull_r: wp.array | None = None
+        """Scratch: hull vertex offsets R p from the centre of mass of the last evaluation [m]."""
+        self.hull_depth: wp.array | None = None
+        """Scratch: hull vertex depths eta - y of the last evaluation [m]."""
+        self.host_hull_triangles: np.ndarray = np.zeros(0, dtype=np.int64)
+        """Hull triangles per body (0: buoyancy from the samples)."""
+
         self.body_q: wp.array | None = None
         """Initial pose (see :attr:`BodyState.body_q`)."""
         self.body_qd: wp.array | None = None

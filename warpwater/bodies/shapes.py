@@ -216,13 +216,10 @@ def load_mesh(vertices, faces):
     except ImportError as exc:  # pragma: no cover - trimesh is a dependency
         raise WarpwaterError("add_mesh needs the trimesh package (pip install trimesh)") from exc
     tm = trimesh.Trimesh(vertices=verts, faces=f.astype(np.int64), process=True)
-    if not tm.is_watertight:
-        open_faces = len(trimesh.repair.broken_faces(tm))
-        raise WarpwaterError(
-            f"mesh is not watertight ({open_faces} faces touch open or non-manifold edges); buoyancy needs a "
-            "closed surface: close the holes (e.g. trimesh.repair.fill_holes) or use add_box/add_capsule")
-    if not tm.is_winding_consistent:
-        raise WarpwaterError("mesh faces are not consistently wound; fix with trimesh.repair.fix_winding")
+    # our own edge check (trimesh's broken_faces / winding repair need networkx)
+    from .hull import check_closed
+
+    check_closed(np.asarray(tm.faces))
     if tm.volume <= 0.0:
         raise WarpwaterError(
             f"mesh volume is {tm.volume:g} m^3 (faces wound inward or degenerate); reverse the face order "
