@@ -74,6 +74,16 @@ def capsule_segments(radius: float) -> int:
     return max(CAPSULE_SEGMENTS)
 
 
+def relative_force_error(r_min: float = 0.25, r_max: float = 2.0) -> float:
+    """Largest measured buoyancy-force error / (rho g V) of the default sphere and capsule hulls of
+    radius r_min..r_max [m]: a draft error k r gives rho g A_wp k r, and A_wp / V <= 0.75 / r for
+    both shapes (sphere at its equator; capsule lying on the water: 2 / (pi r) < 0.75 / r), so
+    0.75 k of the tessellation the rule picks (meshes are their own polyhedron: 0)."""
+    radii = np.geomspace(r_min, r_max, 256)
+    ks = [SPHERE_LEVELS[sphere_level(r)][1] for r in radii] + [CAPSULE_SEGMENTS[capsule_segments(r)][1] for r in radii]
+    return 0.75 * float(max(ks))
+
+
 def polyhedron_volume(vertices, faces) -> float:
     """Signed volume sum a . (b x c) / 6 of a closed, outward-wound triangle mesh."""
     a, b, c = (vertices[faces[:, k]] for k in range(3))
@@ -275,4 +285,4 @@ def hull_triangle_buoyancy(
 
 
 __all__ = ["DRAFT_GOAL", "PERIOD_GOAL", "SPHERE_LEVELS", "CAPSULE_SEGMENTS", "capsule_hull", "check_closed",
-           "icosphere", "polyhedron_volume", "sphere_hull"]
+           "icosphere", "polyhedron_volume", "relative_force_error", "sphere_hull"]
