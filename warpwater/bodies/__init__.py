@@ -1,4 +1,4 @@
-"""Rigid bodies floating on a wave model: sampled buoyancy, drag, semi-implicit Euler.
+"""Rigid bodies floating on a wave model: buoyancy (box cells, clipped hulls), drag, semi-implicit Euler.
 
 Builder -> Model -> State, as in Newton::
 

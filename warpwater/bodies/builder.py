@@ -55,7 +55,9 @@ class BodyBuilder:
       :meth:`add_mesh`, where it places the mesh's own origin);
     * ``orientation``: quaternion (x, y, z, w), normalised here;
     * ``samples_per_axis`` (int or 3 ints, default 4) or ``sample_count`` (target number of
-      grid cells): resolution of the buoyancy sampling grid over the bounding box;
+      grid cells): resolution of the sampling grid over the bounding box, which carries a box's
+      buoyancy and every body's drag (spheres, capsules and meshes float on their hull triangles,
+      ``hull.py``, tessellated from measured errors: draft within 5 mm, heave period within 2.5%);
     * ``linear_velocity`` [m/s], ``angular_velocity`` [rad/s]: initial world-frame velocity;
     * ``linear_drag`` lambda_1 [1/s], ``quadratic_drag`` lambda_2 [1/m], ``angular_drag``
       lambda_3 [1/s]: see ``buoyancy.py`` for the force laws;

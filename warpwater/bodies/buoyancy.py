@@ -10,6 +10,10 @@ part, so
 
     V_sub,i = f_i V_i,   applied at   r_i = R (p_i + diag(c) d_i).                    (1)
 
+Spheres, capsules and meshes (``model.body_hull`` = 1) take their buoyancy and V_sub from their
+hull triangles clipped at the waterline instead (``hull.py``, :func:`eval_hull_buoyancy`): for
+them the samples below carry only the drag (2).
+
 For a box every cell is exactly inside the shape, so under flat water the total submerged
 volume and buoyancy moment of a box are exact at any orientation (up to float32 round-off);
 for other shapes the error comes only from the voxelised boundary (tests/bodies). The forces

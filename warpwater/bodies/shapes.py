@@ -1,5 +1,8 @@
 """Shape geometry for floating bodies: volume, inertia and buoyancy sample points.
 
+(Spheres, capsules and meshes take their buoyancy from their hull, ``hull.py``; their samples
+carry the drag. Boxes take both from the samples below, which are exact for a box.)
+
 Every body is sampled by a regular grid of cells over its local bounding box. A cell is kept
 when part of it lies inside the shape; its sample point is the centroid of the inside part
 and its volume the inside fraction times the cell volume, both estimated from
