@@ -288,3 +288,26 @@ def test_nonfinite_parameter_is_named(shape, param, value):
 def test_nonfinite_sizes_and_samples_are_named(call, param):
     with pytest.raises(WarpwaterError, match=rf"^{param} must be finite"):
         call(BodyBuilder())
+
+
+def test_hundred_body_scene_equilibrium(device, rng):
+    """The issue's case: 50 spheres (r 0.25..2 m) and 50 boxes, densities 50..950, one model at
+    the default resolution: every sphere's static draft within 1 cm (and 1.5 k r + 0.1 mm), every
+    box's within 1e-4 of its height (cells exact: float32 only)."""
+    b = BodyBuilder()
+    radii = rng.uniform(0.25, 2.0, 50)
+    he = rng.uniform(0.2, 1.0, (50, 3))
+    dens = rng.uniform(50.0, 950.0, 100)
+    for k in range(50):
+        b.add_sphere(radii[k], density=dens[k], position=(5.0 * k, 0, 0),
+                     orientation=quat_axis(rng.normal(size=3), rng.uniform(0, 6)))
+    for k in range(50):
+        b.add_box(he[k], density=dens[50 + k], position=(5.0 * k, 0, 10))
+    model = b.finalize(device)
+    y = model_equilibrium(model, device)
+    for k, r in enumerate(radii):
+        eta = bisect1(lambda e: sphere_cap_volume(r, e) - dens[k] / RHO * 4 / 3 * math.pi * r**3, -r, r)
+        err = abs(-y[k] - eta)
+        assert err <= min(DRAFT_GOAL, 1.5 * hull.SPHERE_LEVELS[hull.sphere_level(r)][1] * r + 1e-4), (r, dens[k], err)
+    box_eta = (dens[50:] / RHO * 2.0 - 1.0) * he[:, 1]
+    np.testing.assert_allclose(-y[50:], box_eta, atol=1e-4)
