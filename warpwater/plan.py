@@ -327,18 +327,17 @@ def _short(path) -> str:
 
 def _body_samples(table, bound):
     """Cells per axis: the fewest whose measured force error on a steep sea (stability report:
-    box cells, which carry boxes' buoyancy and every body's drag) meets the bound. The error
-    reported is the larger of that and the measured buoyancy error of the builder's default hull
-    tessellation of spheres and capsules of radius 0.25..2 m (``bodies/hull.py``: the same tables
-    that choose the default, draft within 5 mm and heave period within 2.5%), whatever the cells."""
-    from .bodies.hull import relative_force_error
-
-    hull_err = relative_force_error()
+    box cells, which carry boxes' buoyancy and every body's drag) meets the bound; returns
+    (cells per axis, that error). Spheres, capsules and meshes float on their hull, whose
+    tessellation the builder picks at any size from its own measured tables (``bodies/hull.py``:
+    draft within 5 mm, heave period within 2.5%), not from this bound: their relative force error
+    (``hull.relative_force_error()``, 9.8e-3 of rho g V at worst for radii 0.25..2 m, a 0.25 m
+    capsule) is an absolute-draft goal, documented in docs/planner.md."""
     rows = table.get("stability", {}).get("body_sample_error", {}).get("rows") or [[2, 8, 0.0]]
     for per_axis, _, err in rows:
         if err <= bound:
-            return int(per_axis), max(float(err), hull_err)
-    return int(rows[-1][0]), max(float(rows[-1][2]), hull_err)
+            return int(per_axis), float(err)
+    return int(rows[-1][0]), float(rows[-1][2])
 
 
 def plan(needs: SceneNeeds, table=None) -> Plan:
