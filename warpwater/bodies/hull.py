@@ -49,7 +49,7 @@ SPHERE_LEVELS = {
 CAPSULE_SEGMENTS = {
     # segments around the axis: (triangles, max |draft error| / r, max |heave period error|), measured
     # like SPHERE_LEVELS with the axis vertical and horizontal (random spin about it), half_height / r = 1, 4
-    12: (144, 2.3e-2, 2.5e-2),
+    12: (144, 2.3e-2, 2.53e-2),
     16: (256, 1.3e-2, 1.6e-2),
     24: (576, 5.7e-3, 5.4e-3),
     32: (1024, 3.2e-3, 3.0e-3),
