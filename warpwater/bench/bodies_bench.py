@@ -11,7 +11,8 @@ sample data. Error: max over bodies of |F - F_ref| / (rho g V) and |tau - tau_re
 (L = half diagonal), warpwater's float32 wrench against that reference.
 
 Extra rows: ``box_draft_flat`` (boxes of density 250, 500, 750 settled on still water; error =
-max |draft - rho_b / rho_w h| / h, the analytic draft) and, when Newton is installed,
+max |draft - rho_b / rho_w h| / h, the analytic draft), ``hull_draft_flat`` (spheres and
+capsules at the default resolution, static equilibrium vs the analytic draft [m]) and, when Newton is installed,
 ``newton_adapter`` (ms of a Newton SolverSemiImplicit step with ``NewtonBuoyancy.apply``,
 baseline the bare Newton step; ``overhead_ms`` their difference).
 """
@@ -25,7 +26,7 @@ from ..bodies import BodyBuilder, BodySolver
 from ..core import GRAVITY, WATER_DENSITY, resolve_device
 from ..waves import FlatWater, GerstnerWaves, SineWaves, fbm_waves
 from . import reference as ref
-from .hull_reference import hull_moments_np
+from .hull_reference import capsule_volume_below, hull_moments_np, sphere_cap_volume
 from .timing import time_host_ms, time_ms
 
 _EPS_T = 1e-4  # [s] central difference for the particle velocity dP/dt
@@ -241,6 +242,58 @@ def _draft_row(device, repeats, per_axis):
                 "max |draft - rho_b/rho_w h| / h (analytic), rho_b = 250, 500, 750")
 
 
+def _hull_draft_row(device, repeats):
+    """Spheres (r 0.5 and 2 m) and capsules lying on the water (r 0.25, 1 m; half height 1 m) of
+    density 50, 300, 500, 950 at the DEFAULT resolution (hull buoyancy, bodies/hull.py): static
+    equilibrium V_sub(y) = m / rho by bisection on still water vs the analytic draft (sphere cap;
+    circular segment x length + cap). Baseline: the float64 reference evaluation of the same wrench."""
+    water = FlatWater()
+    builder = BodyBuilder()
+    horizontal = np.array([0.7071067811865476, 0.0, 0.0, 0.7071067811865476])  # axis along Z
+    cases = []
+    for i, rho_b in enumerate((50.0, 300.0, 500.0, 950.0)):
+        for j, r in enumerate((0.5, 2.0)):
+            builder.add_sphere(r, density=rho_b, position=(10.0 * i, 0.0, 10.0 * j))
+            cases.append(("sphere", r, rho_b))
+        for j, r in enumerate((0.25, 1.0)):
+            builder.add_capsule(r, 1.0, density=rho_b, position=(10.0 * i, 0.0, 20.0 + 10.0 * j),
+                                orientation=horizontal)
+            cases.append(("capsule", r, rho_b))
+    model = builder.finalize(device)
+    solver = BodySolver(substeps=1)
+    state = model.state()
+    q0 = state.body_q.numpy()
+    target = model.host_mass / WATER_DENSITY
+    lo, hi = np.full(len(cases), -3.0), np.full(len(cases), 3.0)
+    for _ in range(40):  # V_sub falls as the body rises
+        mid = 0.5 * (lo + hi)
+        q = q0.copy()
+        q[:, 1] = mid
+        state.body_q.assign(q)
+        solver.eval_forces(model, water, state, 0.0)
+        high = state.body_submerged_volume.numpy() < target
+        hi, lo = np.where(high, mid, hi), np.where(high, lo, mid)
+    y = 0.5 * (lo + hi)
+    err = 0.0
+    for k, (shape, r, rho_b) in enumerate(cases):
+        below = (lambda e, r=r: sphere_cap_volume(r, e)) if shape == "sphere" else \
+            (lambda e, r=r: capsule_volume_below(r, 1.0, e, True))
+        e_lo, e_hi = -r, r
+        for _ in range(80):
+            e = 0.5 * (e_lo + e_hi)
+            e_lo, e_hi = (e, e_hi) if below(e) < rho_b / WATER_DENSITY * model.host_volume[k] else (e_lo, e)
+        err = max(err, abs(-y[k] - 0.5 * (e_lo + e_hi)))
+    s0, s1 = model.state(), model.state()
+    ms = time_ms(lambda: solver.step(model, water, s0, s1, 1.0 / 240.0, 0.0), device, repeats)
+    q, qd = s0.body_q.numpy(), s0.body_qd.numpy()
+    base = time_host_ms(lambda: reference_wrench(model, water, q, qd, 0.0), max(1, repeats // 3))
+    per_body = (model.sample_count + model.hull_vertex_count) // len(cases)
+    return _row("hull_draft_flat", len(cases), per_body, device, ms, base, float(err),
+                "max |draft - analytic| [m], spheres r 0.5, 2 m and capsules r 0.25, 1 m, rho_b 50..950, "
+                "default resolution", hull_triangles=model.hull_triangle_count) | {
+                    "quality_name": "samples + hull vertices per body"}
+
+
 def _newton_rows(device, repeats, counts, per_axis):
     try:
         import newton
@@ -332,6 +385,7 @@ def run(device=None, repeats=10, quick=False):
                              force_error=fe, torque_error=te, substeps=substeps,
                              total_samples=model.sample_count))
     rows.append(_draft_row(device, repeats, per_axis))
+    rows.append(_hull_draft_row(device, repeats))
     rows.extend(_ocean_rows(device, repeats, counts, per_axis))
     rows.extend(_newton_rows(device, repeats, (1,) if quick else (1, 64), per_axis))
     return rows
