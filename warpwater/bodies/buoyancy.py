@@ -132,7 +132,7 @@ def eval_hull_buoyancy(model, water: WaveModel, state, t: float, water_density: 
     device = model.device
     kernel = hull_vertex_kernel(water.Params, water.sample)
     wp.launch(kernel, dim=model.hull_vertex_count, device=device,
-              inputs=[water.params(device), float(t),
+              inputs=[water.params(device), water.kernel_time(t, device),
                       state.body_q, model.hull_vertex_body, model.hull_vertex],
               outputs=[model.hull_r, model.hull_depth])
     wp.launch(hull_triangle_buoyancy, dim=model.hull_triangle_count, device=device,
