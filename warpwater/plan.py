@@ -467,6 +467,12 @@ def plan(needs: SceneNeeds, table=None) -> Plan:
         p.cost_ms["bodies"] = b["c0_ms"] + b["ms_per_sample"] * needs.bodies * per_axis ** 3
         p.body_error = berr
         reasons.append(f"bodies: {per_axis}^3 samples, measured buoyancy error {berr:.1e} <= bound")
+        from .bodies.hull import default_accuracy
+
+        draft, period = default_accuracy()
+        reasons.append(f"bodies: spheres, capsules and meshes float on hulls tessellated by their size "
+                       f"(measured, radius 0.25..2 m: draft within {draft * 1e3:.1f} mm, heave period "
+                       f"within {period:.1%}; meshes exact)")
     # reflections
     mpix = needs.image_width * needs.height / 1e6
     cands = _reflection_candidates(needs, table, u < CALM_WIND, mpix)

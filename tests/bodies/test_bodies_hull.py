@@ -311,3 +311,16 @@ def test_hundred_body_scene_equilibrium(device, rng):
         assert err <= min(DRAFT_GOAL, 1.5 * hull.SPHERE_LEVELS[hull.sphere_level(r)][1] * r + 1e-4), (r, dens[k], err)
     box_eta = (dens[50:] / RHO * 2.0 - 1.0) * he[:, 1]
     np.testing.assert_allclose(-y[50:], box_eta, atol=1e-4)
+
+
+def test_planner_reports_the_hull_accuracy_the_builder_meets():
+    """The planner's body line quotes the same measured tables the builder picks hulls from, and
+    those meet the documented goals (draft 1 cm, heave period 5%)."""
+    from warpwater.bodies.hull import DRAFT_GOAL, PERIOD_GOAL, default_accuracy
+    from warpwater.plan import SceneNeeds, plan
+
+    draft, period = default_accuracy()
+    assert draft <= 0.5 * DRAFT_GOAL + 1e-12 and period <= 0.5 * PERIOD_GOAL
+    p = plan(SceneNeeds(bodies=4))
+    text = "\n".join(p.reasons)
+    assert f"draft within {draft * 1e3:.1f} mm" in text and f"heave period within {period:.1%}" in text

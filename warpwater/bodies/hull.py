@@ -84,6 +84,16 @@ def relative_force_error(r_min: float = 0.25, r_max: float = 2.0) -> float:
     return 0.75 * float(max(ks))
 
 
+def default_accuracy(r_min: float = 0.25, r_max: float = 2.0) -> tuple[float, float]:
+    """(largest equilibrium-draft error [m], largest relative heave-period error) of the default
+    sphere and capsule hulls of radius r_min..r_max [m], from the measured tables the builder picks
+    its tessellation by (meshes are their own polyhedron: exact under flat water)."""
+    radii = np.geomspace(r_min, r_max, 256)
+    rows = [(SPHERE_LEVELS[sphere_level(r)], r) for r in radii] + \
+        [(CAPSULE_SEGMENTS[capsule_segments(r)], r) for r in radii]
+    return float(max(k * r for (_, k, _), r in rows)), float(max(period for (_, _, period), _ in rows))
+
+
 def polyhedron_volume(vertices, faces) -> float:
     """Signed volume sum a . (b x c) / 6 of a closed, outward-wound triangle mesh."""
     a, b, c = (vertices[faces[:, k]] for k in range(3))
