@@ -10,11 +10,9 @@ from warpwater.bench import stability
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory):
-    out = tmp_path_factory.mktemp("stab") / "stability.md"
-    stability.main(["--out", str(out), "--quick", "--device", "cpu"])
-    sections = stability.run_stability("cpu", quick=True)
-    return out, {s["key"]: s for s in sections}
+def report(quick_stability):
+    """(doc path, sections by key) of the quick report, measured once (tests/bench/conftest.py)."""
+    return quick_stability["out"], {s["key"]: s for s in quick_stability["sections"]}
 
 
 def test_quick_doc_is_complete(report):
