@@ -1,6 +1,9 @@
 """Render the gallery images of docs/gallery/ with the ray tracer (CPU or GPU).
 
-    python examples/render_gallery.py [--out docs/gallery] [--width 640 --height 360] [--device cpu]
+    python examples/render_gallery.py --out DIR [--width 640 --height 360] [--device cpu]
+
+``--out`` is required, so a run never overwrites the committed images by accident; refresh the
+documentation's gallery with ``--out docs/gallery``.
 
 Views:
 
@@ -83,7 +86,8 @@ def pond_scene(device, camera: CameraSpec | None = None):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--out", default=os.path.join(REPO, "docs", "gallery"))
+    ap.add_argument("--out", required=True, metavar="DIR",
+                    help="folder for the images (required; docs/gallery refreshes the README's gallery)")
     ap.add_argument("--width", type=int, default=640)
     ap.add_argument("--height", type=int, default=360)
     ap.add_argument("--supersample", type=int, default=2, help="k x k rays per pixel (default: 2)")
