@@ -119,15 +119,14 @@ def test_wind_bands_pick_the_simplest_model(rng):
 
 
 def test_gerstner_or_spectral_goes_by_the_measured_cost(rng):
-    """In the band where both apply, making one model 1000 x dearer in a copy of a table flips the choice."""
+    """In the band where both apply, a fixed cost of 1e6 ms on one model in a copy of a table
+    (more than any per-point cost the synthetic tables reach) flips the choice to the other."""
     table = synthetic_table(rng)
     needs = SceneNeeds(extent=300.0, camera_distance=30.0, wind_speed=6.0)
     dear_fft = copy.deepcopy(table)
-    for k in ("c0_ms", "ms_per_cascade_n2logn", "ms_per_point_cascade"):
-        dear_fft["ocean"][k] *= 1e3
+    dear_fft["ocean"]["c0_ms"] = 1e6
     dear_g = copy.deepcopy(table)
-    for k in ("c0_ms", "ms_per_point_wave"):
-        dear_g["waves"]["gerstner"][k] *= 1e3
+    dear_g["waves"]["gerstner"]["c0_ms"] = 1e6
     assert plan(needs, dear_fft).wave_model == "gerstner"
     assert plan(needs, dear_g).wave_model == "spectral"
 
