@@ -45,3 +45,15 @@ def test_disable_restores_warp():
     assert context.Module._run_codegen is not before
     compile_note.disable()
     assert context.Module._run_codegen is before
+
+
+def test_every_cli_command_enables_the_note(monkeypatch, tmp_path):
+    """The CLI turns the note on before its command runs (what the README promises)."""
+    from warpwater import compile_note
+    from warpwater.cli import main as cli
+
+    calls = []
+    monkeypatch.setattr(compile_note, "enable", lambda *a, **k: calls.append("enable") or True)
+    monkeypatch.setitem(cli.COMMANDS, "plan", lambda args: calls.append("plan") or 0)
+    assert cli.main(["plan", os.path.join(ROOT, "usd_assets", "pond_sines.usda")]) == 0
+    assert calls == ["enable", "plan"]

@@ -78,9 +78,10 @@ def cmd_demo(args) -> int:
     if not args.no_image:  # refuse an image too large for memory before minutes of simulation
         from warpwater.core import check_int
         from warpwater.render.frame_memory import check_frame_memory
+        from warpwater.render.scene_adapter import DEFAULT_SUPERSAMPLE
 
         w, h = (check_int("--image-size", v, 1, 1 << 15) for v in args.image_size)
-        check_frame_memory(w, h, 1, args.device, name="--image-size")
+        check_frame_memory(w, h, DEFAULT_SUPERSAMPLE, args.device, name="--image-size")
     scene = ww.default_scene(resolution=args.resolution, bodies=not args.no_bodies)
     path = ww.simulate(scene, os.path.join(out_dir, "demo.usda"), frames=args.frames, fps=args.fps,
                        device=args.device, progress=not args.quiet)
@@ -90,7 +91,7 @@ def cmd_demo(args) -> int:
 
         png = render_png(scene, 0.0, os.path.join(out_dir, "demo.png"), width=args.image_size[0],
                          height=args.image_size[1], device=args.device)
-        print(f"wrote {png} (ray-traced frame 0)")
+        print(f"wrote {png} (ray-traced frame 0, {DEFAULT_SUPERSAMPLE} x {DEFAULT_SUPERSAMPLE} rays a pixel)")
     return 0
 
 
@@ -177,6 +178,9 @@ def _run(command: str, args) -> int:
         from warpwater.core import WarpwaterError
 
         wp.config.log_level = logging.WARNING  # keep the output to what the command says
+        from warpwater import compile_note
+
+        compile_note.enable()  # one line before the first kernel compile of a cold cache
         warpwater.load_all()  # every public name, as the commands expect
     except KeyboardInterrupt:
         return fail("interrupted", 130)

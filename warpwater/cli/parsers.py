@@ -43,8 +43,8 @@ def add_render_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--exposure", type=float, default=1.0, metavar="E",
                    help="exposure multiplier before tone mapping (.png only; default: 1)")
     p.add_argument("--tonemap", choices=TONEMAP_CHOICES, default="aces", help="tone curve for .png (default: aces)")
-    p.add_argument("--supersample", type=int, default=1, metavar="K",
-                   help="K x K rays per pixel, box-filtered (anti-aliasing; default: 1)")
+    p.add_argument("--supersample", type=int, default=2, metavar="K",  # render.scene_adapter.DEFAULT_SUPERSAMPLE
+                   help="K x K rays per pixel, box-filtered (anti-aliasing; default: %(default)s)")
     p.add_argument("--reflections", choices=REFLECTION_CHOICES, default="raytrace",
                    help="primary water reflection: ray traced, screen-space (SSR, sky cubemap on a miss), planar "
                         "(mirror camera at half resolution), sky cubemap, or hybrid SSR + planar (default: raytrace)")

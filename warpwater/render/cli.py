@@ -78,7 +78,7 @@ def cmd_render(args) -> int:
     from ..core import WarpwaterError, check_finite, check_int, check_output_path, check_positive, resolve_device
     from .image import check_output_extension, save_output
     from .frame_memory import check_frame_memory
-    from .scene_adapter import SceneRenderer
+    from .scene_adapter import DEFAULT_SUPERSAMPLE, SceneRenderer
 
     width = check_int("--width", args.width, 1, 1 << 15)
     height = check_int("--height", args.height, 1, 1 << 15)
@@ -86,7 +86,7 @@ def cmd_render(args) -> int:
     time0 = float(check_finite("--time", args.time))
     exposure = float(check_positive("--exposure", args.exposure))
     max_bounces = check_int("--max-bounces", args.max_bounces, 0, 7)
-    supersample = check_int("--supersample", getattr(args, "supersample", 1), 1, 16)
+    supersample = check_int("--supersample", getattr(args, "supersample", DEFAULT_SUPERSAMPLE), 1, 16)
     out = os.fspath(args.out)
     check_output_extension(out, "--out")
     targets = [frame_path(out, k, frames) for k in range(frames)]

@@ -446,6 +446,13 @@ def _default_camera_spec(lo: np.ndarray, hi: np.ndarray):
 # the renderer
 
 
+DEFAULT_SUPERSAMPLE = 2
+"""k x k rays per pixel of the image writers by default: an FFT ocean sparkles at 1 (ocean_spectral.usda, 320 x 180, vs
+an 8 x 8 reference: RMS error 0.096, 19.8% of pixels off by > 0.1 at 1 ray; 0.049 and 7.9% at
+2 x 2, for 3.4x the time; docs/rendering.md "Supersampling"). ``warpwater render --supersample``
+has the same default."""
+
+
 class SceneRenderer:
     """Renders a :class:`warpwater.scene.Scene` at any time t (caches everything time-independent).
 
@@ -457,7 +464,9 @@ class SceneRenderer:
         environment: a ready :class:`EnvironmentMap` (overrides dome and sky).
         sky_resolution: cubemap face size of the daylight sky.
         supersample: k: trace k x k rays per pixel (a (kW, kH) image, box-filtered to (W, H)) to
-            anti-alias; the buffers then have the (kH, kW) size.
+            anti-alias; the buffers then have the (kH, kW) size. 1 here (buffers pixel for pixel);
+            the image writers (:func:`render_png`, ``warpwater render``, ``warpwater demo``) use
+            :data:`DEFAULT_SUPERSAMPLE`.
         extend_to_horizon: join a grid water body to a flat skirt reaching
             :data:`HORIZON_RADIUS` (open water up to the horizon). None (default): only for open
             water, i.e. one grid body and no scenery meshes.
@@ -626,10 +635,10 @@ def render_scene(scene, t: float, width: int, height: int, device=None, buffers:
 
 
 def render_png(scene, t: float, path, width: int = 480, height: int = 270, device=None, exposure: float = 1.0,
-               **renderer_options) -> str:
+               supersample: int = DEFAULT_SUPERSAMPLE, **renderer_options) -> str:
     """Render ``scene`` at time ``t`` and write a tone-mapped sRGB PNG atomically; returns the path.
 
-    (``warpwater demo`` writes demo.png with it.)
+    (``warpwater demo`` writes demo.png with it, at ``supersample`` x ``supersample`` rays a pixel.)
     """
     from ..core import check_output_path
 
@@ -638,5 +647,6 @@ def render_png(scene, t: float, path, width: int = 480, height: int = 270, devic
         raise WarpwaterError(f"png path must end in .png, got {os.fspath(path)!r}")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        rgb, _ = render_scene(scene, t, width, height, device, buffers=False, **renderer_options)
+        rgb, _ = render_scene(scene, t, width, height, device, buffers=False, supersample=supersample,
+                              **renderer_options)
     return save_image(path, rgb, exposure=exposure)
