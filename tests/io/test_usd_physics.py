@@ -216,6 +216,8 @@ BAD = [
               '            uniform token[] xformOpOrder = ["xformOp:scale"]'), "non-uniform scale"),
     (box_body(ops='        quatd xformOp:orient = (0, 0, 0, 0)\n        uniform token[] xformOpOrder = ["xformOp:orient"]\n'),
      "/World/Crate is a zero quaternion"),
+    (box_body(ops='        double3 xformOp:translate = (nan, 0, 0)\n        uniform token[] xformOpOrder = ["xformOp:translate"]\n'),
+     "xformOp:translate of /World/Crate must be finite.*nan, 0, 0"),
     (box_body(body_attrs="float physics:density = 500\n        custom double warpwater:lineardrag = 1"),
      "unknown attribute warpwater:lineardrag"),
     (box_body(body_attrs="float physics:density = 500\n        custom double warpwater:linear_drag = -1"),

@@ -42,7 +42,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..bodies.spec import BodySolverSettings, BodySpec
-from ..core import GRAVITY, WarpwaterError, check_finite
+from ..core import GRAVITY, WarpwaterError, _fmt, check_finite
 from .usd_conventions import MODEL_ATTRIBUTE, NAMESPACE, check_color, python_attribute_value
 from .usd_stage import StageUnits, open_stage, stage_units
 from .usd_units import BODY_UNITS, SOLVER_UNITS, convert_attributes, unknown_name_message
@@ -206,6 +206,9 @@ def _colliders(body_prim):
 def _decompose(where: str, m: np.ndarray):
     """Gf row-vector matrix -> (translation, rotation R (columns = world images of the local
     axes), per-axis scale s, sheared?) with M[:3, :3] = diag(s) R^T."""
+    if not np.all(np.isfinite(m)):
+        raise WarpwaterError(f"{where}: its world transform (xformOp:* of the prim or its parents) is not finite "
+                             f"(NaN or inf in {_fmt(np.asarray(m, dtype=np.float64))})")
     lin, trans = m[:3, :3], m[3, :3].copy()
     scale = np.linalg.norm(lin, axis=1)
     if scale.min() <= 1e-12 * max(1.0, scale.max()):
@@ -244,6 +247,10 @@ def _shape_of(collider, where: str, units: StageUnits) -> dict:
                 if q is not None and q.GetLength() < 1e-9:
                     raise WarpwaterError(f"{where}: {op.GetName()} of {prim.GetPath()} is a zero quaternion; "
                                          "orientations must have non-zero length (identity: (1, 0, 0, 0))")
+            value = op.Get(t)
+            if value is not None and not np.all(np.isfinite(np.asarray(value, dtype=np.float64))):
+                raise WarpwaterError(f"{where}: {op.GetName()} of {prim.GetPath()} must be finite (no NaN or inf), "
+                                     f"got {_fmt(np.asarray(value, dtype=np.float64))}")
         prim = prim.GetParent()
     m = units.world(np.array(UsdGeom.Xformable(collider).ComputeLocalToWorldTransform(t), dtype=np.float64))
     trans, rot, scale, sheared = _decompose(where, m)
