@@ -203,6 +203,15 @@ def _colliders(body_prim):
     return found[0]
 
 
+def _op_numbers(value) -> np.ndarray | None:
+    """An xformOp's value as float64 numbers (a quaternion as (w, x, y, z)); None if unset."""
+    if value is None:
+        return None
+    if hasattr(value, "GetReal"):
+        return np.array([value.GetReal(), *value.GetImaginary()], dtype=np.float64)
+    return np.asarray(value, dtype=np.float64)
+
+
 def _decompose(where: str, m: np.ndarray):
     """Gf row-vector matrix -> (translation, rotation R (columns = world images of the local
     axes), per-axis scale s, sheared?) with M[:3, :3] = diag(s) R^T."""
@@ -247,10 +256,10 @@ def _shape_of(collider, where: str, units: StageUnits) -> dict:
                 if q is not None and q.GetLength() < 1e-9:
                     raise WarpwaterError(f"{where}: {op.GetName()} of {prim.GetPath()} is a zero quaternion; "
                                          "orientations must have non-zero length (identity: (1, 0, 0, 0))")
-            value = op.Get(t)
-            if value is not None and not np.all(np.isfinite(np.asarray(value, dtype=np.float64))):
+            value = _op_numbers(op.Get(t))
+            if value is not None and not np.all(np.isfinite(value)):
                 raise WarpwaterError(f"{where}: {op.GetName()} of {prim.GetPath()} must be finite (no NaN or inf), "
-                                     f"got {_fmt(np.asarray(value, dtype=np.float64))}")
+                                     f"got {_fmt(value)}")
         prim = prim.GetParent()
     m = units.world(np.array(UsdGeom.Xformable(collider).ComputeLocalToWorldTransform(t), dtype=np.float64))
     trans, rot, scale, sheared = _decompose(where, m)
