@@ -19,7 +19,7 @@ import numpy as np
 
 from .bodies.spec import BodySolverSettings, BodySpec, build_bodies
 from .core import WarpwaterError, check_finite, check_int, check_positive, resolve_device
-from .waves import FlatWater, LayeredWaves, SineWaves, WaveModel, model_class
+from .waves import FlatWater, LayeredWaves, SineWaves, WaveModel
 from .waves.waveset import fbm_waves
 
 SURFACE_ATTRIBUTES = ("size", "resolution", "center")
@@ -188,31 +188,6 @@ def _anchor_paths(attrs: dict, stage_dir: str | None) -> dict:
     return attrs
 
 
-def _with_mesh_obstacles(attrs: dict, data, where: str) -> dict:
-    """Add the waterlines (cut at the rest surface, y = ``warpwater:level`` (default 0) in the
-    water's frame) of the meshes named by ``warpwater:obstacles`` to the flow generator's
-    polygon obstacles."""
-    from .flow.obstacles import waterline_polygons
-
-    if data.model_name != "flow":
-        raise WarpwaterError(f"{where}: warpwater:obstacles shapes a generated current; it needs "
-                             f"warpwater:model = 'flow', not {data.model_name!r}")
-    level = float(check_finite(f"{where}: warpwater:level", attrs.get("level", 0.0)))
-    polys = []
-    for path, points, faces in data.obstacle_meshes:
-        loops = waterline_polygons(points, faces, level, name=f"{where}: obstacle mesh {path}")
-        if not loops:
-            raise WarpwaterError(f"{where}: obstacle mesh {path} does not reach through the water surface "
-                                 f"(y = {level:g} in the water prim's frame)")
-        polys.extend(loops)
-    attrs = dict(attrs)
-    pts = np.asarray(attrs.get("obstacle_polygon_points", np.zeros((0, 2))), dtype=np.float64).reshape(-1, 2)
-    counts = [int(c) for c in attrs.get("obstacle_polygon_counts", [])]
-    attrs["obstacle_polygon_points"] = np.concatenate([pts, *polys])
-    attrs["obstacle_polygon_counts"] = np.array(counts + [len(p) for p in polys], dtype=np.int32)
-    return attrs
-
-
 def water_body_from_data(data, stage_dir: str | None = None) -> WaterBody:
     """A :class:`WaterBody` from a :class:`warpwater.io.WaterPrimData` read off a stage
     (``stage_dir``: the stage's folder, against which relative file attributes resolve)."""
@@ -227,12 +202,11 @@ def water_body_from_data(data, stage_dir: str | None = None) -> WaterBody:
         return WaterBody(None, prim_path=data.path, rest_points=data.points, faces=data.face_indices,
                          normals=data.normals, uvs=data.uv, local_to_world=data.local_to_world,
                          material=data.material)
+    from .io.usd_read import model_from_attributes, with_obstacle_waterlines
+
     if getattr(data, "obstacle_meshes", None):
-        attrs = _with_mesh_obstacles(attrs, data, where)
-    try:
-        model = model_class(data.model_name).from_attributes(attrs)
-    except WarpwaterError as exc:
-        raise WarpwaterError(f"{where}: {exc}") from None
+        attrs = with_obstacle_waterlines(attrs, data, where)
+    model = model_from_attributes(data.model_name, attrs, where)
     body = WaterBody(model, prim_path=data.path, local_to_world=data.local_to_world, material=data.material)
     if surface:
         size = check_positive(f"{where}: warpwater:size", surface.get("size", body.size))

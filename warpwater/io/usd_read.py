@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..core import WarpwaterError
+from ..core import WarpwaterError, check_finite
 from .usd_conventions import (
     MODEL_ATTRIBUTE,
     NAMESPACE,
@@ -578,7 +578,7 @@ def read_water_frames(path: str | os.PathLike, water_prim: str | None = None,
                        time_codes_per_second=units.time_codes_per_second)
 
 
-def _with_obstacle_waterlines(attrs: dict, data: WaterPrimData, where: str) -> dict:
+def with_obstacle_waterlines(attrs: dict, data: WaterPrimData, where: str) -> dict:
     """Add the waterlines of the ``warpwater:obstacles`` meshes (cut at y = ``warpwater:level``,
     default 0, in the water prim's frame) to a flow model's polygon obstacles."""
     from ..flow.obstacles import waterline_polygons
@@ -586,7 +586,7 @@ def _with_obstacle_waterlines(attrs: dict, data: WaterPrimData, where: str) -> d
     if data.model_name != "flow":
         raise WarpwaterError(f"{where}: warpwater:obstacles shapes a generated current; it needs "
                              f"warpwater:model = 'flow', not {data.model_name!r}")
-    level = float(attrs.get("level", 0.0))
+    level = float(check_finite(f"{where}: warpwater:level", attrs.get("level", 0.0)))
     polys = []
     for path, points, faces in data.obstacle_meshes:
         loops = waterline_polygons(points, faces, level, name=f"{where}: obstacle mesh {path}")
@@ -604,7 +604,6 @@ def model_from_attributes(model_name: str, attrs: dict, where: str):
     """``model_class(model_name).from_attributes(attrs)``; when the model refuses them and some
     names are unknown to it, the error names those, with the closest accepted names
     (:func:`~warpwater.io.usd_units.attribute_hint`)."""
-    from .. import waves  # noqa: F401  (importing the package registers the models)
     from ..waves.base import model_class
 
     cls = model_class(model_name)
@@ -637,5 +636,5 @@ def build_water_model(data: WaterPrimData):
                                  f"got {sorted(attrs)}")
         return None
     if data.obstacle_meshes:
-        attrs = _with_obstacle_waterlines(attrs, data, where)
+        attrs = with_obstacle_waterlines(attrs, data, where)
     return model_from_attributes(data.model_name, attrs, where)
