@@ -146,8 +146,10 @@ def default_scene(resolution: int = 65, size: float = 160.0, bodies: bool = True
     """The built-in sea: a two-cascade FFT ocean (JONSWAP, 10 m/s wind over 100 km of fetch,
     Hasselmann spreading, choppy, with foam) plus light sharpened fBm detail, a camera on a low
     deck looking across the water, a low afternoon sun ahead (a glitter path) and, with
-    ``bodies``, three crates, a buoy and a log floating 14 m in front of the camera."""
-    from .io import CameraSpec, SunSpec
+    ``bodies``, three crates, a buoy and a log floating 14 m in front of the camera. The water
+    carries the default :class:`~warpwater.io.WaterMaterial`, so the written stage binds it and
+    renders as the scene does."""
+    from .io import CameraSpec, SunSpec, WaterMaterial
     from .waves import SpectralOcean, Spectrum
 
     ocean = SpectralOcean(Spectrum("jonswap", wind_speed=10.0, fetch=100_000.0, direction=20.0,
@@ -157,7 +159,8 @@ def default_scene(resolution: int = 65, size: float = 160.0, bodies: bool = True
     detail = SineWaves(fbm_waves(octaves=8, wavelength=2.5, amplitude=0.015, amplitude_gain=0.8,
                                  frequency_gain=1.25, direction=20.0, spread=120.0, seed=11),
                        sharpness=1.5, warp=0.2)
-    water = WaterBody(LayeredWaves([ocean, detail]), size=(size, size), resolution=(resolution, resolution))
+    water = WaterBody(LayeredWaves([ocean, detail]), size=(size, size), resolution=(resolution, resolution),
+                      material=WaterMaterial())  # a UsdPreviewSurface in the stage; demo.png renders with it
     camera = CameraSpec(position=(0.0, 6.0, -size * 0.45), target=(0.0, 0.0, size * 0.1), focal_length=28.0)
     sun = SunSpec(direction=(-0.25, -0.35, -0.9), intensity=3.0)  # low sun ahead: a glitter path
     floating = default_bodies(z0=-size * 0.45 + 14.0) if bodies else []
