@@ -284,7 +284,7 @@ up looking 8.5 deg down (``REFLECTION_CAMERA``). ``ms`` is the
     pixels not served by the technique itself (SSR: misses / off screen / toward the camera;
     planar: outside the texture; cubemap: 0)."""
     from ..render.hybrid import REFLECTION_TECHNIQUES, ReflectionPass
-    from ..render.ssr import fallback_fraction, image_errors
+    from ..render.reflection_passes import fallback_fraction, image_errors
 
     base, scene, cam = reflection_scene(device, width, height)
     renderer = Renderer(width, height, device, max_bounces=2)
@@ -349,7 +349,8 @@ up looking 8.5 deg down (``REFLECTION_CAMERA``). ``ms`` is the
 
 def _technique_fn(rp, tech, renderer, scene, cam, b):
     """The technique's own pass (no ray-traced reference, no compositing), for timing."""
-    from ..render.ssr import probe_reflection, screen_space_reflections
+    from ..render.reflection_passes import probe_reflection
+    from ..render.ssr import screen_space_reflections
 
     dev = renderer.device
     if tech == "planar":

@@ -338,7 +338,8 @@ def _ssr_frame(camera_target_y, occluder, device, box=True, w=64, h=40):
     from ..render import EnvironmentMap, Material, Renderer, RenderScene, RenderWater, Sun, make_camera
     from ..render.demo import box_mesh
     from ..render.probes import ReflectionProbe
-    from ..render.ssr import SSRSettings, screen_space_reflections, traced_reflection
+    from ..render.reflection_passes import traced_reflection
+    from ..render.ssr import SSRSettings, screen_space_reflections
 
     quad = np.array([[-60.0, 0.0, -60.0], [60.0, 0.0, -60.0], [60.0, 0.0, 60.0], [-60.0, 0.0, 60.0]], np.float32)
     mesh = wp.Mesh(points=wp.array(quad, dtype=wp.vec3, device=device),
@@ -374,7 +375,7 @@ def measure_ssr_misses(device=None, quick=False) -> dict:
     if importlib.util.find_spec("warpwater.render.ssr") is None:
         return _pending("ssr_misses", title, "warpwater.render.ssr", 6)
     try:
-        from ..render.ssr import STATUS_HIT
+        from ..render.ssr_march import STATUS_HIT
 
         rows = []
         for target_y in ((0.0, -3.0) if quick else (1.0, 0.0, -1.0, -2.0, -3.0, -4.0)):
@@ -417,7 +418,9 @@ def measure_ssr_budget(device=None, quick=False) -> dict:
     what the rays along the box need turns hits into fallbacks; above it nothing changes."""
     from ..render import Renderer
     from ..render.hybrid import ReflectionPass
-    from ..render.ssr import STATUS_HIT, STATUS_OUT_OF_STEPS, SSRSettings, image_errors
+    from ..render.reflection_passes import image_errors
+    from ..render.ssr import SSRSettings
+    from ..render.ssr_march import STATUS_HIT, STATUS_OUT_OF_STEPS
     from .render_bench import reflection_scene
 
     title = "SSR hits vs the Hi-Z step budget"

@@ -5,8 +5,9 @@ pinhole) -> ``environment`` (sun, daylight sky cubemap, lat-long maps) -> ``rayt
 (buffers and water shading) -> ``image`` (tone mapping, PNG/EXR/NPY); ``texture`` (image files,
 UsdUVTexture sampling), ``scene_adapter`` (a :class:`warpwater.scene.Scene` or USD stage ->
 frames) and ``cli`` (``warpwater render``); approximate passes over the buffers: ``ssr`` (screen-space
-reflections), ``planar``, ``probes`` (cubemaps / reflection probes), ``hybrid``,
-``refraction_ss``, ``caustics``. Buffer layout: docs/rendering.md.
+reflections; its march ``ssr_march``, depth pyramid ``hiz``), ``reflection_passes`` (probe and
+ray-traced reflection, compositing, error metrics), ``screen_buffers`` (buffer checks), ``planar``,
+``probes`` (cubemaps / reflection probes), ``hybrid``, ``refraction_ss``, ``caustics``. Buffer layout: docs/rendering.md.
 """
 
 from .camera import (
@@ -50,12 +51,11 @@ from .scene_adapter import (
 )
 from .texture import Texture as Texture, load_image as load_image
 from .probes import ReflectionProbe as ReflectionProbe, probe_lookup as probe_lookup
-from .ssr import (
-    SSRSettings as SSRSettings,
+from .ssr import SSRSettings as SSRSettings, screen_space_reflections as screen_space_reflections
+from .reflection_passes import (
     composite_reflection as composite_reflection,
     image_errors as image_errors,
     probe_reflection as probe_reflection,
-    screen_space_reflections as screen_space_reflections,
     traced_reflection as traced_reflection,
 )
 from .planar import PlanarReflection as PlanarReflection, mirror_camera as mirror_camera

@@ -21,14 +21,9 @@ import warp as wp
 from ..core import WarpwaterError, check_choice
 from .planar import PlanarReflection
 from .probes import ReflectionProbe
-from .ssr import (
-    SSRSettings,
-    STATUS_HIT,
-    composite_reflection,
-    probe_reflection,
-    screen_space_reflections,
-    traced_reflection,
-)
+from .reflection_passes import composite_reflection, probe_reflection, traced_reflection
+from .ssr import SSRSettings, screen_space_reflections
+from .ssr_march import STATUS_HIT
 
 REFLECTION_TECHNIQUES = ("raytrace", "ssr", "planar", "cubemap", "hybrid")
 

@@ -23,7 +23,8 @@ from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_range, re
 from .camera import Camera, camera_project, camera_ray
 from .environment import Environment, environment_lookup
 from .raytrace import RenderOptions, SceneArgs, hit_radiance, trace_scene
-from .ssr import STATUS_HIT, STATUS_NONE, STATUS_OFFSCREEN, frame_buffers, view_reflection
+from .screen_buffers import frame_buffers
+from .ssr_march import STATUS_HIT, STATUS_NONE, STATUS_OFFSCREEN, view_reflection
 
 wp.set_module_options(KERNEL_OPTIONS)
 

@@ -29,7 +29,7 @@ from .camera import Camera, camera_project
 from .optics import beer_lambert, refract
 from .raytrace import RenderOptions, SceneArgs, refracted_view_hit, shade_surface
 from .environment import Environment
-from .ssr import as_buffer
+from .screen_buffers import as_buffer
 
 wp.set_module_options(KERNEL_OPTIONS)
 
