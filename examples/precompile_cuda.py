@@ -86,12 +86,13 @@ def instantiate_factories(models) -> list[tuple[wp.Kernel, int]]:
     swept one (the buffers pass: register-capped, BUFFERS_BLOCK_DIM threads)."""
     from warpwater.bodies.buoyancy import water_wrench_kernel
     from warpwater.bodies.water_query import query_water_kernel
-    from warpwater.render.raytrace import render_kernels
+    from warpwater.render.render_passes import render_kernels
     from warpwater.surface.surface import displace_surface_kernel
     from warpwater.waves.base import eval_points_kernel, min_jacobian_kernel
 
     from warpwater.core import with_max_registers
-    from warpwater.render.raytrace import BUFFERS_BLOCK_DIM, BUFFERS_MAX_REGISTERS, wavefront_shade, wavefront_trace
+    from warpwater.render.raytrace import BUFFERS_BLOCK_DIM, BUFFERS_MAX_REGISTERS
+    from warpwater.render.wavefront import wavefront_shade, wavefront_trace
     from warpwater.render.ssr import ssr_kernel
 
     tuned = [wavefront_trace, wavefront_shade, ssr_kernel, render_kernels(None, None).wavefront_water]

@@ -2,7 +2,8 @@
 
 ``optics`` (Fresnel, Snell, specular lobes, Beer-Lambert as @wp.func) -> ``camera`` (USD-style
 pinhole) -> ``environment`` (sun, daylight sky cubemap, lat-long maps) -> ``raytrace``
-(buffers and water shading) -> ``image`` (tone mapping, PNG/EXR/NPY); ``texture`` (image files,
+(buffers and water shading: the ``Renderer``; its scene in ``scene_data``, device code in
+``scene_args``, ``tracing``, ``shading``, ``wavefront``, ``render_passes``) -> ``image`` (tone mapping, PNG/EXR/NPY); ``texture`` (image files,
 UsdUVTexture sampling), ``scene_adapter`` (a :class:`warpwater.scene.Scene` or USD stage ->
 frames) and ``cli`` (``warpwater render``); approximate passes over the buffers: ``ssr`` (screen-space
 reflections), ``planar``, ``probes`` (cubemaps / reflection probes), ``hybrid``,
@@ -32,15 +33,13 @@ from .image import (
     save_png as save_png,
     to_srgb8 as to_srgb8,
 )
-from .raytrace import (
-    BUFFER_NAMES as BUFFER_NAMES,
+from .raytrace import BUFFER_NAMES as BUFFER_NAMES, Renderer as Renderer
+from .render_passes import compute_vertex_normals as compute_vertex_normals, render_kernels as render_kernels
+from .scene_data import (
     Material as Material,
     RenderScene as RenderScene,
-    Renderer as Renderer,
     SceneMesh as SceneMesh,
     RenderWater as RenderWater,
-    compute_vertex_normals as compute_vertex_normals,
-    render_kernels as render_kernels,
 )
 from .scene_adapter import (
     SceneRenderer as SceneRenderer,

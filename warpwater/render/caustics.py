@@ -20,7 +20,7 @@ as E <- (1 - a) E + a E_frame (``blend`` a; 1 = no history).
 
 **Shading** (:meth:`CausticsMap.apply`): at a water pixel whose refracted primary ray meets an
 opaque point P under the water, the floor's direct sun irradiance of the ray tracer (flat
-interface, :func:`~warpwater.render.raytrace.sun_irradiance_at`) is swapped for the map's:
+interface, :func:`~warpwater.render.shading.sun_irradiance_at`) is swapped for the map's:
 out = color + mask (1 - F) (1 / ior)^2 exp(-sigma_a s) albedo / pi (E_map(P) - E_flat(P)).
 Valid for horizontal receivers (floors); other surfaces keep the flat-interface sun.
 """
@@ -32,13 +32,11 @@ from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, chec
 from ..waves.base import anchored_phase, split_time
 from .camera import Camera
 from .optics import beer_lambert, fresnel_dielectric, refract
-from .raytrace import (
-    RenderOptions,
-    SceneArgs,
+from .scene_args import RenderOptions, SceneArgs
+from .shading import sun_irradiance_at, surface_albedo
+from .tracing import (
     offset_origin,
     refracted_view_hit,
-    sun_irradiance_at,
-    surface_albedo,
     trace_scene,
     trace_water,
     water_geometric_normal,

@@ -17,7 +17,7 @@ from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, chec
 from .camera import Camera, make_camera
 from .environment import EnvironmentMap, Sun
 from ..waves.base import anchored_phase, split_time
-from .raytrace import Material, RenderScene, SceneMesh, RenderWater
+from .scene_data import Material, RenderScene, SceneMesh, RenderWater
 
 wp.set_module_options(KERNEL_OPTIONS)
 

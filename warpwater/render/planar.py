@@ -9,7 +9,7 @@ is the texture at the mirror camera's projection of p.
 
 **Clip plane**: each texture ray starts where it crosses y = h + ``clip_offset`` (rays that do not
 rise through it see the sky), so nothing under the water is reflected; the first opaque hit
-is shaded as the ray tracer does (:func:`~warpwater.render.raytrace.shade_surface`), a miss is
+is shaded as the ray tracer does (:func:`~warpwater.render.shading.shade_surface`), a miss is
 the environment without the sun disc (the water's sun lobe carries it).
 
 **Lookup** at a reflective pixel with water point p and normal n: (row, col) = project'(p) +
@@ -22,7 +22,9 @@ import warp as wp
 from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_range, resolve_device
 from .camera import Camera, camera_project, camera_ray
 from .environment import Environment, environment_lookup
-from .raytrace import RenderOptions, SceneArgs, hit_radiance, trace_scene
+from .scene_args import RenderOptions, SceneArgs
+from .shading import hit_radiance
+from .tracing import trace_scene
 from .ssr import STATUS_HIT, STATUS_NONE, STATUS_OFFSCREEN, frame_buffers, view_reflection
 
 wp.set_module_options(KERNEL_OPTIONS)

@@ -217,7 +217,7 @@ class ReflectionProbe:
         """Render the six faces of a probe at ``position`` [m] with the ray tracer, then prefilter.
 
         Args:
-            scene: the :class:`~warpwater.render.raytrace.RenderScene`.
+            scene: the :class:`~warpwater.render.scene_data.RenderScene`.
             position: capture point; must lie inside the scene's bounding box (meshes and water).
             resolution: face size N [texels].
             levels: prefiltered roughness levels L (1..8).

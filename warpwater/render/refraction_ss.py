@@ -27,7 +27,9 @@ import warp as wp
 from ..core import KERNEL_OPTIONS, check_range, resolve_device
 from .camera import Camera, camera_project
 from .optics import beer_lambert, refract
-from .raytrace import RenderOptions, SceneArgs, refracted_view_hit, shade_surface
+from .scene_args import RenderOptions, SceneArgs
+from .shading import shade_surface
+from .tracing import refracted_view_hit
 from .environment import Environment
 from .ssr import as_buffer
 

@@ -1,6 +1,6 @@
 """From a :class:`warpwater.scene.Scene` (or a USD file) to ray-traced frames.
 
-:class:`SceneRenderer` builds a :class:`~warpwater.render.raytrace.RenderScene` once and renders
+:class:`SceneRenderer` builds a :class:`~warpwater.render.scene_data.RenderScene` once and renders
 frames at any time t: per frame it only displaces the water (``WaterSurface.update(t)``, the
 same wave ``@wp.func`` as meshing and buoyancy), copies it to world space, refits its BVH and
 moves time-sampled scenery; the environment cubemap, the static scenery BVHs and the material
@@ -24,7 +24,7 @@ Mapping (USD / Scene -> renderer):
   ``local_to_world``; diffuse = ``color`` or the ``diffuse_texture``; emission =
   ``emissive_color`` or the ``emissive_texture`` (UsdUVTexture through the mesh's texture
   coordinates); meshes with time-sampled points follow them (linear interpolation at time
-  code t * fps, held outside the samples). Ready :class:`~warpwater.render.raytrace.SceneMesh`
+  code t * fps, held outside the samples). Ready :class:`~warpwater.render.scene_data.SceneMesh`
   objects are also accepted.
 * **camera** (``CameraSpec``): position, target, up, focal length and horizontal aperture;
   the vertical field of view follows the image aspect (square pixels). No camera: a default
@@ -50,7 +50,9 @@ from .camera import make_camera
 from .environment import EnvironmentMap, Sun
 from .frame_memory import check_frame_memory
 from .image import save_image
-from .raytrace import Material, Renderer, RenderScene, RenderWater, SceneMesh, compute_vertex_normals
+from .raytrace import Renderer
+from .render_passes import compute_vertex_normals
+from .scene_data import Material, RenderScene, RenderWater, SceneMesh
 from .texture import Texture, load_image
 
 wp.set_module_options(KERNEL_OPTIONS)

@@ -1,0 +1,123 @@
+"""Device structs of the ray tracer (:mod:`warpwater.render.raytrace`): the scene
+(:class:`SceneArgs`, assembled from a :class:`~warpwater.render.scene_data.RenderScene`), the
+inputs of the per-pixel wave normal, the render options, a ray's closest hit and the water
+interface it meets; and the option codes and ray-stack size they carry."""
+
+import warp as wp
+
+FRESNEL_MODES = {"exact": 0, "schlick": 1}
+SPECULAR_MODES = {"ggx": 0, "blinn_phong": 1, "none": 2}
+FRESNEL_SCHLICK = wp.constant(1)
+SPECULAR_GGX = wp.constant(0)
+SPECULAR_BLINN_PHONG = wp.constant(1)
+
+STACK_SIZE = 8
+"""Ray stack slots per pixel; a depth-first split tree needs max_bounces + 1 of them."""
+MAX_BOUNCES_LIMIT = STACK_SIZE - 1
+
+
+@wp.struct
+class SceneArgs:
+    """Device view of a :class:`~warpwater.render.scene_data.RenderScene` (assembled per render;
+    arrays cached per device)."""
+
+    mesh_ids: wp.array(dtype=wp.uint64)
+    mesh_diffuse: wp.array(dtype=wp.vec3)
+    mesh_emissive: wp.array(dtype=wp.vec3)
+    mesh_face_offset: wp.array(dtype=wp.int32)
+    face_diffuse: wp.array(dtype=wp.vec3)
+    mesh_uv_offset: wp.array(dtype=wp.int32)
+    """Per mesh: index of its first corner uv in ``corner_uv`` (-1: none); corner k of face f at off + 3 f + k."""
+    corner_uv: wp.array(dtype=wp.vec2)
+    mesh_diffuse_tex: wp.array(dtype=wp.int32)
+    """Per mesh: texture index of the albedo (-1: constant / per-face albedo)."""
+    mesh_emissive_tex: wp.array(dtype=wp.int32)
+    tex_info: wp.array(dtype=wp.vec4i)
+    """Per texture: (texel offset, width, height, wrap_s + 4 wrap_t)."""
+    tex_scale: wp.array(dtype=wp.vec3)
+    tex_bias: wp.array(dtype=wp.vec3)
+    texels: wp.array(dtype=wp.vec3)
+    mesh_count: int
+    has_water: int
+    water_id: wp.uint64
+    water_indices: wp.array(dtype=wp.int32)
+    water_normals: wp.array(dtype=wp.vec3)
+    water_foam: wp.array(dtype=float)
+    has_foam: int
+    foam_albedo: wp.vec3
+    water_ior: float
+    water_absorption: wp.vec3
+    water_scatter: wp.vec3
+    water_roughness: float
+    sun_direction: wp.vec3
+    sun_irradiance: wp.vec3
+    sun_angular_radius: float
+
+
+@wp.struct
+class WaterWaveArgs:
+    """What the per-pixel wave normal needs besides the model's Params: the water mesh's rest
+    points (one per vertex, in the frame of ``local_to_world``) and the time."""
+
+    rest: wp.array(dtype=wp.vec3)
+    local_to_world: wp.mat44
+    """Column-vector convention (Warp's transform_point)."""
+    t: float
+
+
+@wp.struct
+class NoWaveParams:
+    """Placeholder Params of the static-water kernels (vertex normals, no wave model)."""
+
+    unused: int
+
+
+@wp.struct
+class RenderOptions:
+    fresnel: int
+    specular: int
+    shininess: float
+    max_bounces: int
+    reflection: int
+    refraction: int
+    shadows: int
+    ambient: float
+    ray_epsilon: float
+    max_distance: float
+    wave_refine: int
+
+
+@wp.struct
+class Hit:
+    """Closest hit: distance t [m], mesh index (-1 miss; 0 for the water), face, barycentrics, normal."""
+
+    t: float
+    mesh: int
+    face: int
+    u: float
+    v: float
+    normal: wp.vec3
+
+
+@wp.struct
+class Interface:
+    """A ray meeting the water surface (all directions unit)."""
+
+    p: wp.vec3
+    """Hit point [m]."""
+    n_water: wp.vec3
+    """Interpolated shading normal, pointing out of the water."""
+    n: wp.vec3
+    """Shading normal on the incident side."""
+    ng: wp.vec3
+    """Geometric normal on the incident side."""
+    entering: int
+    """1 if the ray goes from air into water."""
+    n1: float
+    n2: float
+    cos_i: float
+    fresnel: float
+    """Reflectance F (1 under total internal reflection)."""
+    reflected: wp.vec3
+    refracted: wp.vec3
+    refract_ok: int
