@@ -6,7 +6,7 @@ import warp as wp
 
 from render_helpers import flat_water
 from warpwater.render import EnvironmentMap, Renderer, RenderScene, RenderWater, Sun, make_camera
-from warpwater.render.raytrace import WarpwaterError
+from warpwater.core import WarpwaterError
 
 
 def _render(device, foam_value, env_radiance=0.1, specular="ggx"):

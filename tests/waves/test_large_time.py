@@ -340,7 +340,7 @@ def test_render_and_demo_ripples_at_large_t(rng):
     """The renderer's per-pixel wave normals get the model's local time, and the demo ripples
     (y = sum a sin(k . x - sqrt(g |k|) t + phi), their own kernel) match float64 at t = 1e9 s."""
     from warpwater.render.demo import RippleWater
-    from warpwater.render.raytrace import RenderScene
+    from warpwater.render.scene_data import RenderScene
 
     ripples = tuple((float(rng.uniform(0.01, 0.05)), float(rng.uniform(0.5, 3.0)), float(rng.uniform(0, 6.28)),
                      float(rng.uniform(0, 6.28))) for _ in range(3))

@@ -19,7 +19,9 @@ from .camera import Camera
 from .environment import Environment
 from .optics import reflect
 from .probes import ProbeArgs, ReflectionProbe, probe_lookup
-from .raytrace import RenderOptions, SceneArgs, hit_radiance, offset_origin, trace_scene, trace_water
+from .scene_args import RenderOptions, SceneArgs
+from .shading import hit_radiance
+from .tracing import offset_origin, trace_scene, trace_water
 from .screen_buffers import _zeros, as_buffer, frame_buffers
 from .ssr_march import STATUS_HIT, view_reflection
 
