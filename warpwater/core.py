@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
+import secrets
 from collections.abc import Callable, Iterable
 from contextlib import contextmanager
 
@@ -299,14 +299,30 @@ def check_output_path(name: str, path: str | os.PathLike) -> str:
         if size > limit:
             raise WarpwaterError(f"{name}: the name {part[:24]!r}... is {size} bytes; the file system allows "
                                  f"{limit} (give a shorter file or folder name)")
+    probe = None
     try:
-        fd, probe = tempfile.mkstemp(prefix=TEMP_PREFIX, suffix=".tmp", dir=existing)
-        os.close(fd)
-        os.remove(probe)
+        probe = _new_temp_file(existing, "")
     except OSError as exc:
         what = f"cannot create folder {missing[0]!r}" if missing else f"cannot create files in {existing!r}"
         raise WarpwaterError(f"{name} {path!r}: {what} ({_reason(exc)})") from None
+    finally:
+        _cleanup(probe, [])
     return path
+
+
+def _new_temp_file(folder: str, ext: str, hold: list | None = None) -> str:
+    """Create an empty, new hidden file ``TEMP_PREFIX + random + .tmp + ext`` in ``folder`` (mode
+    0666 less the umask, as a normally created file) and return its path. The name is put in
+    ``hold[0]`` before the file exists, so a signal at any point leaves no file the caller cannot
+    name for its clean-up."""
+    hold = [None] if hold is None else hold
+    while True:
+        hold[0] = os.path.join(folder, f"{TEMP_PREFIX}{secrets.token_hex(4)}.tmp{ext}")
+        try:
+            os.close(os.open(hold[0], os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+            return hold[0]
+        except FileExistsError:
+            continue
 
 
 def _make_folders(folder: str) -> list[str]:
@@ -374,11 +390,11 @@ def atomic_output(path: str | os.PathLike, name: str = "output path"):
 
     try:
         created = _make_folders(folder)
-        fd, tmp = tempfile.mkstemp(prefix=TEMP_PREFIX, suffix=".tmp" + ext, dir=folder)
-        os.close(fd)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the permissions of a normally created file
+        hold = [None]
+        try:
+            tmp = _new_temp_file(folder, ext, hold)
+        finally:
+            tmp = hold[0]  # named even when a signal interrupts the creation
         yield tmp
         os.replace(tmp, full)
         tmp = None

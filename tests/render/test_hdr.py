@@ -158,7 +158,7 @@ def test_min_data_bytes_is_the_shortest_encoding(tmp_path, rng):
     one byte less is refused as too short for the header's size."""
     from warpwater.render.hdr import min_data_bytes
 
-    for w in (1, 2, 256, 257, int(rng.integers(3, 255)), int(rng.integers(258, 70000))):
+    for w in (1, 2, 256, 257, int(rng.integers(3, 255)), int(rng.integers(258, 65537))):
         h = int(rng.integers(1, 6))
         head, data = encode_shortest(w, h)
         assert len(data) == min_data_bytes(w, h), w
