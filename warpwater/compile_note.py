@@ -38,7 +38,10 @@ def _note(is_cpu: bool) -> None:
 def enable(stream=None) -> bool:
     """Print the compile note (module docstring) once in this process, to ``stream`` (default
     stderr at the time of printing). Returns whether Warp's compile step could be hooked."""
-    from warp._src import context
+    try:
+        from warp._src import context
+    except ImportError:  # another Warp layout: no note, nothing else changes
+        return False
 
     module_cls = getattr(context, "Module", None)
     original = _state["original"] or getattr(module_cls, "_run_codegen", None)
