@@ -45,6 +45,9 @@ class WaterBody:
     local_to_world: np.ndarray | None = None
     material: object | None = None
     """A :class:`warpwater.io.WaterMaterial`, or None for the default."""
+    optics: object | None = None
+    """A :class:`warpwater.io.water_optics.WaterOptics` (the authored ``warpwater:`` optics), or
+    None: the renderer's default (pure water)."""
 
     def surface(self, device=None):
         from .surface import WaterSurface
@@ -204,13 +207,14 @@ def water_body_from_data(data, stage_dir: str | None = None) -> WaterBody:
             raise WarpwaterError(f"{where}: a static water mesh takes no wave attributes, got {sorted(attrs)}")
         return WaterBody(None, prim_path=data.path, rest_points=data.points, faces=data.face_indices,
                          normals=data.normals, uvs=data.uv, local_to_world=data.local_to_world,
-                         material=data.material)
+                         material=data.material, optics=getattr(data, "optics", None))
     from .io.usd_read import model_from_attributes, with_obstacle_waterlines
 
     if getattr(data, "obstacle_meshes", None):
         attrs = with_obstacle_waterlines(attrs, data, where)
     model = model_from_attributes(data.model_name, attrs, where)
-    body = WaterBody(model, prim_path=data.path, local_to_world=data.local_to_world, material=data.material)
+    body = WaterBody(model, prim_path=data.path, local_to_world=data.local_to_world, material=data.material,
+                     optics=getattr(data, "optics", None))
     if surface:
         size = check_positive(f"{where}: warpwater:size", surface.get("size", body.size))
         res = surface.get("resolution", body.resolution)
@@ -460,7 +464,7 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
         m = body.local_to_world
         writer.add_water(body.prim_path, surf.faces_numpy(), surf.uvs.numpy(), body.attributes(), body.model_name,
                          material=body.material, rest_points=surf.rest.numpy(), rest_normals=surf.normals.numpy(),
-                         local_to_world=None if m is None or np.array_equal(m, np.eye(4)) else m)
+                         optics=body.optics, local_to_world=None if m is None or np.array_equal(m, np.eye(4)) else m)
     for mesh in scene.meshes:
         writer.add_mesh(**_mesh_kwargs(mesh, fps / float(scene.fps)))
     if scene.camera is not None:

@@ -41,6 +41,7 @@ from .usd_shading import (  # noqa: F401  (TextureSpec, DomeSpec: public through
 )
 from .usd_stage import StageUnits, open_stage, stage_units
 from .usd_units import attribute_hint, convert_water_attributes, likely_typos
+from .water_optics import OPTICS_ATTRIBUTES, WaterOptics, optics_from_prim
 
 CAMERA_TARGET_DISTANCE = 10.0
 """A camera read back gets target = position + CAMERA_TARGET_DISTANCE [m] * forward
@@ -79,6 +80,10 @@ class WaterPrimData:
     material: WaterMaterial | None = None
     """The bound UsdPreviewSurface's inputs (unauthored ones take the UsdPreviewSurface
     defaults), or None when no UsdPreviewSurface is bound."""
+    optics: WaterOptics | None = None
+    """The authored ``warpwater:optics`` / ``ior`` / ``absorption`` / ``scattering`` / ``phase_g``
+    (coefficients in 1/m), or None if none is authored (:mod:`~warpwater.io.water_optics`); they are
+    not in ``attributes``."""
     obstacle_meshes: list = field(default_factory=list)
     """``(mesh path, (V, 3) points in this prim's frame (``local_to_world``'s), (F, 3) triangles)`` of every
     UsdGeom.Mesh at or below the targets of the ``warpwater:obstacles`` relationship."""
@@ -339,14 +344,15 @@ def _scenery_mesh(prim, units: StageUnits) -> "MeshData | None":
 
 
 def _water_attributes(prim, model_name: str, units: StageUnits) -> dict:
-    """The prim's ``warpwater:*`` attributes except ``model`` (names without the namespace), in
-    warpwater units (:func:`~warpwater.io.usd_units.convert_water_attributes`); file attributes
-    resolved relative to their layer."""
+    """The prim's ``warpwater:*`` attributes except ``model`` and the optics (names without the
+    namespace), in warpwater units (:func:`~warpwater.io.usd_units.convert_water_attributes`); file
+    attributes resolved relative to their layer."""
     attributes = {}
     prefix = f"{NAMESPACE}:"
+    skip = {MODEL_ATTRIBUTE} | {f"{prefix}{k}" for k in OPTICS_ATTRIBUTES}
     for attr in prim.GetAttributes():
         name = attr.GetName()
-        if name.startswith(prefix) and name != MODEL_ATTRIBUTE and attr.HasAuthoredValue():
+        if name.startswith(prefix) and name not in skip and attr.HasAuthoredValue():
             attributes[name[len(prefix):]] = python_attribute_value(attr)
     return convert_water_attributes(model_name, attributes, units, f"USD prim {prim.GetPath()} in {units.path!r}")
 
@@ -367,7 +373,8 @@ def _water_prim_data(prim, units: StageUnits) -> WaterPrimData:
                              "water prims must be a Mesh or an Xform")
     attributes = _water_attributes(prim, str(model_name), units)
     data = WaterPrimData(path=str(prim.GetPath()), model_name=str(model_name), attributes=attributes,
-                         local_to_world=_frame_matrix(prim, units), material=water_material(prim))
+                         local_to_world=_frame_matrix(prim, units), material=water_material(prim),
+                         optics=optics_from_prim(prim, units.meters_per_unit))
     if prim.IsA(UsdGeom.Mesh):
         data.points, data.face_indices, data.normals, data.uv = _mesh_geometry(prim, units)
         _check_rest_surface(prim, data, where)

@@ -35,6 +35,7 @@ from .usd import (
     check_vec3,
     usd_attribute_value,
 )
+from .water_optics import OPTICS_ATTRIBUTES, WaterOptics, check_optics, optics_attributes
 
 ROOT = "/World"
 LOOKS = "/World/Looks"
@@ -279,8 +280,9 @@ class StageWriter:
     def add_water(self, prim_path: str, face_indices: np.ndarray, uv: np.ndarray,
                   model_attributes: dict | None, model_name: str,
                   material: WaterMaterial | None = None, rest_points: np.ndarray | None = None,
-                  rest_normals: np.ndarray | None = None, local_to_world: np.ndarray | None = None) -> None:
-        """Define the water mesh: topology, UVs, material and the wave model's attributes.
+                  rest_normals: np.ndarray | None = None, local_to_world: np.ndarray | None = None,
+                  optics=None) -> None:
+        """Define the water mesh: topology, UVs, material, optics and the wave model's attributes.
 
         Args:
             prim_path: new prim below /World, e.g. "/World/Water".
@@ -300,6 +302,10 @@ class StageWriter:
             rest_normals: (V, 3) normals of the rest surface, the untimed default of ``normals``.
             local_to_world: optional (4, 4) prim transform, row-vector convention (world =
                 [p, 1] @ M), authored as ``xformOp:transform``; points are in this frame.
+            optics: a :class:`~warpwater.io.water_optics.WaterOptics` or None; its set fields
+                are authored as ``warpwater:optics`` (token), ``warpwater:ior``,
+                ``warpwater:phase_g`` (double), ``warpwater:absorption`` and
+                ``warpwater:scattering`` (double3, 1/m), so a renderer reads the same optics back.
         """
         from pxr import Gf, Sdf, UsdGeom
 
@@ -309,6 +315,10 @@ class StageWriter:
 
         if material is not None:
             check_material(material)
+        if optics is not None:
+            if not isinstance(optics, WaterOptics):
+                raise WarpwaterError(f"optics must be a WaterOptics or None, got {type(optics).__name__}")
+            check_optics(optics)
         if not isinstance(model_name, str) or not (model_name == STATIC_MODEL or model_name in models):
             known = ", ".join(sorted([STATIC_MODEL, *models]))
             raise WarpwaterError(f"model_name must be one of {known}; got {model_name!r}")
@@ -320,6 +330,8 @@ class StageWriter:
             if not isinstance(name, str) or not Sdf.Path.IsValidNamespacedIdentifier(name) or name == "model":
                 raise WarpwaterError(f"model attribute names must be identifiers, optionally namespaced "
                                      f"with ':' (e.g. 'gerstner:wavelengths'), and not 'model'; got {name!r}")
+            if name in OPTICS_ATTRIBUTES:
+                raise WarpwaterError(f"model attribute {name!r} is a water optics name; pass optics=WaterOptics(...)")
             typed[name] = usd_attribute_value(name, value)
         uv = _points_array("uv", uv, None, 2)
         count = uv.shape[0]
@@ -344,6 +356,11 @@ class StageWriter:
         prim.CreateAttribute(MODEL_ATTRIBUTE, Sdf.ValueTypeNames.Token, custom=True).Set(model_name)
         for name, (type_name, value) in typed.items():
             prim.CreateAttribute(f"{NAMESPACE}:{name}", type_name, custom=True).Set(value)
+        for name, value in optics_attributes(optics).items():
+            type_name = Sdf.ValueTypeNames.Token if name == "optics" else \
+                Sdf.ValueTypeNames.Double3 if name in ("absorption", "scattering") else Sdf.ValueTypeNames.Double
+            prim.CreateAttribute(f"{NAMESPACE}:{name}", type_name, custom=True).Set(
+                Gf.Vec3d(*value) if name in ("absorption", "scattering") else value)
         if material is not None:
             self._material(prim, f"{path.name}_material", material.color, material.opacity, material.ior,
                            material.roughness, material.metallic)

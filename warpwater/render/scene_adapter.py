@@ -13,12 +13,12 @@ Mapping (USD / Scene -> renderer):
   water hit is the model's exact normal at the hit's rest point (per pixel); static water
   (``warpwater:model = "static"``) uses its authored (or, if none, area-weighted) vertex
   normals and must be a 2-manifold mesh. Several bodies are merged into one water mesh shaded
-  with vertex normals. The first body's UsdPreviewSurface (``WaterMaterial``) sets ``ior`` and
-  ``roughness``; its ``diffuseColor`` rho is read as the deep water's body reflectance, giving
-  the in-scatter radiance L_s = rho E_down / pi with E_down the downward irradiance just below
-  the surface (refracted sun (1 - F) E_sun sin(elevation) plus the sky's irradiance on an
-  upward normal). Absorption is pure water's (``RenderWater`` default); opacity and metallic
-  are not used.
+  with vertex normals. The first body's optics (``warpwater:optics`` / ``ior`` / ``absorption``
+  / ``scattering`` / ``phase_g``) and UsdPreviewSurface (``WaterMaterial``: ``ior`` below
+  ``warpwater:ior``, ``roughness``; ``diffuseColor`` rho as the deep water's body reflectance
+  when no scattering coefficient is set) give the extinction and in-scatter, see
+  :mod:`warpwater.render.water_optics`; absorption defaults to pure water's; opacity and
+  metallic are not used.
 * **scenery** (``Scene.meshes``): :class:`warpwater.io.MeshData` (USD meshes, or files through
   :func:`warpwater.io.meshes.mesh_data_from_file`) baked to world space with their
   ``local_to_world``; diffuse = ``color`` or the ``diffuse_texture``; emission =
@@ -45,6 +45,7 @@ import warnings
 import numpy as np
 import warp as wp
 
+from ..io.water_optics import WaterOptics
 from ..core import KERNEL_OPTIONS, RAY_BVH, WarpwaterError, check_finite, check_int, check_positive, resolve_device
 from .camera import make_camera
 from .environment import EnvironmentMap, Sun
@@ -54,6 +55,7 @@ from .raytrace import Renderer
 from .render_passes import compute_vertex_normals
 from .scene_data import Material, RenderScene, RenderWater, SceneMesh
 from .texture import Texture, load_image
+from .water_optics import water_render_optics
 
 wp.set_module_options(KERNEL_OPTIONS)
 
@@ -110,15 +112,6 @@ def _normal_mat(row_major_gf: np.ndarray) -> wp.mat44:
     n = np.eye(4)
     n[:3, :3] = np.linalg.inv(a).T
     return wp.mat44(*n.astype(np.float32).ravel())
-
-
-def _fresnel(cos_i: float, ior: float) -> float:
-    """Exact unpolarised Fresnel reflectance from air into a medium of index ``ior`` (host, scalar)."""
-    c = min(max(cos_i, 0.0), 1.0)
-    cos_t = math.sqrt(1.0 - (1.0 - c * c) / (ior * ior))
-    rs = (c - ior * cos_t) / (c + ior * cos_t)
-    rp = (ior * c - cos_t) / (ior * c + cos_t)
-    return 0.5 * (rs * rs + rp * rp)
 
 
 # --------------------------------------------------------------------------------------------
@@ -472,6 +465,8 @@ class SceneRenderer:
         extend_to_horizon: join a grid water body to a flat skirt reaching
             :data:`HORIZON_RADIUS` (open water up to the horizon). None (default): only for open
             water, i.e. one grid body and no scenery meshes.
+        water_optics: a :class:`~warpwater.io.water_optics.WaterOptics` over the first water
+            body's authored optics (``warpwater render --water-optics/--absorption/--scattering``).
         **renderer_options: :class:`~warpwater.render.raytrace.Renderer` options (fresnel,
             specular, max_bounces, reflection, refraction, shadows, shininess, ambient,
             ray_epsilon, max_distance, wave_normals).
@@ -483,7 +478,8 @@ class SceneRenderer:
 
     def __init__(self, scene, width: int, height: int, device=None, *, dome=None,
                  environment: EnvironmentMap | None = None, sky_resolution: int = 64,
-                 extend_to_horizon: bool | None = None, supersample: int = 1, **renderer_options):
+                 extend_to_horizon: bool | None = None, supersample: int = 1, water_optics=None,
+                 **renderer_options):
         self.device = resolve_device(device)
         width = check_int("width", width, 1, 1 << 15)
         height = check_int("height", height, 1, 1 << 15)
@@ -491,6 +487,10 @@ class SceneRenderer:
             raise WarpwaterError(f"scene must be a warpwater.scene.Scene, got {type(scene).__name__}")
         self.scene = scene
         self.notes: list[str] = []
+        self.optics_note: str | None = None
+        """The water optics defaults used (one line; not warned: ``warpwater render`` prints it), or None."""
+        if water_optics is not None and not isinstance(water_optics, WaterOptics):
+            raise WarpwaterError(f"water_optics must be a WaterOptics or None, got {type(water_optics).__name__}")
         self.passes: list = []
         """Frame passes applied in order after the ray tracer, each with
         ``apply(renderer, render_scene, camera, buffers, color) -> color`` (e.g.
@@ -548,7 +548,9 @@ class SceneRenderer:
         self.camera = camera_from_spec(spec, width * k, height * k)
         water = None
         if self.water is not None:
-            kwargs = self._water_optics(env, sun)
+            body = self.scene.water[0]
+            kwargs, self.optics_note = water_render_optics(getattr(body, "optics", None), body.material, env, sun,
+                                                           override=water_optics)
             if self.water.per_pixel:
                 body = self.water.bodies[0]
                 kwargs.update(model=body.model, rest=self.water.rest, local_to_world=body.local_to_world)
@@ -568,18 +570,6 @@ class SceneRenderer:
         if not lo:
             return np.array([-1.0, 0.0, -1.0]), np.array([1.0, 0.0, 1.0])
         return np.min(lo, axis=0).astype(np.float64), np.max(hi, axis=0).astype(np.float64)
-
-    def _water_optics(self, env: EnvironmentMap, sun: Sun) -> dict:
-        material = self.scene.water[0].material
-        if material is None:
-            return {}
-        ior = float(material.ior)
-        up = env.irradiance(np.array([[0.0, 1.0, 0.0]])).numpy()[0].astype(np.float64)
-        ly = max(sun.direction[1], 0.0)
-        e_sun = np.asarray(sun.irradiance) * ly * (1.0 - _fresnel(ly, ior))
-        e_down = e_sun + up
-        scatter = np.asarray(material.color, np.float64) * e_down / math.pi
-        return dict(ior=ior, roughness=float(material.roughness), scatter_color=tuple(scatter))
 
     def update(self, t: float):
         """Move the water and animated scenery to time ``t`` [s] (no render)."""

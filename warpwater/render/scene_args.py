@@ -47,7 +47,9 @@ class SceneArgs:
     foam_albedo: wp.vec3
     water_ior: float
     water_absorption: wp.vec3
+    """Extinction sigma_a + sigma_s per channel [1/m]: T = exp(-water_absorption d)."""
     water_scatter: wp.vec3
+    """Deep-water in-scatter radiance L_s (:mod:`warpwater.render.water_optics`)."""
     water_roughness: float
     sun_direction: wp.vec3
     sun_irradiance: wp.vec3

@@ -75,9 +75,15 @@ class RenderWater:
             computes area-weighted normals from the mesh every render (winding must be
             counter-clockwise seen from above).
         ior: refractive index of the water.
-        absorption: Beer-Lambert sigma_a per RGB channel [1/m]; the default is roughly pure
-            water at 600/550/460 nm (Pope & Fry 1997).
-        scatter_color: in-scattered radiance of an infinitely deep water column (linear RGB).
+        absorption: sigma_a per RGB channel [1/m]; the default is pure water at 600/550/460 nm
+            (Pope & Fry 1997, :data:`warpwater.io.water_optics.PURE_WATER_ABSORPTION`).
+        scattering: sigma_s per RGB channel [1/m]. Underwater segments of length d transmit
+            T = exp(-(sigma_a + sigma_s) d) (the device's ``water_absorption`` is this extinction).
+        phase_g: Henyey-Greenstein anisotropy in (-1, 1) (kept for volumetric scattering; the
+            deep-water in-scatter uses it through ``scatter_color``, see
+            :mod:`warpwater.render.water_optics`).
+        scatter_color: in-scattered radiance L_s of an infinitely deep water column (linear
+            RGB); a segment adds (1 - T) L_s.
         roughness: perceptual roughness of the sun's specular lobe (alpha = roughness^2).
         model: the :class:`~warpwater.waves.WaveModel` that displaced the mesh, or None. With a
             model, shading normals are evaluated per hit from the model (see
@@ -97,6 +103,8 @@ class RenderWater:
     normals: wp.array | None = None
     ior: float = WATER_IOR
     absorption: tuple = (0.22, 0.057, 0.010)
+    scattering: tuple = (0.0, 0.0, 0.0)
+    phase_g: float = 0.0
     scatter_color: tuple = (0.002, 0.012, 0.022)
     roughness: float = 0.1
     model: WaveModel | None = None
@@ -110,6 +118,8 @@ class RenderWater:
         self.ior = float(check_range("water ior", self.ior, 1.0, 3.0, lo_open=True))
         self.foam_albedo = _vec3("water foam_albedo", self.foam_albedo, nonneg=True)
         self.absorption = _vec3("water absorption", self.absorption, nonneg=True)
+        self.scattering = _vec3("water scattering", self.scattering, nonneg=True)
+        self.phase_g = float(check_range("water phase_g", self.phase_g, -1.0, 1.0, lo_open=True, hi_open=True))
         self.scatter_color = _vec3("water scatter_color", self.scatter_color, nonneg=True)
         self.roughness = float(check_range("water roughness", self.roughness, 0.0, 1.0))
         if self.normals is not None:
@@ -291,7 +301,8 @@ class RenderScene:
                 a.has_foam = 0
             a.foam_albedo = wp.vec3(*water.foam_albedo)
             a.water_ior = water.ior
-            a.water_absorption = wp.vec3(*water.absorption)
+            a.water_absorption = wp.vec3(*(np.asarray(water.absorption, np.float64) +
+                                           np.asarray(water.scattering, np.float64)))  # extinction
             a.water_scatter = wp.vec3(*water.scatter_color)
             a.water_roughness = water.roughness
         else:
