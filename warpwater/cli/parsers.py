@@ -53,6 +53,13 @@ def add_render_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--caustics", choices=CAUSTICS_CHOICES, default="none",
                    help="caustics on the floor under the water: none, a projected procedural texture, or ray-traced "
                         "sun rays splatted into a caustics map blended over frames (default: none)")
+    p.add_argument("--water-optics", default=None, metavar="PRESET",
+                   help="water optics preset over the stage's warpwater:optics: clear (no absorption or "
+                        "scattering) or pure_water (the default); see docs/usd-schema.md")
+    p.add_argument("--absorption", type=float, nargs=3, default=None, metavar=("R", "G", "B"),
+                   help="water absorption coefficient sigma_a per channel [1/m], >= 0 (over the stage and the preset)")
+    p.add_argument("--scattering", type=float, nargs=3, default=None, metavar=("R", "G", "B"),
+                   help="water scattering coefficient sigma_s per channel [1/m], >= 0 (over the stage and the preset)")
     p.add_argument("--water", default=None, metavar="PRIM", help="render only this water prim path")
     p.add_argument("--quiet", action="store_true", help="no progress bar or notes")
     return p

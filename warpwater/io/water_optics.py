@@ -35,8 +35,8 @@ INVERSE_LENGTH_ATTRIBUTES = ("absorption", "scattering")
 
 PURE_WATER_ABSORPTION = (0.22, 0.057, 0.010)
 """sigma_a of pure water [1/m] at 600 / 550 / 460 nm (the R, G, B channels): Pope & Fry 1997,
-"Absorption spectrum (380-700 nm) of pure water. II", Appl. Opt. 36(33), a_w = 0.2224, 0.0565
-and 0.0098 1/m, to two significant digits. It is the renderer's default absorption."""
+"Absorption spectrum (380-700 nm) of pure water", Applied Optics, to two significant digits.
+It is the renderer's default absorption."""
 
 PRESETS: dict[str, dict] = {
     "clear": dict(absorption=(0.0, 0.0, 0.0), scattering=(0.0, 0.0, 0.0), phase_g=0.0,

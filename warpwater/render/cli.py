@@ -66,6 +66,24 @@ def frame_path(path: str, index: int, frames: int) -> str:
     return f"{stem}_{index:04d}{ext}"
 
 
+def cli_water_optics(args):
+    """The :class:`~warpwater.io.water_optics.WaterOptics` of ``--water-optics``, ``--absorption``
+    and ``--scattering`` (None if none is given); bad values raise WarpwaterError naming the flag."""
+    from ..io.water_optics import WaterOptics, check_optics
+
+    preset = getattr(args, "water_optics", None)
+    absorption = getattr(args, "absorption", None)
+    scattering = getattr(args, "scattering", None)
+    if preset is None and absorption is None and scattering is None:
+        return None
+    optics = WaterOptics.__new__(WaterOptics)
+    optics.preset, optics.ior, optics.phase_g = preset, None, None
+    optics.absorption = None if absorption is None else tuple(absorption)
+    optics.scattering = None if scattering is None else tuple(scattering)
+    return check_optics(optics, {"preset": "--water-optics", "absorption": "--absorption",
+                                 "scattering": "--scattering"})
+
+
 def cmd_render(args) -> int:
     """Run ``warpwater render``; bad input raises :class:`warpwater.core.WarpwaterError`.
 
@@ -92,6 +110,7 @@ def cmd_render(args) -> int:
     targets = [frame_path(out, k, frames) for k in range(frames)]
     check_output_path("--out", targets[0])
     fps = None if args.fps is None else float(check_positive("--fps", args.fps))
+    optics = cli_water_optics(args)
     passes = (getattr(args, "reflections", "raytrace"), getattr(args, "refraction", "raytrace"),
               getattr(args, "caustics", "none")) != ("raytrace", "raytrace", "none")
     check_frame_memory(width, height, supersample, resolve_device(args.device), passes=passes,
@@ -104,12 +123,14 @@ def cmd_render(args) -> int:
         warnings.simplefilter("always")
         renderer = SceneRenderer.from_usd(args.scene, width, height, device=args.device, water_prim=args.water,
                                           fresnel=args.fresnel, specular=args.specular, max_bounces=max_bounces,
-                                          supersample=supersample)
+                                          supersample=supersample, water_optics=optics)
     renderer.passes = frame_passes(renderer, getattr(args, "reflections", "raytrace"),
                                    getattr(args, "refraction", "raytrace"), getattr(args, "caustics", "none"))
     if not args.quiet:
         for note in renderer.notes or [str(w.message) for w in caught]:
             print(f"warpwater render: note: {note}", file=sys.stderr)
+        if renderer.optics_note:
+            print(f"warpwater render: note: {renderer.optics_note}", file=sys.stderr)
     fps = fps if fps is not None else float(renderer.scene.fps)
     from tqdm import tqdm
 
