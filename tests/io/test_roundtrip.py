@@ -302,3 +302,34 @@ def test_textures_dome_and_animated_scenery_render_the_same_after_simulate(tmp_p
     np.testing.assert_array_equal(lift.point_time_codes, [0.0, 10.0])  # 1 s at 10 codes/s
     for t in (0.0, 0.4, 1.5):
         np.testing.assert_allclose(_render(again, t), _render(scene, t), rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["static", "sines", "spectral"])
+def test_water_optics_survive_simulate(tmp_path, rng, name):
+    """Optics authored on the scene (preset + values, on a static mesh and on wave models) are
+    written by simulate and read back equal; the output renders like the scene."""
+    from warpwater.io.water_optics import WaterOptics
+
+    optics = WaterOptics(preset="clear", ior=float(rng.uniform(1.1, 1.5)), absorption=tuple(rng.uniform(0, 1, 3)),
+                         scattering=tuple(rng.uniform(0, 1, 3)), phase_g=float(rng.uniform(-0.9, 0.9)))
+    pts, faces, m = _authored_mesh(rng)
+    w = StageWriter(tmp_path / "scene.usda", fps=4.0)
+    attrs = {} if name == "static" else _model_attributes(name, rng)
+    # authored normals: a static mesh without them renders with area-weighted normals while
+    # simulate writes WaterSurface's (a 1% difference unrelated to optics)
+    normals = np.tile(np.float32([0.0, 1.0, 0.0]), (len(pts), 1))
+    w.add_water("/World/Water", faces, rng.uniform(0, 1, (len(pts), 2)), attrs, name, rest_points=pts,
+                rest_normals=normals, local_to_world=m, optics=optics)
+    w.add_camera(CameraSpec(position=(0.0, 9.0, -22.0), target=(0.0, 0.0, 0.0), focal_length=20.0))
+    w.add_sun(SunSpec(direction=(-0.3, -0.5, 0.8)))
+    scene0 = ww.load_scene(w.save())
+    assert scene0.water[0].optics == optics  # double3 / double: exact
+    out = ww.simulate(scene0, tmp_path / "out.usdc", frames=2, progress=False)
+    scene1 = ww.load_scene(out)
+    assert scene1.water[0].optics == optics
+    img0, img1 = _render(scene0, 0.25), _render(scene1, 0.25)
+    np.testing.assert_allclose(img1, img0, rtol=1e-5, atol=1e-6)  # as test_simulate_load_simulate_is_the_same
+    from warpwater.render.scene_adapter import SceneRenderer
+
+    r = SceneRenderer(scene1, 8, 6, device="cpu")
+    assert r.render_scene.water.ior == optics.ior and r.optics_note is None  # every optics property set
