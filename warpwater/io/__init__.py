@@ -8,7 +8,7 @@ Modules (no import circle: each imports only those above it):
 * :mod:`.usd_stage`: opening a stage with clean errors, its units and axes, asset paths,
   validation; :mod:`.usd_units`: the units of ``warpwater:`` attributes;
 * :mod:`.usd_shading`, :mod:`.usd_read`, :mod:`.usd_physics`: the readers; :mod:`.usd_write`:
-  the writer; :mod:`.usd`: the conventions and stage helpers in one import.
+  the writer; :mod:`.water_optics`: the water's optical properties and presets; :mod:`.usd`: the conventions and stage helpers in one import.
 """
 
 from .usd_conventions import (
@@ -32,6 +32,7 @@ from .usd_stage import (
     validate_stage as validate_stage,
 )
 from .usd_write import StageWriter as StageWriter
+from .water_optics import WaterOptics as WaterOptics
 
 __all__ = [
     "CameraSpec",
@@ -42,6 +43,7 @@ __all__ = [
     "SunSpec",
     "WaterFrames",
     "WaterMaterial",
+    "WaterOptics",
     "WaterPrimData",
     "build_water_model",
     "open_stage",
