@@ -304,6 +304,23 @@ def test_textures_dome_and_animated_scenery_render_the_same_after_simulate(tmp_p
         np.testing.assert_allclose(_render(again, t), _render(scene, t), rtol=1e-5, atol=1e-6)
 
 
+def test_static_mesh_without_normals_renders_the_same_after_simulate(tmp_path, rng):
+    """A static water mesh with no authored normals: the scene gets area-weighted normals from
+    its winding (surface/normals.py), simulate writes those, so the output renders the same (the
+    old code wrote +y normals: up to ~1% off)."""
+    pts, faces, m = _authored_mesh(rng)
+    pts[:, 1] += rng.uniform(-0.3, 0.3, len(pts))  # not flat: its normals are not +y
+    w = StageWriter(tmp_path / "scene.usda", fps=4.0)
+    w.add_water("/World/Water", faces, rng.uniform(0, 1, (len(pts), 2)), {}, "static", rest_points=pts,
+                local_to_world=m)
+    w.add_camera(CameraSpec(position=(0.0, 9.0, -22.0), target=(0.0, 0.0, 0.0), focal_length=20.0))
+    w.add_sun(SunSpec(direction=(-0.3, -0.5, 0.8)))
+    scene0 = ww.load_scene(w.save())
+    assert scene0.water[0].normals is None
+    scene1 = ww.load_scene(ww.simulate(scene0, tmp_path / "out.usdc", frames=2, progress=False))
+    np.testing.assert_array_equal(_render(scene1, 0.25), _render(scene0, 0.25))
+
+
 @pytest.mark.parametrize("name", ["static", "sines", "spectral"])
 def test_water_optics_survive_simulate(tmp_path, rng, name):
     """Optics authored on the scene (preset + values, on a static mesh and on wave models) are

@@ -9,6 +9,7 @@ import warp as wp
 
 from ..core import KERNEL_OPTIONS
 from ..waves.base import wave_normal
+from ..surface.normals import vertex_normals
 from .camera import Camera, camera_ray, tile_pixel
 from .environment import Environment, environment_irradiance, environment_lookup
 from .scene_args import STACK_SIZE, Hit, NoWaveParams, RenderOptions, SceneArgs, WaterWaveArgs
@@ -354,41 +355,6 @@ def render_kernels(params_type=None, sample_func=None):
     )
 
 
-@wp.kernel
-def accumulate_face_normals(points: wp.array(dtype=wp.vec3), indices: wp.array(dtype=wp.int32),
-                            normals: wp.array(dtype=wp.vec3)):
-    """normals[v] += (p1 - p0) x (p2 - p0) for each face's vertices (area weighting)."""
-    f = wp.tid()
-    i0 = indices[3 * f + 0]
-    i1 = indices[3 * f + 1]
-    i2 = indices[3 * f + 2]
-    n = wp.cross(points[i1] - points[i0], points[i2] - points[i0])
-    wp.atomic_add(normals, i0, n)
-    wp.atomic_add(normals, i1, n)
-    wp.atomic_add(normals, i2, n)
-
-
-@wp.kernel
-def normalize_normals(normals: wp.array(dtype=wp.vec3)):
-    i = wp.tid()
-    n = normals[i]
-    length = wp.length(n)
-    if length > 1.0e-20:
-        normals[i] = n / length
-    else:
-        normals[i] = wp.vec3(0.0, 1.0, 0.0)
-
-
 def compute_vertex_normals(mesh: wp.Mesh, out: wp.array | None = None) -> wp.array:
-    """Area-weighted vertex normals of ``mesh`` (orientation from the winding: counter-clockwise
-    seen from the side the normal points to). Writes into ``out`` if given; no host readback."""
-    device = mesh.points.device
-    n_points = mesh.points.shape[0]
-    if out is None:
-        out = wp.zeros(n_points, dtype=wp.vec3, device=device)
-    else:
-        out.zero_()
-    n_faces = mesh.indices.shape[0] // 3
-    wp.launch(accumulate_face_normals, dim=n_faces, inputs=[mesh.points, mesh.indices, out], device=device)
-    wp.launch(normalize_normals, dim=n_points, inputs=[out], device=device)
-    return out
+    """Area-weighted vertex normals of ``mesh`` (:func:`warpwater.surface.normals.vertex_normals`)."""
+    return vertex_normals(mesh.points, mesh.indices, out)

@@ -52,7 +52,6 @@ from .environment import EnvironmentMap, Sun
 from .frame_memory import check_frame_memory
 from .image import save_image
 from .raytrace import Renderer
-from .render_passes import compute_vertex_normals
 from .scene_data import Material, RenderScene, RenderWater, SceneMesh
 from .texture import Texture, load_image
 from .water_optics import water_render_optics
@@ -185,9 +184,7 @@ class _Water:
             if body.model is None:
                 check_mesh(body.rest_points, body.faces, where, manifold=True)
             surf = body.surface(device)
-            surf.update(0.0)
-            if body.model is None and body.normals is None:
-                compute_vertex_normals(surf.mesh, surf.normals)  # from the winding (ccw seen from above)
+            surf.update(0.0)  # a static mesh without authored normals has them from its winding
             self.surfaces.append(surf)
             offsets.append(n)
             faces.append(surf.faces_numpy() + n)

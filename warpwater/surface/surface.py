@@ -14,6 +14,7 @@ from ..core import (KERNEL_OPTIONS, RAY_BVH, WarpwaterError, check_finite, check
                     resolve_device)
 from ..waves.base import WaveModel, wave_normal
 from .grid import build_grid_indices, build_grid_points
+from .normals import vertex_normals
 
 wp.set_module_options(KERNEL_OPTIONS)
 
@@ -146,7 +147,9 @@ class WaterSurface:
             if nrm.shape != (n, 3):
                 raise WarpwaterError(f"normals must have shape ({n}, 3), got {nrm.shape}")
             self.normals = wp.array(nrm.astype(np.float32), dtype=wp.vec3, device=d)
-        else:
+        elif model is None:  # a static mesh: area-weighted normals from its winding (surface/normals.py)
+            self.normals = vertex_normals(self.rest, self.indices)
+        else:  # the first update writes the model's normals
             self.normals = wp.full(n, wp.vec3(0.0, 1.0, 0.0), dtype=wp.vec3, device=d)
         self.foam: wp.array | None = None
         """Per-vertex foam coverage in [0, 1] for models with foam (the spectral ocean), else None."""
