@@ -69,25 +69,42 @@ class WaterBody:
         return "static" if self.model is None else self.model.model_name
 
     def footprint(self) -> tuple[float, float, float, float] | None:
-        """World (x_min, x_max, z_min, z_max) [m] the surface covers (grid or authored mesh)."""
-        if self.rest_points is None:
-            hx, hz = 0.5 * self.size[0], 0.5 * self.size[1]
-            return (self.center[0] - hx, self.center[0] + hx, self.center[1] - hz, self.center[1] + hz)
+        """World (x_min, x_max, z_min, z_max) [m] the surface covers (grid or authored mesh; the
+        bounds of its rest points in world space, the prim's transform applied)."""
         world = self.world_rest_points()
         return (float(world[:, 0].min()), float(world[:, 0].max()), float(world[:, 2].min()), float(world[:, 2].max()))
 
     def world_rest_points(self) -> np.ndarray:
-        """Authored mesh points in world (V, 3) (row-vector transform, as USD gives it)."""
-        pts = np.asarray(self.rest_points, dtype=np.float64)
+        """Rest points in world (V, 3) (row-vector transform, as USD gives it): the authored mesh's,
+        or a grid's four corners (its extent on y = 0 of the prim's frame)."""
+        if self.rest_points is None:
+            hx, hz = 0.5 * self.size[0], 0.5 * self.size[1]
+            cx, cz = self.center
+            pts = np.array([[cx - hx, 0.0, cz - hz], [cx + hx, 0.0, cz - hz], [cx - hx, 0.0, cz + hz],
+                            [cx + hx, 0.0, cz + hz]])
+        else:
+            pts = np.asarray(self.rest_points, dtype=np.float64)
         m = np.eye(4) if self.local_to_world is None else np.asarray(self.local_to_world, dtype=np.float64)
         return pts @ m[:3, :3] + m[3, :3]
 
     def body_water_model(self) -> WaveModel:
-        """The wave model floating bodies feel here: this water's model, or for a static mesh
-        still water (:class:`FlatWater`) at the mesh's mean world height."""
-        if self.model is not None:
+        """The wave model floating bodies feel here: the water's model on its rest level (the mean
+        world height of the rest surface: a water prim raised by its transform raises the waves
+        the surface shows, so the bodies' water rises with it), or for a static mesh still water
+        (:class:`FlatWater`) at that level."""
+        level = float(self.world_rest_points()[:, 1].mean())
+        if self.model is None:
+            return FlatWater(level=level)
+        if level == 0.0:
             return self.model
-        return FlatWater(level=float(self.world_rest_points()[:, 1].mean()))
+        layers = list(self.model.layers) if isinstance(self.model, LayeredWaves) else [self.model]
+        flat = [i for i, w in enumerate(layers) if isinstance(w, FlatWater)]
+        if flat:  # one flat layer at most (layer names are distinct): raise it
+            w = layers[flat[0]]
+            layers[flat[0]] = FlatWater(level=w.level + level, current=w.current)
+        else:
+            layers.append(FlatWater(level=level))
+        return layers[0] if len(layers) == 1 else LayeredWaves(layers)
 
 
 @dataclass

@@ -124,3 +124,26 @@ def test_bodies_that_fall_or_sink_are_named(tmp_path):
     h, n = 0.1 / 4, 4 * np.arange(5)  # free fall: y_N = y_0 - g h^2 N (N + 1) / 2 (4 substeps per frame)
     np.testing.assert_allclose(pos[:, 1], 1.0 - 9.81 * h * h * n * (n + 1) / 2, rtol=0, atol=1e-5)
     np.testing.assert_allclose(pos[:, [0, 2]], [[50.0, 0.0]] * 5, rtol=0, atol=1e-6)
+
+
+def test_bodies_float_on_a_moved_and_raised_water_prim(tmp_path):
+    """A grid water prim moved by its transform (x + 40 m, raised 3 m): its footprint and its
+    level move with it, so a body over it floats at the raised level and one over its old place
+    falls. Equilibrium of a density-500 box of half height 0.3 m: draft 0.3 m, centre at level."""
+    m = np.eye(4)
+    m[3, :3] = (40.0, 3.0, 0.0)
+    water = ww.WaterBody(FlatWater(), size=(10.0, 10.0), resolution=(5, 5), local_to_world=m)
+    bodies = [BodySpec("box", density=500.0, half_extents=(0.3, 0.3, 0.3), position=(40.0, 3.0, 0.0), name="Raft"),
+              BodySpec("box", density=500.0, half_extents=(0.3, 0.3, 0.3), position=(0.0, 0.0, 0.0), name="Old")]
+    scene = ww.Scene(water=[water], bodies=bodies, fps=10.0)
+    assert ww.scene.water_index_for(scene, (40.0, 3.0, 0.0)) == 0
+    assert ww.scene.water_index_for(scene, (0.0, 0.0, 0.0)) is None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        out = ww.simulate(scene, tmp_path / "moved.usda", frames=20, progress=False)
+    from warpwater.io.usd_physics import read_body_frames
+
+    _, raft, _ = read_body_frames(out, "/World/Bodies/Raft")
+    _, old, _ = read_body_frames(out, "/World/Bodies/Old")
+    np.testing.assert_allclose(raft[:, 1], 3.0, atol=1e-4)  # starts at equilibrium on the raised water
+    assert old[-1, 1] < -1.0  # over no water: it falls
