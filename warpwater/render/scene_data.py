@@ -8,6 +8,7 @@ import numpy as np
 import warp as wp
 
 from ..core import WATER_IOR, WarpwaterError, check_finite, check_positive, check_range
+from ..io.water_optics import PURE_WATER_ABSORPTION
 from ..waves.base import WaveModel
 from .environment import EnvironmentMap, Sun, _vec3
 from .render_passes import compute_vertex_normals, render_kernels
@@ -64,6 +65,10 @@ class SceneMesh:
     name: str = ""
 
 
+DEFAULT_SCATTER_COLOR = (0.002, 0.012, 0.022)
+"""Deep-water in-scatter radiance of the default water (linear RGB): ``RenderWater.scatter_color``."""
+
+
 @dataclass
 class RenderWater:
     """The water surface and the water's optics.
@@ -102,10 +107,10 @@ class RenderWater:
     mesh: wp.Mesh
     normals: wp.array | None = None
     ior: float = WATER_IOR
-    absorption: tuple = (0.22, 0.057, 0.010)
+    absorption: tuple = PURE_WATER_ABSORPTION
     scattering: tuple = (0.0, 0.0, 0.0)
     phase_g: float = 0.0
-    scatter_color: tuple = (0.002, 0.012, 0.022)
+    scatter_color: tuple = DEFAULT_SCATTER_COLOR
     roughness: float = 0.1
     model: WaveModel | None = None
     rest: wp.array | None = None

@@ -33,8 +33,9 @@ import numpy as np
 
 from ..core import WATER_IOR
 from ..io.water_optics import PRESETS, PURE_WATER_ABSORPTION, WaterOptics, resolve_optics
+from .scene_data import DEFAULT_SCATTER_COLOR
 
-RENDER_DEFAULT_SCATTER = (0.002, 0.012, 0.022)
+RENDER_DEFAULT_SCATTER = DEFAULT_SCATTER_COLOR
 """In-scatter radiance of the renderer's default water (RenderWater.scatter_color's default)."""
 
 
