@@ -533,7 +533,7 @@ def author_physics_scene(stage, settings: BodySolverSettings, path: str = PHYSIC
     """Define a ``PhysicsScene`` with gravity along -Y and the solver's ``warpwater:`` attributes."""
     from pxr import Gf, UsdPhysics
 
-    from .usd import usd_attribute_value
+    from .usd_conventions import usd_attribute_value
 
     settings.validate()
     _define_parents(stage, path)
@@ -561,7 +561,7 @@ class BodyPrimWriter:
     def __init__(self, stage, specs, settings: BodySolverSettings | None = None):
         from pxr import Gf, UsdGeom, UsdPhysics
 
-        from .usd import usd_attribute_value
+        from .usd_conventions import usd_attribute_value
 
         specs = list(specs)
         settings = settings or BodySolverSettings()

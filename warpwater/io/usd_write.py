@@ -19,7 +19,7 @@ import numpy as np
 
 from .. import __version__
 from ..core import WarpwaterError, atomic_output, check_finite, check_output_path, check_positive
-from .usd import (
+from .usd_conventions import (
     MODEL_ATTRIBUTE,
     NAMESPACE,
     STATIC_MODEL,
