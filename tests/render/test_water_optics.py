@@ -63,13 +63,17 @@ def test_clear_water_is_the_refraction_alone(name):
 
 
 def test_backscatter_fraction_against_quadrature(rng):
-    """B(g) vs a float64 midpoint quadrature of the HG phase function over the back hemisphere
-    (n = 20000 on mu in [-1, 0]: error ~ p'' / (24 n^2) < 1e-8 for |g| <= 0.9)."""
-    mu = (np.arange(20000) + 0.5) / 20000 - 1.0
+    """B(g) vs float64 adaptive quadrature (scipy.integrate.quad, abs/rel 1e-13) of the HG phase
+    function over the back hemisphere, for |g| <= 0.9. (A fixed midpoint rule is not enough: at
+    g = -0.88 the phase function peaks ~ (1 + |g|) / (1 - |g|)^2 ~ 130 x its mean at mu = -1, and
+    20000 midpoints erred by 1.2e-6, seed 546029627.) Tolerance 1e-10: quad's error plus a few
+    float64 roundings (the form used has no cancellation)."""
+    from scipy.integrate import quad
+
     for g in list(rng.uniform(-0.9, 0.9, 8)) + [0.0, 1e-7]:
-        p = (1 - g * g) / (4 * np.pi * (1 + g * g - 2 * g * mu) ** 1.5)
-        ref = 2 * np.pi * p.sum() / 20000
-        assert hg_backscatter_fraction(g) == pytest.approx(ref, abs=1e-7), g
+        ref = quad(lambda mu: 0.5 * (1 - g * g) / (1 + g * g - 2 * g * mu) ** 1.5, -1.0, 0.0,
+                   epsabs=1e-13, epsrel=1e-13, limit=200)[0]
+        assert hg_backscatter_fraction(g) == pytest.approx(ref, abs=1e-10), g
 
 
 def test_inscatter_follows_the_formula(rng):

@@ -60,9 +60,9 @@ def hg_backscatter_fraction(g: float) -> float:
     """B(g) = (1 - g) / (2 g) ((1 + g) / sqrt(1 + g^2) - 1): the share of Henyey-Greenstein
     scattering into the backward hemisphere (1/2 at g = 0, -> 0 as g -> 1, -> 1 as g -> -1)."""
     g = float(g)
-    if abs(g) < 1.0e-6:
-        return 0.5 - 0.75 * g  # first-order series (the closed form cancels there)
-    return (1.0 - g) / (2.0 * g) * ((1.0 + g) / math.sqrt(1.0 + g * g) - 1.0)
+    r = math.sqrt(1.0 + g * g)
+    # the same, with (1 + g) / r - 1 = 2 g / (r (1 + g + r)): no cancellation near g = 0
+    return (1.0 - g) / (r * (1.0 + g + r))
 
 
 def deep_inscatter(absorption, scattering, g: float, e_down) -> np.ndarray:
