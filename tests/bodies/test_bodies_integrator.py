@@ -190,9 +190,11 @@ def test_rides_a_gerstner_wave(device, rng):
 def test_rest_on_calm_water(device, rng):
     """After settling (30 s, default light drag), bodies on calm water stay still: over 2 s the
     velocity standard deviation is < 1e-5 m/s and < 1e-4 rad/s (measured <= 1.1e-6 m/s and
-    <= 1.2e-6 rad/s over 12 seeds). Spheres are left out: a sampled sphere is only
-    neutrally stable in roll and creeps between the shallow minima of its voxelised shape for
-    ~40 s at ~1e-2 rad/s before stopping, which is the model, not solver noise."""
+    <= 1.2e-6 rad/s over 12 seeds). Spheres are left out: a uniform sphere is only neutrally
+    stable in roll (metacentre at its centre) and a tessellated one creeps between the shallow
+    minima of its facets (an icosphere hull: 5e-3 rad/s after 30 s, seed 1029834543), which is the
+    model, not solver noise; the mesh body is an icosphere flattened to half its height (oblate:
+    upright is stable)."""
     trimesh = pytest.importorskip("trimesh")
     ico = trimesh.creation.icosphere(subdivisions=1, radius=0.4)
     level = rng.uniform(-1, 1)
@@ -209,7 +211,7 @@ def test_rest_on_calm_water(device, rng):
                 break
         b.add_box(half, density=rho_b, position=(3 * k, level, 0),
                   orientation=(0, np.sin(yaw / 2), 0, np.cos(yaw / 2)))
-    b.add_mesh(ico.vertices, ico.faces, density=300.0, position=(9, level, 0), samples_per_axis=5)
+    b.add_mesh(ico.vertices * [1.0, 0.5, 1.0], ico.faces, density=300.0, position=(9, level, 0), samples_per_axis=5)
     model = b.finalize(device)
     water = FlatWater(level=level)
     solver = BodySolver()
