@@ -50,7 +50,8 @@ def test_raytraced_sky_lit_reflection_vs_mitsuba(rng):
 
 def test_reflection_rows_carry_error_gt():
     """refl_* and refr_screen rows carry a finite error_gt with Mitsuba's noise floor and the
-    ray-traced frame's own distance; caustics keeps its note (it needs the sun). Mitsuba's 1024 spp
+    ray-traced frame's own distance. The caustics row's error_gt is the floor map against Mitsuba's light
+    tracer (its own metric), within 2 %: measured 0.95 % with a 0.87 % noise floor. Mitsuba's 1024 spp
     resolve every error: error_gt > 2 x noise floor (measured at 32 x 18: noise 0.5 %, errors
     4-7 %, pixel aliasing of the one-ray-per-pixel frames dominating at this size)."""
     mitsuba = importlib.util.find_spec("mitsuba") is not None
@@ -64,4 +65,8 @@ def test_reflection_rows_carry_error_gt():
         assert r["error_gt_metric"] == rb.GT_METRIC and math.isfinite(r["error_gt"]) and r["error_gt"] > 0.0
         assert 0.0 < r["error_gt_noise"] < 0.05 and math.isfinite(r["error_gt_raytraced"])
         assert r["error_gt"] > 2.0 * r["error_gt_noise"] and r["error_gt_raytraced"] > 2.0 * r["error_gt_noise"], r
-    assert "error_gt_metric" not in rows["caustics_raytrace"]
+    from warpwater.bench.caustics_reference import GT_METRIC as CAUSTICS_METRIC
+
+    c = rows["caustics_raytrace"]
+    assert c["error_gt_metric"] == CAUSTICS_METRIC and math.isfinite(c["error_gt"]), c
+    assert 0.0 < c["error_gt_noise"] < 0.03 and c["error_gt"] < 0.02 + 2.0 * c["error_gt_noise"], c

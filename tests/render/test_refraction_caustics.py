@@ -88,7 +88,7 @@ def test_raytraced_caustics_conserve_flux():
     # flat water: E_floor = E l_y (1 - F(l_y)) exp(-sigma h / cos_t) everywhere (the flat-interface sun)
     ref = _flat_irradiance(scene.sun, scene.water.ior, sigma, 1.0)
     np.testing.assert_allclose(e.mean(axis=(0, 1)), ref, rtol=1e-3)  # float32 sums of 16k rays
-    np.testing.assert_allclose(cm.flux_in, ref * size * size, rtol=1e-3)
+    np.testing.assert_allclose(cm.flux_in, ref * cm.emit_area, rtol=1e-3)
     assert e.std(axis=(0, 1)).max() < 0.05 * ref.max()  # one-cell jitter noise only
 
     # rippled water: the pattern focuses (max/min >> 1) but the flux through the surface,
@@ -101,10 +101,13 @@ def test_raytraced_caustics_conserve_flux():
     cw = CausticsMap((-size / 2, -size / 2), (size, size), resolution=32, rays=256, floor_depth=1.0, device="cpu")
     ew = cw.update(r, wavy).numpy()
     assert ew[..., 1].max() > 1.5 * ew[..., 1].min()
-    np.testing.assert_allclose(cw.flux_in, ref * size * size, rtol=1e-2)
-    # what lands in the map is what was splatted (a few rays fall just outside the map)
+    np.testing.assert_allclose(cw.flux_in, ref * cw.emit_area, rtol=1e-2)
+    # what lands in the map is what was splatted: the map's share of the emission area, to the
+    # few rays the ripples move across the map's border
     splat = cw.flux_map.numpy().sum(axis=(0, 1))
-    assert np.all(splat <= cw.flux_in * (1 + 1e-5)) and np.all(splat > 0.97 * cw.flux_in)
+    assert cw.emit_area > size * size
+    assert np.all(splat <= cw.flux_in * (1 + 1e-5))
+    np.testing.assert_allclose(splat, cw.flux_in * size * size / cw.emit_area, rtol=0.03)
     # blending over frames: E_k = (1 - a) E_{k-1} + a E_frame
     prev = ew.copy()
     cw.update(r, wavy)

@@ -32,7 +32,9 @@ steps. Every row carries ``error_gt`` / ``error_gt_metric`` (``GT_METRIC``): the
 Mitsuba 3's path-traced image of the same scene where mitsuba is installed and the scene is one
 Mitsuba can render (the volumetric rows; the reflection and screen-space refraction rows on the
 sun-less variant of their scene, :func:`gt_reflection_scene`), with ``error_gt_noise`` its noise
-floor; elsewhere ``error_gt`` is None and ``error_gt_note`` says why (``GT_MISSING``).
+floor. The caustics row's ``error_gt`` is the map's distance to Mitsuba's light-traced floor
+irradiance under the bench's rippled water (:mod:`warpwater.bench.caustics_reference`, its own
+metric). Elsewhere ``error_gt`` is None and ``error_gt_note`` says why (``GT_MISSING``).
 """
 
 import math
@@ -384,7 +386,7 @@ up looking 8.5 deg down (``REFLECTION_CAMERA``). ``ms`` is the
     refl_* and refr_screen rows carry ``error_gt`` (``GT_METRIC``) measured on the sky-lit,
     emitter-surfaced variant of their scene (:func:`reflection_ground_truth`), with
     ``error_gt_noise`` Mitsuba's noise floor and ``error_gt_raytraced`` the ray-traced frame's own
-    distance there; the caustics row has none (``GT_MISSING``: it needs the sun)."""
+    distance there; the caustics row's ``error_gt`` is :func:`caustics_gt_fields`'."""
     from ..render.hybrid import REFLECTION_TECHNIQUES, ReflectionPass
     from ..render.reflection_passes import fallback_fraction, image_errors
 
@@ -457,8 +459,34 @@ up looking 8.5 deg down (``REFLECTION_CAMERA``). ``ms`` is the
                  "baseline": "ray-traced frame (max_bounces=2), same scene and run", "baseline_ms": rt0_ms,
                  "speedup": rt0_ms / ms, "error": err,
                  "error_metric": "max |flux on floor / (E l_y (1 - F) exp(-sigma h / cos_t) A) - 1| (flat water)",
-                 "floor_ms": float("nan"), "mpix_per_s": float("nan")})
+                 "floor_ms": float("nan"), "mpix_per_s": float("nan"), **caustics_gt_fields(device, r0, rays, ground_truth)})
     return rows
+
+
+def caustics_gt_fields(device, renderer, rays, ground_truth) -> dict:
+    """``error_gt`` fields of the caustics row: the map at the row's ray density on the bench's
+    rippled water (:func:`_ocean`) against Mitsuba's light-traced floor
+    (:func:`warpwater.bench.caustics_reference.caustics_ground_truth`)."""
+    from .caustics_reference import GT_METRIC as CAUSTICS_METRIC
+    from .caustics_reference import caustics_ground_truth
+
+    gt = None
+    if ground_truth:
+        surf = _ocean(device, 481)
+        base = flat_scene(device)
+        scene = RenderScene(base.meshes, RenderWater(surf.mesh, surf.normals), base.sun, base.environment)
+        gt = caustics_ground_truth(scene, -DEPTH, max(1, rays // 128), renderer, device)
+    if gt is None:
+        return {"error_gt": None, "error_gt_metric": CAUSTICS_METRIC,
+                "error_gt_note": "n/a: mitsuba not installed" if ground_truth else
+                "n/a: measured in the smallest image's run (the map does not depend on the image)"}
+    return {"error_gt": gt["error_gt"], "error_gt_metric": CAUSTICS_METRIC, "error_gt_noise": gt["noise"],
+            "error_gt_note": CAUSTICS_GT_NOTE}
+
+
+CAUSTICS_GT_NOTE = ("measured on the bench's rippled water (absorption-free: the light tracer has no media), "
+                    "a 4 m map of 32^2 cells at the row's rays per cell, 16 frames")
+"""``error_gt_note`` of the caustics row."""
 
 
 GT_BLOCK = 4
@@ -473,12 +501,12 @@ volumetric model."""
 GT_MISSING = {
     "flat": "n/a: sun refracted onto the floor",
     "ocean": "n/a: sun refracted onto the floor",
-    "caustics": "n/a: a flux map (sun refracted onto the floor)",
 }
 """Why a row has no ``error_gt``. Every dielectric-water row's floor is lit by the sun refracted
 through the surface: a delta light behind a delta (smooth dielectric) interface, which no
-unidirectional or light-tracing estimator can connect (Mitsuba's next-event estimation stops at
-a dielectric, a BSDF-sampled ray never hits a delta sun), so Mitsuba cannot render that scene.
+camera-side estimator can connect (Mitsuba's next-event estimation stops at a dielectric, a
+BSDF-sampled ray never hits a delta sun) and a light tracer connects only to a camera under the
+water (the caustics row's ground truth), so Mitsuba cannot render these frames seen from above.
 The sun's GGX lobe on the water and the caustics texture have no smooth-dielectric counterpart
 either. The volumetric rows use index-matched water (a null interface), which Mitsuba traces; the
 reflection and screen-space refraction rows a sun-less variant of their scene (``GT_SCENE_NOTE``)."""

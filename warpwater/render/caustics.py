@@ -1,11 +1,18 @@
 """Ray-traced caustics (survey II.E): sun rays refracted through the current water surface,
 their floor hits splatted into a caustics map with atomic adds and blended over frames.
 
-**Emission**: ``rays`` x ``rays`` sun rays start on a horizontal rectangle (the map's region,
-shifted up-sun so that rays refracted at the surface land on it) at height ``emit_height``,
-one per cell at a jittered position (a per-frame hash, so blended frames cover the cell),
-travelling along -l. A ray stands for the flux phi = E_sun l_y A_emit / N (the beam's cross
-section through its share of the horizontal emission area) [W].
+**Emission**: sun rays start on a horizontal rectangle at height ``emit_height``: the map's
+region grown by ``margin`` on every side and shifted up-sun so that rays refracted by flat
+water land on it, one per cell of an n_x x n_z grid at a jittered position (a per-frame hash,
+so blended frames cover the cell), travelling along -l; ``rays`` per side of the map sets the
+density (n_x = ceil(rays (s_x + 2 margin) / s_x)). A ray stands for the flux
+phi = E_sun l_y A_emit / (n_x n_z) (the beam's cross section through its share of the
+horizontal emission area A_emit) [W]. The margin catches the rays that waves bend into the map
+from outside the flat-water footprint: a facet tilted by alpha turns the refracted ray by
+alpha (1 - cos_i / (n cos_t)), which lands it h (that) / cos_t^2 away at depth h; the default
+margin is that offset for alpha = 0.5 rad (steep waves) at ``floor_depth``. Without it the
+map's border cells lose up to a few % of their flux against a path-traced floor (measured: 3 %
+of the mean, tests/render/test_caustics_reference.py).
 
 **Transport**: at its water hit (interpolated vertex normal n) the ray keeps
 phi (1 - F(cos_i)) (exact dielectric Fresnel, n_air = 1, n_water = ior), is refracted by Snell's
@@ -24,6 +31,8 @@ interface, :func:`~warpwater.render.shading.sun_irradiance_at`) is swapped for t
 out = color + mask (1 - F) (1 / ior)^2 exp(-sigma_a s) albedo / pi (E_map(P) - E_flat(P)).
 Valid for horizontal receivers (floors); other surfaces keep the flat-interface sun.
 """
+
+import math
 
 import numpy as np
 import warp as wp
@@ -46,6 +55,10 @@ from .tracing import (
 wp.set_module_options(KERNEL_OPTIONS)
 
 
+MARGIN_TILT = 0.5
+"""Facet tilt [rad] the default emission margin covers (module docstring)."""
+
+
 @wp.struct
 class CausticsArgs:
     origin: wp.vec2
@@ -54,21 +67,23 @@ class CausticsArgs:
     """Extent in x and z [m]."""
     res: int
     emit_origin: wp.vec2
+    emit_size: wp.vec2
+    """Extent of the emission rectangle in x and z [m]."""
     emit_height: float
     ray_flux: wp.vec3
     seed: int
 
 
 @wp.kernel
-def splat_caustics(scene: SceneArgs, opts: RenderOptions, args: CausticsArgs, n_rays: int,
+def splat_caustics(scene: SceneArgs, opts: RenderOptions, args: CausticsArgs, n_rays: wp.vec2i,
                    flux_map: wp.array2d(dtype=wp.vec3), flux_in: wp.array(dtype=wp.vec3)):
     """Trace one sun ray per emission cell (module docstring) and splat its flux."""
     a, b = wp.tid()
     l = scene.sun_direction
     ja = hash01(a, b, 2 * args.seed)
     jb = hash01(b, a, 2 * args.seed + 1)
-    x = args.emit_origin[0] + (float(b) + ja) / float(n_rays) * args.size[0]
-    z = args.emit_origin[1] + (float(a) + jb) / float(n_rays) * args.size[1]
+    x = args.emit_origin[0] + (float(b) + ja) / float(n_rays[0]) * args.emit_size[0]
+    z = args.emit_origin[1] + (float(a) + jb) / float(n_rays[1]) * args.emit_size[1]
     o = wp.vec3(x, args.emit_height, z)
     d = -l
     hw = trace_water(scene, o, d, opts.max_distance)
@@ -170,14 +185,17 @@ class CausticsMap:
         origin: (x_min, z_min) [m].
         size: (x extent, z extent) [m].
         resolution: map cells per side.
-        rays: sun rays per side (rays^2 per frame).
+        rays: sun rays per side of the map (about rays^2 (1 + 2 margin / size)^2 per frame).
         floor_depth: depth below the water (y = 0 plane) used to shift the emission up-sun [m].
         blend: frame blending weight a in (0, 1].
         emit_height: height of the emission plane [m] (above the highest wave).
+        margin: growth of the emission rectangle on each side [m] (module docstring); None:
+            the offset of a ray refracted by a facet tilted 0.5 rad at ``floor_depth``.
     """
 
     def __init__(self, origin=(-5.0, -5.0), size=(10.0, 10.0), resolution: int = 128, rays: int = 512,
-                 floor_depth: float = 1.0, blend: float = 0.25, emit_height: float = 2.0, device=None):
+                 floor_depth: float = 1.0, blend: float = 0.25, emit_height: float = 2.0, margin: float | None = None,
+                 device=None):
         self.device = resolve_device(device)
         o = check_finite("origin", origin).reshape(-1)
         s = check_finite("size", size).reshape(-1)
@@ -189,6 +207,7 @@ class CausticsMap:
         self.floor_depth = float(check_range("floor_depth", floor_depth, 0.0, 1.0e4))
         self.blend = float(check_range("blend", blend, 0.0, 1.0, lo_open=True))
         self.emit_height = float(check_finite("emit_height", emit_height))
+        self.margin = None if margin is None else float(check_range("margin", margin, 0.0, 1.0e4))
         r = self.resolution
         self.irradiance = wp.zeros((r, r), dtype=wp.vec3, device=self.device)
         """(R, R) vec3 irradiance [W/m^2]; row = z cell, column = x cell."""
@@ -196,8 +215,10 @@ class CausticsMap:
         self._flux_in = wp.zeros(1, dtype=wp.vec3, device=self.device)
         self._dummy = wp.zeros(1, dtype=int, device=self.device)
         self.frame = 0
+        self.emit_area: float | None = None
+        """Area of the last frame's emission rectangle [m^2] (the map's grown by the margin)."""
 
-    def _args(self, scene, ior: float) -> tuple[CausticsArgs, float]:
+    def _args(self, scene, ior: float) -> tuple[CausticsArgs, float, tuple[int, int]]:
         l = np.asarray(scene.sun.direction, np.float64)
         if l[1] <= 1e-6:
             raise WarpwaterError(f"caustics need the sun above the horizon, got direction {l.tolist()}")
@@ -208,28 +229,34 @@ class CausticsMap:
         # a ray through the water surface point x lands at x - horiz tan(t) depth: emit up-sun
         surface_shift = horiz * (sin_t / cos_t) * self.floor_depth
         air_shift = l[[0, 2]] / l[1] * self.emit_height
+        margin = self.margin
+        if margin is None:  # turn of a ray refracted by a facet tilted 0.5 rad, landed at floor_depth
+            margin = self.floor_depth * MARGIN_TILT * abs(1.0 - l[1] / (ior * cos_t)) / cos_t ** 2
+        n = tuple(int(math.ceil(self.rays * (s + 2.0 * margin) / s - 1e-9)) for s in self.size)
+        emit_size = np.array(n) * self.size / self.rays  # cells of size / rays, as on the map
         a = CausticsArgs()
         a.origin = wp.vec2(*map(float, self.origin))
         a.size = wp.vec2(*map(float, self.size))
         a.res = self.resolution
-        eo = self.origin + surface_shift + air_shift
+        eo = self.origin - 0.5 * (emit_size - self.size) + surface_shift + air_shift
         a.emit_origin = wp.vec2(float(eo[0]), float(eo[1]))
+        a.emit_size = wp.vec2(float(emit_size[0]), float(emit_size[1]))
         a.emit_height = self.emit_height
-        area = float(self.size[0] * self.size[1])
-        a.ray_flux = wp.vec3(*(float(e) * float(l[1]) * area / self.rays ** 2 for e in scene.sun.irradiance))
+        self.emit_area = float(emit_size[0] * emit_size[1])
+        a.ray_flux = wp.vec3(*(float(e) * float(l[1]) * self.emit_area / (n[0] * n[1]) for e in scene.sun.irradiance))
         a.seed = self.frame
-        return a, area
+        return a, float(self.size[0] * self.size[1]), n
 
     def update(self, renderer, scene) -> wp.array:
         """Trace this frame's sun rays through ``scene``'s water and blend them into the map."""
         if scene.water is None:
             raise WarpwaterError("caustics need a water surface in the scene")
         dev = self.device
-        args, area = self._args(scene, scene.water.ior)
+        args, area, n = self._args(scene, scene.water.ior)
         self._flux.zero_()
         self._flux_in.zero_()
-        wp.launch(splat_caustics, dim=(self.rays, self.rays), device=dev,
-                  inputs=[scene.device_args(dev), renderer.options, args, self.rays], outputs=[self._flux, self._flux_in])
+        wp.launch(splat_caustics, dim=(n[1], n[0]), device=dev,
+                  inputs=[scene.device_args(dev), renderer.options, args, wp.vec2i(*n)], outputs=[self._flux, self._flux_in])
         a = 1.0 if self.frame == 0 else self.blend
         cell = area / self.resolution ** 2
         wp.launch(blend_map, dim=(self.resolution, self.resolution), device=dev,
