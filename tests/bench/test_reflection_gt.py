@@ -69,4 +69,7 @@ def test_reflection_rows_carry_error_gt():
 
     c = rows["caustics_raytrace"]
     assert c["error_gt_metric"] == CAUSTICS_METRIC and math.isfinite(c["error_gt"]), c
+    # flat-water flux conservation over the grown emission area: float32 atomic sums of ~1.7e4 rays,
+    # worst case N eps32 = 2e-3
+    assert c["error"] < 2e-3, c
     assert 0.0 < c["error_gt_noise"] < 0.03 and c["error_gt"] < 0.02 + 2.0 * c["error_gt_noise"], c

@@ -452,7 +452,7 @@ up looking 8.5 deg down (``REFLECTION_CAMERA``). ``ms`` is the
     l = np.asarray(base.sun.direction)
     cos_t = math.sqrt(1.0 - (1.0 - l[1] ** 2) / WATER_IOR ** 2)
     expect = (np.asarray(base.sun.irradiance) * l[1] * (1.0 - _fresnel(l[1], 1.0, WATER_IOR))
-              * np.exp(-np.asarray(SIGMA) * DEPTH / cos_t) * 400.0)
+              * np.exp(-np.asarray(SIGMA) * DEPTH / cos_t) * cm.emit_area)
     err = float(np.abs(cm.flux_in / expect - 1.0).max())
     rows.append({"area": "render", "case": "caustics_raytrace", "quality": rays, "quality_name": "rays per side",
                  "size": rays * rays, "width": width, "height": height, "device": str(device), "ms": ms,
