@@ -24,3 +24,4 @@ from .waveset import (
 from .ocean import SpectralOcean as SpectralOcean
 from .spectrum import Spectrum as Spectrum, Swell as Swell
 from .fft import FFT2D as FFT2D
+from .dynamic import DynamicWaves as DynamicWaves
