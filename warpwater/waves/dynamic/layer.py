@@ -31,7 +31,7 @@ import warp as wp
 
 from ...core import (GRAVITY, WarpwaterError, check_finite, check_int, check_positive, check_power_of_two, check_range,
                     resolve_device)
-from ..base import WaveModel, reject_unknown, register_model
+from ..base import WaveModel, reject_unknown
 from ..fft import MAX_RESOLUTION, MIN_RESOLUTION, FFT2D
 from . import kernels as K
 
@@ -56,7 +56,6 @@ def default_absorption(size: float, border: float, gravity: float) -> float:
     return ABSORPTION_PER_OMEGA * math.sqrt(gravity * 2.0 * math.pi / (border * size))
 
 
-@register_model("dynamic")
 class DynamicWaves(WaveModel):
     """Dynamic wave layer: linear water waves on a square grid, exact spectral propagator.
 
@@ -80,6 +79,7 @@ class DynamicWaves(WaveModel):
     :class:`~warpwater.waves.base.LayeredWaves`.
     """
 
+    model_name = "dynamic"  # not yet in the registry: the USD step of issue 17 registers it with its units
     Params = K.DynamicParams
     sample = K.dynamic_sample
 
