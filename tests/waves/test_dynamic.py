@@ -409,6 +409,41 @@ def test_layered_over_a_base_sea_is_the_sum(device, rng):
     assert np.abs(s["normal"] - normal).max() < 1e-5
 
 
+def test_recenter_follows_a_target_without_reseeding(device, rng):
+    """recenter() moves the grid by whole cells: the state and maps shift exactly, the entering strip
+    is still water, samples at fixed world points keep their values (to the float32 rounding of u),
+    a LayeredWaves built before the move sees it, and stepping on matches a grid that never moved
+    (until the fastest waves, sqrt(g d) = 6.3 m/s, reach a band: FFT round-off only)."""
+    kw = dict(size=64.0, resolution=64, dt=0.05, depth=4.0, start_time=0.0, device=device)
+    moved, still = DynamicWaves(**kw), DynamicWaves(**kw)
+    for m in (moved, still):
+        m.add_impulse(2.0, -1.0, 2.0, 0.1)
+        m.update(0.5)
+    layered = LayeredWaves([SineWaves.fbm(octaves=2, amplitude=1e-30), moved])
+    xz = rng.uniform(-10.0, 10.0, (200, 2))
+    before = moved.evaluate(xz, 0.5, device=device).numpy()
+    state = moved._field.numpy().copy()  # a CPU numpy() is a view
+    di, dj = moved.recenter(5.3 * moved.cell, -2.7 * moved.cell)
+    assert (di, dj) == (5, -3) and moved.center == (5.0, -3.0)
+    shifted = moved._field.numpy()
+    np.testing.assert_array_equal(shifted[:-5, 3:], state[5:, :-3])
+    assert np.all(shifted[-5:] == 0) and np.all(shifted[:, :3] == 0)
+    after = moved.evaluate(xz, 0.5, device=device).numpy()
+    h = moved.maps_numpy()[..., 0]  # tolerance as in test_sample_is_bilinear_float64
+    jump = max(np.abs(np.diff(h, axis=0)).max(), np.abs(np.diff(h, axis=1)).max())
+    tol = 4 * EPS32 * 2 * moved.resolution * jump + 8 * EPS32 * np.abs(h).max()
+    assert np.abs(after["displacement"] - before["displacement"]).max() < tol
+    assert np.abs(layered.evaluate(xz, 0.5, device=device).numpy()["displacement"] - after["displacement"]).max() < tol
+    for m in (moved, still):
+        m.update(1.0)
+    a, b = moved.evaluate(xz, 1.0, device=device).numpy(), still.evaluate(xz, 1.0, device=device).numpy()
+    h = still.maps_numpy()[..., 0]  # u rounding (as above) and ~4e-7 of the maximum a step (20 steps)
+    jump = max(np.abs(np.diff(h, axis=0)).max(), np.abs(np.diff(h, axis=1)).max())
+    tol = 4 * EPS32 * 2 * still.resolution * jump + 20 * 4e-7 * np.abs(h).max()
+    print(f"moved vs still grid after 20 steps: {np.abs(a['displacement'] - b['displacement']).max() / tol:.2f} of the tolerance")
+    assert np.abs(a["displacement"] - b["displacement"]).max() < tol
+
+
 # --------------------------------------------------------------------------------------------
 # time, determinism, devices
 

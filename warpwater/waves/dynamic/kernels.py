@@ -30,7 +30,8 @@ DEEP_KD = 20.0
 @wp.struct
 class DynamicParams:
     maps: wp.array2d(dtype=wp.vec4)  # (N, N): (h, dh/dx, dh/dz, dh/dt) at x_ij
-    origin: wp.vec2  # world (x, z) of sample (0, 0) [m]
+    origin: wp.array(dtype=wp.vec2)  # [0]: world (x, z) of sample (0, 0) [m] (an array: recenter() moves it
+    # in place, which a nested copy of this struct in a LayeredWaves struct also sees)
     inv_cell: float  # 1 / dx [1/m]
     n: int
 
@@ -42,8 +43,9 @@ def dynamic_sample(p: DynamicParams, xz: wp.vec2, t: float) -> WaveSample:
     field is periodic; both lie in the absorbing band). ``t`` is unused: :meth:`update` brings the
     maps to the time."""
     s = wave_sample_zero()
-    u = (xz[0] - p.origin[0]) * p.inv_cell
-    v = (xz[1] - p.origin[1]) * p.inv_cell
+    o = p.origin[0]
+    u = (xz[0] - o[0]) * p.inv_cell
+    v = (xz[1] - o[1]) * p.inv_cell
     fn = float(p.n)
     if u >= 0.0 and u < fn and v >= 0.0 and v < fn:
         fu = wp.floor(u)
@@ -257,3 +259,29 @@ def add_gaussian(field: wp.array2d(dtype=wp.vec2), origin: wp.vec2, cell: float,
     else:
         v = wp.vec2(v[0], v[1] + g)
     field[i, j] = v
+
+
+@wp.kernel
+def shift_field(src: wp.array2d(dtype=wp.vec2), di: int, dj: int, dst: wp.array2d(dtype=wp.vec2)):
+    """dst[i, j] = src[i + di, j + dj], still water (0) where that falls off the grid."""
+    i, j = wp.tid()
+    n = src.shape[0]
+    a = i + di
+    b = j + dj
+    v = wp.vec2(0.0)
+    if a >= 0 and a < n and b >= 0 and b < n:
+        v = src[a, b]
+    dst[i, j] = v
+
+
+@wp.kernel
+def shift_maps(src: wp.array2d(dtype=wp.vec4), di: int, dj: int, dst: wp.array2d(dtype=wp.vec4)):
+    """As ``shift_field`` for the sampler's maps."""
+    i, j = wp.tid()
+    n = src.shape[0]
+    a = i + di
+    b = j + dj
+    v = wp.vec4(0.0)
+    if a >= 0 and a < n and b >= 0 and b < n:
+        v = src[a, b]
+    dst[i, j] = v

@@ -138,7 +138,7 @@ class DynamicWaves(WaveModel):
         """Allocate everything on ``device``; the state (if any) is copied over."""
         carried = None
         if self.device is not None:
-            carried = (self._field.numpy(), self._maps.numpy())
+            carried = (self._field.numpy().copy(), self._maps.numpy().copy())
         self.device = d = device
         n = self.resolution
         self._field = wp.zeros((n, n), dtype=wp.vec2, device=d)  # h + i phi
@@ -162,7 +162,7 @@ class DynamicWaves(WaveModel):
                   outputs=[self._sigma, self._keep])
         p = K.DynamicParams()
         p.maps = self._maps
-        p.origin = wp.vec2(*self.origin)
+        p.origin = wp.array([self.origin], dtype=wp.vec2, device=d)
         p.inv_cell = 1.0 / self.cell
         p.n = n
         self._params = p
@@ -254,6 +254,29 @@ class DynamicWaves(WaveModel):
                   outputs=[self._channels])
         self._fft2.inverse(self._channels, self._fields)
         wp.launch(K.write_maps, (n, n), device=d, inputs=[self._fields, self._sigma], outputs=[self._maps])
+
+    # -- following a target -----------------------------------------------------------------------
+    def recenter(self, x: float, z: float) -> tuple[int, int]:
+        """Move the grid so its centre is the point nearest (x, z) [m] on the sample lattice (whole
+        cells), keeping the waves where they are in the world: state and maps are shifted by whole
+        samples (exact, no resampling), the strip that enters the grid starts still. Call it each
+        frame with a boat's or the camera's position to follow it. Returns the shift (di, dj) in cells."""
+        x = float(check_finite("x", x))
+        z = float(check_finite("z", z))
+        di = int(round((x - self.center[0]) / self.cell))
+        dj = int(round((z - self.center[1]) / self.cell))
+        if di == 0 and dj == 0:
+            return 0, 0
+        n, d = self.resolution, self.device
+        wp.launch(K.shift_field, (n, n), device=d, inputs=[self._field, di, dj], outputs=[self._spec])
+        wp.copy(self._field, self._spec)
+        scratch = wp.empty_like(self._maps)
+        wp.launch(K.shift_maps, (n, n), device=d, inputs=[self._maps, di, dj], outputs=[scratch])
+        wp.copy(self._maps, scratch)
+        self.center = (self.center[0] + di * self.cell, self.center[1] + dj * self.cell)
+        self._params.origin.fill_(wp.vec2(*self.origin))
+        self._spectrum_valid = False
+        return di, dj
 
     # -- sources and state ------------------------------------------------------------------------
     def add_impulse(self, x: float, z: float, radius: float, strength: float, kind: str = "height") -> None:
