@@ -510,7 +510,8 @@ def test_attributes_round_trip():
     ({"depth": 0.0}, "depth"), ({"depth": float("inf")}, "depth"), ({"dt": 0.0}, "dt"), ({"dt": 2.0}, "dt"),
     ({"dt": float("nan")}, "dt"), ({"gravity": 0.0}, "gravity"), ({"border": 0.3}, "border"),
     ({"absorption": -1.0}, "absorption"), ({"center": (0.0, float("nan"))}, "center"),
-    ({"start_time": float("nan")}, "start_time"),
+    ({"start_time": float("nan")}, "start_time"), ({"size": (64.0, 64.0)}, "size must be a single number"),
+    ({"resolution": 1 << 40}, "resolution"),
 ])
 def test_bad_parameters_are_named(kwargs, name):
     with pytest.raises(WarpwaterError, match=name):

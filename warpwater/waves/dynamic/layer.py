@@ -19,6 +19,9 @@ state, and the maps at any t, depend only on t and the impulses (added at the st
 never on how often ``update`` was called. Time only moves forward: a t before t_n is refused
 (``reset()`` starts over); t_start is the first update's t unless given.
 
+Following a target: ``recenter(x, z)`` moves the grid by whole cells (state and maps shifted
+exactly, the entering strip still), so the waves stay put in the world.
+
 Energy (per unit density, Parseval): E = (g/2) int h^2 dA + (1/2) int phi K phi dA
 = (dA / N^2) (1/2) sum_k (g |H|^2 + K |Phi|^2); the exact propagator keeps each mode's share,
 damping and absorption only remove energy.
@@ -29,8 +32,8 @@ import math
 import numpy as np
 import warp as wp
 
-from ...core import (GRAVITY, WarpwaterError, check_finite, check_int, check_positive, check_power_of_two, check_range,
-                    resolve_device)
+from ...core import (GRAVITY, WarpwaterError, check_finite, check_int, check_memory, check_positive,
+                    check_power_of_two, check_range, resolve_device)
 from ..base import WaveModel, reject_unknown
 from ..fft import MAX_RESOLUTION, MIN_RESOLUTION, FFT2D
 from . import kernels as K
@@ -46,6 +49,17 @@ STEP_SLACK = 1e-6
 t / dt: 0.3 / 0.1 = 2.9999999999999996)."""
 
 IMPULSE_KINDS = ("height", "potential")
+
+TEXEL_BYTES = 8 * 3 + 16 * 3 + 16 + 8 * 2 + 16 * 2
+"""Device bytes per sample: field, spectrum and stepped spectrum (vec2), two packed output channels
+in and out and the maps (vec4-sized), the coefficient table (vec4), the two FFT plans' scratch and
+output (1 and 2 channels)."""
+
+
+def _scalar(name: str, arr: np.ndarray) -> float:
+    if arr.ndim != 0:
+        raise WarpwaterError(f"{name} must be a single number, got an array of shape {arr.shape}")
+    return float(arr)
 
 
 def default_absorption(size: float, border: float, gravity: float) -> float:
@@ -88,25 +102,25 @@ class DynamicWaves(WaveModel):
                  border: float = BORDER_DEFAULT, absorption: float | None = None, start_time: float | None = None,
                  max_steps_per_update: int = 100_000, device=None):
         super().__init__()
-        self.size = float(check_positive("size", size))
+        self.size = _scalar("size", check_positive("size", size))
         self.resolution = check_power_of_two("resolution", resolution, MIN_RESOLUTION, MAX_RESOLUTION)
         c = check_finite("center", center)
         if c.shape != (2,):
             raise WarpwaterError(f"center must be (x, z) [m], got shape {c.shape}")
         self.center = (float(c[0]), float(c[1]))
-        self.depth = None if depth is None else float(check_positive("depth", depth))
-        self.dt = float(check_range("dt", dt, 0.0, 1.0, lo_open=True))
-        self.damping = float(check_range("damping", damping, 0.0))
-        self.viscosity = float(check_range("viscosity", viscosity, 0.0))
-        self.gravity = float(check_positive("gravity", gravity))
-        self.border = float(check_range("border", border, 0.0, 0.25))
+        self.depth = None if depth is None else _scalar("depth", check_positive("depth", depth))
+        self.dt = _scalar("dt", check_range("dt", dt, 0.0, 1.0, lo_open=True))
+        self.damping = _scalar("damping", check_range("damping", damping, 0.0))
+        self.viscosity = _scalar("viscosity", check_range("viscosity", viscosity, 0.0))
+        self.gravity = _scalar("gravity", check_positive("gravity", gravity))
+        self.border = _scalar("border", check_range("border", border, 0.0, 0.25))
         if absorption is None:
             self.absorption = default_absorption(self.size, self.border, self.gravity)
             self._absorption_given = False
         else:
-            self.absorption = float(check_range("absorption", absorption, 0.0))
+            self.absorption = _scalar("absorption", check_range("absorption", absorption, 0.0))
             self._absorption_given = True
-        self.start_time = None if start_time is None else float(check_finite("start_time", start_time))
+        self.start_time = None if start_time is None else _scalar("start_time", check_finite("start_time", start_time))
         self.max_steps_per_update = check_int("max_steps_per_update", max_steps_per_update, 1)
         self.device = None
         self._allocate(resolve_device(device))
@@ -139,8 +153,9 @@ class DynamicWaves(WaveModel):
         carried = None
         if self.device is not None:
             carried = (self._field.numpy().copy(), self._maps.numpy().copy())
-        self.device = d = device
         n = self.resolution
+        check_memory("resolution", TEXEL_BYTES * n * n, device, f"a {n} x {n} dynamic wave layer")
+        self.device = d = device
         self._field = wp.zeros((n, n), dtype=wp.vec2, device=d)  # h + i phi
         self._spec = wp.zeros((n, n), dtype=wp.vec2, device=d)  # FFT of the field (scratch)
         self._spec_out = wp.zeros((n, n), dtype=wp.vec2, device=d)  # spectrum of the field after a step
