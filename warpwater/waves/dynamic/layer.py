@@ -162,6 +162,7 @@ class DynamicWaves(WaveModel):
         self._channels = wp.zeros((2, n, n), dtype=wp.vec2, device=d)
         self._fields = wp.zeros((2, n, n), dtype=wp.vec2, device=d)
         self._maps = wp.zeros((n, n), dtype=wp.vec4, device=d)
+        self._maps_scratch = None  # recenter()'s, allocated on its first use
         self._coef = wp.empty((n, n), dtype=wp.vec4, device=d)
         self._sigma = wp.empty(n, dtype=float, device=d)
         self._keep = wp.empty(n, dtype=float, device=d)
@@ -285,9 +286,10 @@ class DynamicWaves(WaveModel):
         n, d = self.resolution, self.device
         wp.launch(K.shift_field, (n, n), device=d, inputs=[self._field, di, dj], outputs=[self._spec])
         wp.copy(self._field, self._spec)
-        scratch = wp.empty_like(self._maps)
-        wp.launch(K.shift_maps, (n, n), device=d, inputs=[self._maps, di, dj], outputs=[scratch])
-        wp.copy(self._maps, scratch)
+        if self._maps_scratch is None:
+            self._maps_scratch = wp.empty_like(self._maps)
+        wp.launch(K.shift_maps, (n, n), device=d, inputs=[self._maps, di, dj], outputs=[self._maps_scratch])
+        wp.copy(self._maps, self._maps_scratch)
         self.center = (self.center[0] + di * self.cell, self.center[1] + dj * self.cell)
         self._params.origin.fill_(wp.vec2(*self.origin))
         self._spectrum_valid = False
