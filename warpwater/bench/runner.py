@@ -21,11 +21,23 @@ AREAS = {
 }
 """Area name -> module with ``run(device=None, repeats=10, quick=False)``."""
 
+PEERS = {"blender": "warpwater.bench.peer_blender"}
+"""``--peer`` name -> module with ``run(device, repeats, quick, python=None)``: another tool timed
+beside warpwater in the same run, when it is installed (skipped with a note otherwise)."""
 
-def run_bench(area="all", device=None, json_path=None, repeats=10, quick=False, echo=True) -> list[dict]:
-    """Run one area (or ``"all"``), print a table, optionally write JSON; return the rows."""
+
+def run_bench(area=None, device=None, json_path=None, repeats=10, quick=False, echo=True, peer=None,
+              peer_python=None) -> list[dict]:
+    """Run one area (or ``"all"``), then the ``peer`` comparison if one is named, print a table per
+    area, optionally write JSON; return the rows. ``area`` None: ``"all"`` without a peer, no area
+    with one. ``peer_python``: the interpreter that runs the peer (see the peer's module)."""
     repeats = check_int("repeats", repeats, 1, 10000)
-    names = list(AREAS) if area == "all" else [area]
+    if peer is not None and peer not in PEERS:
+        raise WarpwaterError(f"--peer must be one of {', '.join(PEERS)}; got {peer!r}")
+    if area is None:
+        names = [] if peer is not None else list(AREAS)
+    else:
+        names = list(AREAS) if area == "all" else [area]
     for name in names:
         if name not in AREAS:
             raise WarpwaterError(f"bench area must be one of {', '.join(['all', *AREAS])}; got {area!r}")
@@ -39,6 +51,15 @@ def run_bench(area="all", device=None, json_path=None, repeats=10, quick=False, 
         rows.extend(area_rows)
         if echo:
             print(format_table(area_rows))
+            goals = getattr(mod, "format_goals", None)
+            if goals is not None and goals(area_rows):
+                print(goals(area_rows))
+    if peer is not None:
+        mod = importlib.import_module(PEERS[peer])
+        peer_rows = mod.run(device=device, repeats=repeats, quick=quick, python=peer_python, echo=echo)
+        rows.extend(peer_rows)
+        if echo and peer_rows:
+            print(mod.format_rows(peer_rows))
     if json_path is not None:
         with atomic_output(json_path, "--json") as tmp:
             with open(tmp, "w") as f:

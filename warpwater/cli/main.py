@@ -61,10 +61,18 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Benchmark every technique of an area: time (median after warm-up, device-"
                                    "synchronised) beside a baseline measured in the same run, and the error "
                                    "against a float64 reference.")
-    p.add_argument("area", nargs="?", default="all", help="area to run: waves, fft, ocean, bodies, flow, render, volume, all (default: all)")
+    p.add_argument("area", nargs="?", default=None,
+                   help="area to run: waves, fft, ocean, bodies, flow, render, volume, all (default: all; "
+                        "with --peer, none)")
     p.add_argument("--json", default=None, metavar="FILE", help="also write the results as JSON")
     p.add_argument("--repeats", type=int, default=10, help="timed repeats per case (default: %(default)s)")
     p.add_argument("--quick", action="store_true", help="small sizes only (for smoke tests)")
+    p.add_argument("--peer", default=None, choices=("blender",),
+                   help="also time another tool in the same run: blender = its Ocean modifier (needs bpy; "
+                        "skipped with a note without it)")
+    p.add_argument("--peer-python", default=None, metavar="PATH",
+                   help="interpreter that has the peer's module (bpy), e.g. a Python 3.11 venv's "
+                        "(default: $WARPWATER_BPY_PYTHON, else this interpreter)")
     _add_device(p)
     return parser
 
@@ -115,7 +123,8 @@ def cmd_simulate(args) -> int:
 def cmd_bench(args) -> int:
     from warpwater.bench.runner import run_bench
 
-    run_bench(args.area, device=args.device, json_path=args.json, repeats=args.repeats, quick=args.quick)
+    run_bench(args.area, device=args.device, json_path=args.json, repeats=args.repeats, quick=args.quick,
+              peer=args.peer, peer_python=args.peer_python)
     return 0
 
 
