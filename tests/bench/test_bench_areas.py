@@ -38,10 +38,18 @@ def test_ocean_area():
     round-off ~ eps32 log2 N: bound 1e-5 of max |h| (measured ~1.5e-7)."""
     rows = ocean_bench.run(device="cpu", repeats=1, quick=True)
     check_schema(rows, "ocean")
-    assert {r["case"] for r in rows} == {"fft_ocean_1_cascade", "fft_ocean_2_cascade"}
+    full = [r for r in rows if not r["case"].endswith("_displacement")]
+    assert {r["case"] for r in full} == {"fft_ocean_1_cascade", "fft_ocean_2_cascade"}
     for r in rows:
         assert r["error"] < 1e-5, r
         assert r["bytes_per_cascade"] > 0
+    disp = [r for r in rows if r["case"].endswith("_displacement")]
+    if hasattr(ocean_bench.SpectralOcean, "require"):  # the displacement-only step beside the full one
+        assert {r["case"] for r in disp} == {"fft_ocean_1_cascade_displacement", "fft_ocean_2_cascade_displacement"}
+        for r in disp:
+            assert r["ratio_to_full"] == pytest.approx(r["ms"] / r["baseline_ms"]) and "goal" not in r  # H100 goal
+    else:
+        assert not disp
 
 
 def test_bodies_area():

@@ -103,7 +103,7 @@ def test_blender_scene_and_timing_in_process(tmp_path):
     out = tmp_path / "b.usdc"
     assert bo.export_job(ob, mod, str(out), 3)["result"] == ["FINISHED"] and out.stat().st_size > 0
     with pytest.raises(ValueError, match="R\\^2"):
-        bo.build_ocean(100, 256.0)
+        bo.build_ocean(200, 256.0)  # not R^2
 
 
 def test_blender_side_subprocess(tmp_path):

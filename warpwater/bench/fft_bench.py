@@ -7,7 +7,8 @@ calls after warm-up: on CPU wall time around each call followed by
 ``wp.synchronize_device``; on CUDA the time between CUDA events recorded around each call
 (so host launch overhead counts whenever the GPU waits for it). On CUDA the Warp plan is
 also timed replaying a CUDA graph of one call (case suffix ``-graph``), which is how the
-ocean runs it per frame.
+ocean runs it per frame, and so is torch (``torch.fft.ifft2-graph``, a ``torch.cuda.CUDAGraph``
+of one call into a static output): the runner rows compare graph with graph.
 
 :func:`run` adapts the rows to the ``warpwater.bench.runner`` harness (area ``fft``).
 
@@ -85,27 +86,39 @@ def time_host_ms(fn, repeats: int, warmup: int = 2) -> float:
     return float(np.median(times))
 
 
-def _torch_baseline(x: np.ndarray, device, repeats: int):
-    """(name, ms, rel_l2_error vs ref) of torch.fft.ifft2 on ``device``, or None without torch."""
+_NOTED: list = []  # the missing-torch note is printed once
+
+
+def _torch_baselines(x: np.ndarray, device, repeats: int) -> list:
+    """[(name, ms, result)] of torch.fft.ifft2 on ``device``: launched eagerly, and replayed from a
+    ``torch.cuda.CUDAGraph`` into a static output (``-graph``; the fair match of Warp's graph
+    case), both timed with CUDA events; [] without torch or CUDA. A failed capture is reported,
+    and the eager baseline kept."""
     try:
         import torch
-    except ImportError:
-        return None
+    except Exception as exc:  # ImportError, or a broken CUDA install's OSError
+        if device.is_cuda and not _NOTED:
+            _NOTED.append(True)
+            print(f"fft: no torch baseline: {type(exc).__name__}: {exc}")
+        return []
     if not torch.cuda.is_available():
-        return None
+        return []
+    from .torch_ocean import capture_graph, events_ms
+
     tdev = torch.device(f"cuda:{device.ordinal}")
-    xt = torch.from_numpy(x).to(tdev)
-    for _ in range(3):
-        torch.fft.ifft2(xt)
-    torch.cuda.synchronize(tdev)
-    pairs = [(torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)) for _ in range(repeats)]
-    for start, end in pairs:
-        start.record()
-        y = torch.fft.ifft2(xt)
-        end.record()
-    torch.cuda.synchronize(tdev)
-    ms = float(np.median([start.elapsed_time(end) for start, end in pairs]))
-    return "torch.fft.ifft2", ms, y.cpu().numpy().astype(np.complex128)
+    with torch.cuda.device(tdev):
+        xt = torch.from_numpy(x).to(tdev)
+        out = torch.empty_like(xt)
+        ms = events_ms(torch, lambda: torch.fft.ifft2(xt, out=out), repeats)
+        found = [("torch.fft.ifft2", ms, out.cpu().numpy().astype(np.complex128))]
+        try:
+            graph = capture_graph(torch, lambda: torch.fft.ifft2(xt, out=out))
+            out.zero_()
+            ms = events_ms(torch, graph.replay, repeats)
+            found.append(("torch.fft.ifft2-graph", ms, out.cpu().numpy().astype(np.complex128)))
+        except Exception as exc:  # keep the eager baseline, say why the graph one is missing
+            print(f"fft: torch CUDA-graph baseline failed: {type(exc).__name__}: {exc}")
+    return found
 
 
 def _cpu_baselines(x: np.ndarray, repeats: int):
@@ -138,8 +151,7 @@ def bench_fft(device=None, sizes=(128, 256, 512, 1024), batches=(1, 4), repeats:
             x = _random_spectrum(rng, batch, n)
             ref = np.fft.ifft2(x.astype(np.complex128))
             if device.is_cuda:
-                b = _torch_baseline(x, device, repeats)
-                baselines = [b] if b is not None else []
+                baselines = _torch_baselines(x, device, repeats)
             else:
                 baselines = _cpu_baselines(x, repeats)
             if not baselines:
@@ -219,13 +231,18 @@ def format_table(rows: list[dict]) -> str:
 
 
 def run(device=None, repeats=10, quick=False) -> list[dict]:
-    """Rows in the ``warpwater.bench.runner`` format (area ``fft``; first baseline only)."""
+    """Rows in the ``warpwater.bench.runner`` format (area ``fft``; one baseline a case: the
+    torch graph replay for Warp's ``-graph`` case where there is one, else the first)."""
     sizes = (128, 256) if quick else (128, 256, 512, 1024)
+    found = bench_fft(device, sizes=sizes, batches=(1, 4), repeats=repeats)
     rows, seen = [], set()
-    for r in bench_fft(device, sizes=sizes, batches=(1, 4), repeats=repeats):
-        if (r["case"], r["n"], r["batch"]) in seen:
+    for r in found:
+        key = (r["case"], r["n"], r["batch"])
+        graph_base = [q for q in found if (q["case"], q["n"], q["batch"]) == key
+                      and str(q["baseline"]).endswith("-graph")]
+        if key in seen or (r["case"].endswith("-graph") and graph_base and r is not graph_base[0]):
             continue
-        seen.add((r["case"], r["n"], r["batch"]))
+        seen.add(key)
         rows.append({"area": "fft", "case": r["case"], "quality": r["batch"], "quality_name": "batch",
                      "size": r["n"], "device": r["device"], "ms": r["ms"], "baseline": r["baseline"],
                      "baseline_ms": r["baseline_ms"], "speedup": r["baseline_ms"] / r["ms"],

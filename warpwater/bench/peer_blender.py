@@ -189,7 +189,15 @@ def _row(case: str, n: int, device, ms: float, blender_ms: float, bpy_version: s
             "device": str(device), "ms": ms, "baseline": f"Blender {bpy_version} Ocean modifier",
             "baseline_ms": blender_ms, "speedup": speedup, "goal": goal,
             "pass": None if goal is None or not np.isfinite(speedup) else bool(speedup >= goal),
-            "error": float("nan"), "error_metric": ERROR_METRIC, **extra}
+            "error": float("nan"), "error_metric": ERROR_METRIC, "load_avg": _load(), **extra}
+
+
+def _load() -> float | None:
+    """The 1-minute load average when the row is made (other work on the cores skews the ratio)."""
+    try:
+        return round(os.getloadavg()[0], 2)
+    except (AttributeError, OSError):
+        return None
 
 
 def _failed(case: str, n: int, device, exc: Exception, bpy_version: str = "?") -> dict:
@@ -258,6 +266,8 @@ def format_rows(rows) -> str:
             if r.get(key):
                 notes.append(f"{r['case']} N={r['quality']}: {key}: {r[key]}")
     if rows:
+        loads = [r["load_avg"] for r in rows if r.get("load_avg") is not None]
+        load = f"; load average {min(loads):g}-{max(loads):g} on {os.cpu_count()} cores" if loads else ""
         lines.append(f"baseline: {rows[0]['baseline']} (subprocess: {rows[0].get('interpreter', '?')}); "
-                     f"speedup = Blender ms / warpwater ms")
+                     f"speedup = Blender ms / warpwater ms{load}")
     return "\n".join(lines + notes)
