@@ -59,6 +59,8 @@ def test_warpwater_frames_and_grid():
     assert res["vertices"] == 65 * 65 and len(res["samples"]) == 2 and res["ms"] > 0
     kwargs, note = peer_blender.surface_kwargs(("points",))
     assert (kwargs == {"outputs": ("points",)} and note is None) or (kwargs == {} and "outputs=" in note)
+    if kwargs:  # with output-driven surfaces nothing traces rays here: the BVH is never built
+        assert res["has_bvh"] is False and res["note"] is None
 
 
 def test_warpwater_job_writes_the_frames(tmp_path):

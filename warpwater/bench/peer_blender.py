@@ -140,7 +140,7 @@ def warpwater_frames(n: int, outputs, frames: int, device=None) -> dict:
         wp.synchronize_device(device)
         samples.append((time.perf_counter() - start) * 1e3)
     return {"ms": statistics.median(samples), "samples": samples, "vertices": surf.vertex_count, "note": note,
-            "has_bvh": getattr(surf, "has_bvh", surf.mesh is not None)}
+            "has_bvh": surf.has_bvh if hasattr(surf, "has_bvh") else surf.mesh is not None}  # no lazy build
 
 
 def simulate_write_arg() -> tuple[list[str], str | None]:
