@@ -82,9 +82,13 @@ def test_format_rows_shows_goal_pass_and_failure():
     bad = peer_blender._failed("usd_job", 256, "cpu", RuntimeError("boom"))
     assert ok["speedup"] == 2.5 and ok["goal"] == 2.0 and ok["pass"] is True
     assert bad["pass"] is None and math.isnan(bad["ms"]) and bad["failure"] == "RuntimeError: boom"
-    text = peer_blender.format_rows([ok, bad])
+    job = peer_blender._row("usd_job", 256, "cpu", 100.0, 60.0, "4.5", fixed_s=3.7, blender_fixed_s=1.9,
+                            per_frame_ms=33.0, blender_per_frame_ms=89.0)
+    assert job["pass"] is False
+    text = peer_blender.format_rows([ok, bad, job])
     assert ">=2x" in text and " yes" in text and "usd_job N=256: failure: RuntimeError: boom" in text
-    runner.format_table([ok, bad])  # the generic table accepts the rows too
+    assert " NO" in text and "warpwater 3.70 s, Blender 1.90 s; the other frames 33.0 vs 89.0 ms each" in text
+    runner.format_table([ok, bad, job])  # the generic table accepts the rows too
 
 
 def _blender_ocean():

@@ -136,6 +136,7 @@ def _torch_rows(torch, ocean, h0c, om, n, c, device, repeats, err, ww_wall_ms) -
             extra["baseline_error"] = float(np.abs(h_t - h_w).max() / max(np.abs(h_w).max(), 1e-12))
         except Exception as exc:
             extra["failure"] = (extra.get("failure", "") + f" torch capture: {_failure(exc)}").strip()
+    extra["ratio_to_torch_graph"] = ww_graph / torch_graph if torch_graph > 0 else float("nan")
     if goal:
         extra["pass"] = bool(ww_graph <= torch_graph and ww_graph <= 0.15) if np.isfinite(ww_graph + torch_graph) \
             else None

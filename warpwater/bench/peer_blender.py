@@ -20,7 +20,8 @@ Cases (speedup = Blender ms / warpwater ms, goals of issue 23 on the 2-core mach
   Blender process building the scene and running ``bpy.ops.wm.usd_export`` (defaults, animation
   on; it writes points and normals) against a fresh ``python -m warpwater simulate ... --write
   points,normals``; ms per frame = the process's wall time / frames, the best of the runs.
-  Goal >= 1.5x.
+  Goal >= 1.5x. A one-frame job of each splits the fixed cost (``fixed_s``: start, scene, save)
+  from the per-frame one (``per_frame_ms``).
 
 Frame times are medians of per-frame wall times after warm-up (warpwater device-synchronised).
 On a tree whose ``WaterSurface`` takes no ``outputs=`` (or whose CLI has no ``--write``) the full
@@ -227,6 +228,7 @@ def run(device=None, repeats=10, quick=False, python=None, echo=True) -> list[di
             ww = warpwater_frames(n, SURFACE_OUTPUTS[case], count, device)
             rows.append(_row(case, n, device, ww["ms"], statistics.median(bl["ms"]), version,
                              outputs=",".join(SURFACE_OUTPUTS[case]), note=ww["note"], has_bvh=ww["has_bvh"],
+                             min_ms=min(ww["samples"]), blender_min_ms=min(bl["ms"]),
                              blender_first_ms=bl["first_ms"], blender_attributes=bl["attributes"],
                              vertices=ww["vertices"], blender_vertices=bl["vertices"], interpreter=how))
         except Exception as exc:  # report the failure in its row, go on with the others
@@ -244,9 +246,17 @@ def run(device=None, repeats=10, quick=False, python=None, echo=True) -> list[di
                 ww = warpwater_job(scene, os.path.join(tmp, "warpwater.usdc"), job_frames, device)
                 ww_s.append(ww["wall_s"])
                 note = ww["note"]
+            # a one-frame job of each: its wall time is the fixed cost (start, scene, save), the
+            # rest of the 48-frame job's is per frame
+            one_bl = blender_side(exe, "job", small, "displacement", 1, out=os.path.join(tmp, "blender1.usdc"))
+            one_ww = warpwater_job(scene, os.path.join(tmp, "warpwater1.usdc"), 1, device)
+            per = lambda total, fixed: 1e3 * (total - fixed) / max(job_frames - 1, 1)  # noqa: E731
             rows.append(_row("usd_job", small, device, 1e3 * min(ww_s) / job_frames, 1e3 * min(bl_s) / job_frames,
                              version, frames=job_frames, outputs="points,normals", note=note,
-                             wall_s=ww_s, blender_wall_s=bl_s, blender_export_s=bl["export_s"], interpreter=how))
+                             wall_s=ww_s, blender_wall_s=bl_s, blender_export_s=bl["export_s"],
+                             fixed_s=one_ww["wall_s"], blender_fixed_s=one_bl["wall_s"],
+                             per_frame_ms=per(min(ww_s), one_ww["wall_s"]),
+                             blender_per_frame_ms=per(min(bl_s), one_bl["wall_s"]), interpreter=how))
     except Exception as exc:
         rows.append(_failed("usd_job", small, device, exc, version))
     return rows
@@ -265,6 +275,10 @@ def format_rows(rows) -> str:
         for key in ("failure", "note"):
             if r.get(key):
                 notes.append(f"{r['case']} N={r['quality']}: {key}: {r[key]}")
+        if r.get("fixed_s") is not None:
+            notes.append(f"{r['case']} N={r['quality']}: one-frame job (fixed cost) warpwater {r['fixed_s']:.2f} s, "
+                         f"Blender {r['blender_fixed_s']:.2f} s; the other frames {r['per_frame_ms']:.1f} vs "
+                         f"{r['blender_per_frame_ms']:.1f} ms each")
     if rows:
         loads = [r["load_avg"] for r in rows if r.get("load_avg") is not None]
         load = f"; load average {min(loads):g}-{max(loads):g} on {os.cpu_count()} cores" if loads else ""
