@@ -238,25 +238,24 @@ def run(device=None, repeats=10, quick=False, python=None, echo=True) -> list[di
     try:
         with tempfile.TemporaryDirectory(prefix="ww_peer_") as tmp:
             scene = write_job_scene(small, os.path.join(tmp, "scene.usda"), device)
-            bl_s, ww_s, note = [], [], None
-            for i in range(runs):  # alternate, best of the runs (the first may fill caches)
+            bl_s, ww_s, bl_1, ww_1, note = [], [], [], [], None
+            for _ in range(runs):  # alternate, best of the runs (the first may fill caches); a one-frame
+                # job of each too: its wall time is the fixed cost (start, scene, save)
                 bl = blender_side(exe, "job", small, "displacement", job_frames, out=os.path.join(tmp, "blender.usdc"))
                 version = bl["bpy"]
                 bl_s.append(bl["wall_s"])
                 ww = warpwater_job(scene, os.path.join(tmp, "warpwater.usdc"), job_frames, device)
                 ww_s.append(ww["wall_s"])
                 note = ww["note"]
-            # a one-frame job of each: its wall time is the fixed cost (start, scene, save), the
-            # rest of the 48-frame job's is per frame
-            one_bl = blender_side(exe, "job", small, "displacement", 1, out=os.path.join(tmp, "blender1.usdc"))
-            one_ww = warpwater_job(scene, os.path.join(tmp, "warpwater1.usdc"), 1, device)
+                bl_1.append(blender_side(exe, "job", small, "displacement", 1,
+                                         out=os.path.join(tmp, "blender1.usdc"))["wall_s"])
+                ww_1.append(warpwater_job(scene, os.path.join(tmp, "warpwater1.usdc"), 1, device)["wall_s"])
             per = lambda total, fixed: 1e3 * (total - fixed) / max(job_frames - 1, 1)  # noqa: E731
             rows.append(_row("usd_job", small, device, 1e3 * min(ww_s) / job_frames, 1e3 * min(bl_s) / job_frames,
                              version, frames=job_frames, outputs="points,normals", note=note,
                              wall_s=ww_s, blender_wall_s=bl_s, blender_export_s=bl["export_s"],
-                             fixed_s=one_ww["wall_s"], blender_fixed_s=one_bl["wall_s"],
-                             per_frame_ms=per(min(ww_s), one_ww["wall_s"]),
-                             blender_per_frame_ms=per(min(bl_s), one_bl["wall_s"]), interpreter=how))
+                             fixed_s=min(ww_1), blender_fixed_s=min(bl_1), per_frame_ms=per(min(ww_s), min(ww_1)),
+                             blender_per_frame_ms=per(min(bl_s), min(bl_1)), interpreter=how))
     except Exception as exc:
         rows.append(_failed("usd_job", small, device, exc, version))
     return rows
@@ -276,9 +275,10 @@ def format_rows(rows) -> str:
             if r.get(key):
                 notes.append(f"{r['case']} N={r['quality']}: {key}: {r[key]}")
         if r.get("fixed_s") is not None:
+            noisy = min(r["per_frame_ms"], r["blender_per_frame_ms"]) <= 0
             notes.append(f"{r['case']} N={r['quality']}: one-frame job (fixed cost) warpwater {r['fixed_s']:.2f} s, "
                          f"Blender {r['blender_fixed_s']:.2f} s; the other frames {r['per_frame_ms']:.1f} vs "
-                         f"{r['blender_per_frame_ms']:.1f} ms each")
+                         f"{r['blender_per_frame_ms']:.1f} ms each" + (" (within the timing noise)" if noisy else ""))
     if rows:
         loads = [r["load_avg"] for r in rows if r.get("load_avg") is not None]
         load = f"; load average {min(loads):g}-{max(loads):g} on {os.cpu_count()} cores" if loads else ""
