@@ -48,6 +48,7 @@ def test_ocean_area():
         assert {r["case"] for r in disp} == {"fft_ocean_1_cascade_displacement", "fft_ocean_2_cascade_displacement"}
         for r in disp:
             assert r["ratio_to_full"] == pytest.approx(r["ms"] / r["baseline_ms"]) and "goal" not in r  # H100 goal
+            assert r["equals_full"] is True  # the reduced step's displacement is the full step's, bit for bit
     else:
         assert not disp
 

@@ -16,7 +16,8 @@ Rows per (N, cascades):
   CUDA events), the floor of any step built on cuFFT; its baseline is the ocean's graph step;
 - ``..._displacement``: the ocean with only displacement required (``WaveModel.require``; rows
   skipped with a note on a tree without it) against the full step, timed the same way (graph on
-  CUDA); goal (CUDA): <= 0.5x the full step.
+  CUDA); goal (CUDA): <= 0.5x the full step; ``equals_full``: its displacement map is the full
+  step's, bit for bit.
 
 A piece that fails (no torch, a capture error) leaves its row with ``ms`` NaN and ``failure``
 saying why; the others still run. ``goal`` / ``pass`` are set on the rows the issue gives goals for.
@@ -148,24 +149,33 @@ def _torch_rows(torch, ocean, h0c, om, n, c, device, repeats, err, ww_wall_ms) -
             floor_graph = capture_graph(torch, base.transform)
             floor_ms = events_ms(torch, floor_graph.replay, repeats)
             rows.append(_row(f"cufft_floor_{c}_cascade", n, c, device, floor_ms,
-                             f"warpwater step, CUDA graph (row: one torch.fft.ifft2 of all {6 * c} channels; speedup = step / floor)",
-                             ww_graph, float("nan"), error_metric="none (the bare batched cuFFT, CUDA graph)"))
+                             f"warpwater step, CUDA graph (row: one torch.fft.ifft2 of all {6 * c} channels; "
+                             f"speedup = step / floor)", ww_graph, float("nan"),
+                             error_metric="none (the bare batched cuFFT, CUDA graph)"))
         except Exception as exc:
             rows.append(_row(f"cufft_floor_{c}_cascade", n, c, device, float("nan"), "warpwater step (graph)",
                              ww_graph, float("nan"), failure=_failure(exc)))
     return rows
 
 
-def _displacement_row(spec, n, c, device, repeats, full_ms, err) -> dict | None:
-    """The displacement-only step against the full one (graph on CUDA), or None with a note."""
+def _displacement_row(spec, ocean, n, c, device, repeats, full_ms, sel, want) -> dict | None:
+    """The displacement-only step against the full one (graph on CUDA), or None where the tree has
+    no ``WaveModel.require``. Its error is its own height's; ``equals_full``: its displacement map
+    at t = 2 is the full ``ocean``'s, bit for bit."""
     probe = SpectralOcean(spec, resolution=n, patch_sizes=PATCHES[:c], choppiness=1.0, device=device)
     if not hasattr(probe, "require"):
         return None
     extra = {"goal": "<= 0.5x the full step"} if device.is_cuda else {}  # the issue's goal is the H100's
+    err = float("nan")
     try:
         probe.require(["displacement"])
         ms = _graph_ms(probe, device, repeats, 3.0) if device.is_cuda else time_ms(_stepper(probe, device),
                                                                                  device, repeats)
+        probe.update(2.0)
+        ocean.update(2.0)
+        got = probe.params(device).displacement.numpy()
+        err = float(np.abs(got[0, sel[:, 0], sel[:, 1], 1] - want).max() / max(np.abs(want).max(), 1e-12))
+        extra["equals_full"] = bool(np.array_equal(got, ocean.params(device).displacement.numpy()))
     except Exception as exc:
         ms, extra["failure"] = float("nan"), _failure(exc)
     ratio = ms / full_ms if full_ms > 0 else float("nan")
@@ -222,7 +232,7 @@ def run(device=None, repeats=10, quick=False):
                     rows.append(_row(f"fft_ocean_{c}_cascade", n, c, device, ms, "numpy.fft complex64, same step",
                                      base_ms, err, **extra))
                 full_ms = _graph_ms(ocean, device, repeats, 3.0) if device.is_cuda else ms
-            disp = _displacement_row(spec, n, c, device, repeats, full_ms, err)
+            disp = _displacement_row(spec, ocean, n, c, device, repeats, full_ms, sel, want)
             if disp is None:
                 skipped_displacement = True
             else:
