@@ -49,12 +49,14 @@ class WaterBody:
     """A :class:`warpwater.io.water_optics.WaterOptics` (the authored ``warpwater:`` optics), or
     None: the renderer's default (pure water)."""
 
-    def surface(self, device=None):
+    def surface(self, device=None, outputs=None):
+        """The :class:`~warpwater.surface.WaterSurface` of this body (``outputs``: what it computes
+        per update, None = everything that applies)."""
         from .surface import WaterSurface
 
         return WaterSurface(self.model, size=self.size, resolution=self.resolution, center=self.center,
                             rest_points=self.rest_points, faces=self.faces, normals=self.normals, uvs=self.uvs,
-                            local_to_world=self.local_to_world, device=device)
+                            local_to_world=self.local_to_world, device=device, outputs=outputs)
 
     def attributes(self) -> dict:
         """The ``warpwater:`` attributes that describe this body (model name excluded)."""
@@ -279,6 +281,34 @@ def load_scene(path: str | os.PathLike, water_prim: str | None = None, body_prim
 # --------------------------------------------------------------------------------------------
 # simulation
 
+WRITE_OUTPUTS = ("points", "normals", "velocities", "foam")
+"""What :func:`simulate` can write per frame for each water mesh (``write=``, CLI ``--write``):
+time-sampled ``points`` (and ``extent``; always), ``normals``, ``velocities`` (UsdGeom.PointBased,
+stage units per second, for motion blur) and ``primvars:foam`` (where the model has foam)."""
+DEFAULT_WRITE = ("points", "normals", "foam")
+"""``write=None``: points, normals and, where the model has foam, foam."""
+BODY_WAVE_OUTPUTS = ("displacement", "normal", "velocity")
+"""What floating bodies read from their water's wave model (``water_query`` inverts the
+displacement with its derivatives; buoyancy uses the normal and the water velocity)."""
+
+
+def check_write(write, name: str = "write") -> tuple[str, ...]:
+    """``write`` (None, names of WRITE_OUTPUTS, or one comma-separated string) as a tuple in
+    WRITE_OUTPUTS order with "points" in it; a clear error naming ``name`` otherwise."""
+    if write is None:
+        return DEFAULT_WRITE
+    items = write.split(",") if isinstance(write, str) else write
+    try:
+        items = [w.strip() if isinstance(w, str) else w for w in items]
+    except TypeError:
+        raise WarpwaterError(f"{name} must be names from {', '.join(WRITE_OUTPUTS)}, got {write!r}") from None
+    bad = [w for w in items if w not in WRITE_OUTPUTS]
+    if bad or not items:
+        raise WarpwaterError(f"{name} must be a non-empty list of {', '.join(WRITE_OUTPUTS)} (comma-separated on the "
+                             f"command line), got {write!r}" + (f": unknown {bad}" if bad else ""))
+    return tuple(w for w in WRITE_OUTPUTS if w in items or w == "points")
+
+
 MAX_FRAMES = 100_000
 """Most frames one :func:`simulate` call writes."""
 FPS_RANGE = (1e-3, 1e6)
@@ -358,6 +388,7 @@ def _body_groups(scene: Scene, fps: float, device) -> list[_BodyGroup]:
             names = ", ".join(_body_label(scene, i) for i in indices)
             raise WarpwaterError(f"bodies ({names}): {exc}") from None
         if water is not None:
+            water.require(BODY_WAVE_OUTPUTS)  # what water_query and buoyancy sample
             solver.substeps_for(group.model, 1.0 / fps)  # raises with the largest usable dt
         groups.append(group)
     return groups
@@ -423,13 +454,23 @@ def _vertex_count(body: WaterBody) -> int:
     return int(body.resolution[0]) * int(body.resolution[1])
 
 
-def _check_stage_memory(scene: Scene, frames: int) -> int:
+def _surface_outputs(body: WaterBody, write: tuple[str, ...]) -> tuple[str, ...]:
+    """The outputs of ``write`` that apply to ``body`` (foam only where its model has foam)."""
+    has_foam = body.model is not None and body.model.has_foam
+    return tuple(w for w in write if w != "foam" or has_foam)
+
+
+def _check_stage_memory(scene: Scene, frames: int, write: tuple[str, ...] = DEFAULT_WRITE) -> int:
     """Estimate the in-memory stage (every frame is held until it is saved) and refuse early."""
     from .core import check_memory
     from .io.usd_write import frame_bytes
 
-    per_frame = sum(frame_bytes(_vertex_count(w), 1 if w.model is not None and w.model.has_foam else 0)
-                    for w in scene.water)
+    def one(w):
+        out = _surface_outputs(w, write)
+        vec3 = sum(o in out for o in ("points", "normals", "velocities"))
+        return frame_bytes(_vertex_count(w), int("foam" in out), vec3)
+
+    per_frame = sum(one(w) for w in scene.water)
     verts = sum(_vertex_count(w) for w in scene.water)
     return check_memory("frames", frames * per_frame, "cpu",
                         f"{frames} frames of {verts} water vertices, held in the USD stage until it is saved "
@@ -437,7 +478,8 @@ def _check_stage_memory(scene: Scene, frames: int) -> int:
 
 
 def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: float | None = None,
-             start_time: float = 0.0, device=None, progress: bool = True, overwrite: bool = False) -> str:
+             start_time: float = 0.0, device=None, progress: bool = True, overwrite: bool = False,
+             write=None) -> str:
     """Advance every water body and floating body for ``frames`` frames at ``fps`` and write an
     animated stage.
 
@@ -458,6 +500,12 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
     ``frames`` in [1, MAX_FRAMES] and bounded by memory (the stage is held until it is saved:
     about ``usd_write.frame_bytes`` per frame); ``fps`` in FPS_RANGE. ``out_path`` may not be
     the file the scene was read from unless ``overwrite``.
+
+    ``write``: what each water mesh gets per frame, names of :data:`WRITE_OUTPUTS` ("points"
+    always; None = points, normals and foam where the model has foam). Only that is computed:
+    each surface evaluates just those outputs (an FFT ocean that only writes points runs only
+    its displacement transforms) and builds no BVH; floating bodies require what they read of
+    their water's model (:data:`BODY_WAVE_OUTPUTS`).
     Written atomically; a non-finite body pose raises and leaves no file.
     """
     import warnings
@@ -466,21 +514,23 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
     from .io.usd_physics import BodyPrimWriter
 
     frames = check_int("frames", frames, 1, MAX_FRAMES)
+    write = check_write(write)
     fps = _check_fps(scene, fps)
     start_time = _check_start_time(start_time, frames, fps)
     if not scene.water:
         raise WarpwaterError("scene has no water body to simulate")
     _check_not_source(scene, out_path, overwrite)
-    _check_stage_memory(scene, frames)
+    _check_stage_memory(scene, frames, write)
     device = resolve_device(device)
     writer = StageWriter(out_path, fps=fps, start_time_code=0.0)
     surfaces = []
     for body in scene.water:
-        surf = body.surface(device)
+        surf = body.surface(device, outputs=_surface_outputs(body, write))
         surfaces.append(surf)
         m = body.local_to_world
         writer.add_water(body.prim_path, surf.faces_numpy(), surf.uvs.numpy(), body.attributes(), body.model_name,
-                         material=body.material, rest_points=surf.rest.numpy(), rest_normals=surf.normals.numpy(),
+                         material=body.material, rest_points=surf.rest.numpy(),
+                         rest_normals=None if surf.normals is None else surf.normals.numpy(),
                          optics=body.optics, local_to_world=None if m is None or np.array_equal(m, np.eye(4)) else m)
     for mesh in scene.meshes:
         writer.add_mesh(**_mesh_kwargs(mesh, fps / float(scene.fps)))
@@ -505,7 +555,9 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
         for body, surf in zip(scene.water, surfaces):
             surf.update(t)
             extra = None if surf.foam is None else {"foam": surf.foam.numpy()}
-            writer.write_water_frame(body.prim_path, float(f), surf.points.numpy(), surf.normals.numpy(), extra)
+            writer.write_water_frame(body.prim_path, float(f), surf.points.numpy(),
+                                     None if surf.normals is None else surf.normals.numpy(), extra,
+                                     velocities=None if surf.velocities is None else surf.velocities.numpy())
         if body_writer is not None:
             for g in groups:
                 poses[g.indices] = g.s0.body_q.numpy()

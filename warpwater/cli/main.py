@@ -51,6 +51,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="simulate only these rigid-body prims (repeatable; default: every UsdPhysics body)")
     p.add_argument("--resolution", type=int, default=None, help="override grid vertices per side")
     p.add_argument("--force", action="store_true", help="allow OUT to be SCENE itself (overwrites the input stage)")
+    p.add_argument("--write", default=None, metavar="LIST",
+                   help="what each water mesh gets per frame, comma-separated from points, normals, velocities, "
+                        "foam (points always; default: points,normals,foam, foam where the model has it); only "
+                        "that is computed")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_device(p)
 
@@ -99,13 +103,15 @@ def cmd_simulate(args) -> int:
     import warnings
 
     import warpwater as ww
+    from warpwater.scene import check_write
 
+    write = None if args.write is None else check_write(args.write, name="--write")
     scene = ww.load_scene(args.scene, water_prim=args.water, body_prims=args.body)
     scene = ww.scene.with_overrides(scene, resolution=args.resolution)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         path = ww.simulate(scene, args.out, frames=args.frames, fps=args.fps, start_time=args.start,
-                           device=args.device, progress=not args.quiet, overwrite=args.force)
+                           device=args.device, progress=not args.quiet, overwrite=args.force, write=write)
     for w in caught:  # notes such as a body that sinks or is over no water, one line each
         print(f"warpwater simulate: note: {w.message}", file=sys.stderr)
     print(f"wrote {path} ({args.frames} frames, {len(scene.water)} water prim(s), {len(scene.bodies)} bodies)")

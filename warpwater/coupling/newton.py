@@ -173,6 +173,7 @@ class NewtonBuoyancy:
             raise WarpwaterError(f"water must be a warpwater WaveModel instance, got {water!r}")
         self.model = model
         self.water = water
+        water.require(("displacement", "normal", "velocity"))  # what the buoyancy samples (scene.BODY_WAVE_OUTPUTS)
         self.device = model.device
         self.water_density = float(check_positive("water_density", water_density))
         self.max_rate_dt = float(check_positive("max_rate_dt", max_rate_dt))

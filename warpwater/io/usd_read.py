@@ -161,6 +161,9 @@ class WaterFrames:
     """name -> (T, V) float32 for each time-sampled float[] vertex primvar (e.g. "foam")."""
     time_codes_per_second: float = 24.0
     """The stage's ``timeCodesPerSecond``."""
+    velocities: np.ndarray | None = None
+    """(T, V, 3) float32 point velocities [m/s] (UsdGeom ``velocities``, stage units per second,
+    converted like ``points``), or None if the mesh has none."""
 
     @property
     def seconds(self) -> np.ndarray:
@@ -576,13 +579,16 @@ def read_water_frames(path: str | os.PathLike, water_prim: str | None = None,
     points = units.points(stack(points_attr.Get, 3, "points"))
     normals_attr = mesh.GetNormalsAttr()
     normals = units.vectors(stack(normals_attr.Get, 3, "normals")) if normals_attr.HasAuthoredValue() else None
+    velocities_attr = mesh.GetVelocitiesAttr()
+    velocities = units.points(stack(velocities_attr.Get, 3, "velocities")) if velocities_attr.HasAuthoredValue() \
+        else None
     primvars = {}
     for pv in UsdGeom.PrimvarsAPI(prim).GetPrimvars():
         if str(pv.GetTypeName()) == "float[]" and pv.GetInterpolation() == UsdGeom.Tokens.vertex \
                 and pv.GetAttr().GetNumTimeSamples():
             primvars[pv.GetPrimvarName()] = stack(pv.ComputeFlattened, 1, f"primvars:{pv.GetPrimvarName()}")
     return WaterFrames(path=str(prim.GetPath()), time_codes=times, points=points, normals=normals, primvars=primvars,
-                       time_codes_per_second=units.time_codes_per_second)
+                       time_codes_per_second=units.time_codes_per_second, velocities=velocities)
 
 
 def with_obstacle_waterlines(attrs: dict, data: WaterPrimData, where: str) -> dict:

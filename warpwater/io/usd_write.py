@@ -45,18 +45,21 @@ _RESERVED_PRIMVARS = ("st", "normals", "displayColor", "displayOpacity")
 FRAME_BYTES_PER_VERTEX = 26.0
 """Bytes an in-memory USD layer holds per water vertex per frame for time-sampled ``points``
 and ``normals`` (2 x 12 B of float32 vec3 plus array overhead): 24.3 B measured (usd-core 26.8,
-16641 and 66049 vertices, 50-200 frames; process RSS growth), rounded up."""
+16641 and 66049 vertices, 50-200 frames; process RSS growth), rounded up. Half of it per vec3
+attribute (points, normals, velocities)."""
 PRIMVAR_BYTES_PER_VERTEX = 6.5
 """The same for each extra float primvar (4 B of float32): 6.0 B measured."""
 FRAME_OVERHEAD_BYTES = 4096
 """Per frame and prim: extent and the time-sample bookkeeping (an upper bound)."""
 
 
-def frame_bytes(vertex_count: int, primvar_count: int = 0) -> float:
+def frame_bytes(vertex_count: int, primvar_count: int = 0, vec3_count: int = 2) -> float:
     """Estimated bytes one :meth:`StageWriter.write_water_frame` of ``vertex_count`` vertices
-    (with ``primvar_count`` extra float primvars) adds to the stage held in memory until
-    :meth:`StageWriter.save`: V (FRAME_BYTES_PER_VERTEX + k PRIMVAR_BYTES_PER_VERTEX) + overhead."""
-    return vertex_count * (FRAME_BYTES_PER_VERTEX + primvar_count * PRIMVAR_BYTES_PER_VERTEX) + FRAME_OVERHEAD_BYTES
+    (``vec3_count`` vec3 attributes of points, normals, velocities; ``primvar_count`` extra float
+    primvars) adds to the stage held in memory until :meth:`StageWriter.save`:
+    V (FRAME_BYTES_PER_VERTEX m / 2 + k PRIMVAR_BYTES_PER_VERTEX) + overhead."""
+    per_vertex = FRAME_BYTES_PER_VERTEX * vec3_count / 2 + primvar_count * PRIMVAR_BYTES_PER_VERTEX
+    return vertex_count * per_vertex + FRAME_OVERHEAD_BYTES
 
 
 def _points_array(name: str, value, count: int | None, width: int) -> np.ndarray:
@@ -65,6 +68,27 @@ def _points_array(name: str, value, count: int | None, width: int) -> np.ndarray
     if arr.ndim != 2 or arr.shape[1] != width or (count is not None and arr.shape[0] != count):
         n = "N" if count is None else str(count)
         raise WarpwaterError(f"{name} must have shape ({n}, {width}), got {arr.shape}")
+    return arr
+
+
+def _frame_array(name: str, value, count: int, width: int) -> np.ndarray:
+    """A C-contiguous float32 (count, width) array ((count,) for width 0) of finite values: the
+    caller's array itself when it already is one (no copy), else a float32 copy."""
+    if isinstance(value, np.ndarray) and value.dtype == np.float32 and value.flags.c_contiguous:
+        arr = value
+    else:
+        try:
+            arr = np.ascontiguousarray(value, dtype=np.float32)
+        except (TypeError, ValueError):
+            check_finite(name, value)  # raises: not numbers
+            raise
+    shape = (count,) if width == 0 else (count, width)
+    if arr.shape != shape:
+        n = "N" if count is None else str(count)
+        raise WarpwaterError(f"{name} must have shape ({n}{', ' + str(width) if width else ','}), got {arr.shape}")
+    if not np.isfinite(arr).all():
+        check_finite(name, value)  # names the bad entries
+        raise WarpwaterError(f"{name} must be finite in float32 (|value| < 3.4e38), got {value!r}")
     return arr
 
 
@@ -167,6 +191,7 @@ class StageWriter:
         self._time_range: tuple[float, float] | None = None
         self._frames: set[float] = set()
         self._water: dict[str, int] = {}  # prim path -> vertex count
+        self._meshes: dict = {}  # prim path -> UsdGeom.Mesh (looked up once)
         self._materials = 0
 
         stage = Usd.Stage.CreateInMemory(f"warpwater{ext}")
@@ -371,49 +396,61 @@ class StageWriter:
             gprim.CreateDisplayOpacityAttr().Set([float(hint.opacity)])
         self._water[str(path)] = count
 
-    def write_water_frame(self, prim_path: str, time_code: float, points: np.ndarray, normals: np.ndarray,
-                          primvars: dict[str, np.ndarray] | None = None) -> None:
-        """Author one frame: ``points``, ``normals`` (vertex), ``extent`` and extra primvars at ``time_code``.
+    def write_water_frame(self, prim_path: str, time_code: float, points: np.ndarray, normals: np.ndarray | None,
+                          primvars: dict[str, np.ndarray] | None = None, velocities: np.ndarray | None = None) -> None:
+        """Author one frame: ``points``, ``extent``, and when given ``normals`` (vertex),
+        ``velocities`` and extra primvars, at ``time_code``.
 
         Args:
             prim_path: a prim defined by :meth:`add_water`.
             time_code: frame number (seconds * fps).
-            points: (V, 3) displaced positions [m].
-            normals: (V, 3) unit normals.
+            points: (V, 3) displaced positions [m], in the prim's local frame.
+            normals: (V, 3) unit normals, or None (not authored).
             primvars: extra per-vertex float values, name -> (V,) array, authored as time-sampled
                 ``primvars:<name>`` (float[], vertex), e.g. {"foam": foam}.
+            velocities: (V, 3) point velocities [m/s] in the local frame like ``points``, or None;
+                authored as ``velocities`` (UsdGeom.PointBased: stage units per second; the
+                stage is in metres, so m/s).
+
+        Arrays already float32 and C-contiguous are handed to USD without a copy.
         """
         from pxr import Sdf, UsdGeom, Vt
 
-        if prim_path not in self._water:
+        entry = self._water.get(prim_path) if isinstance(prim_path, str) else None
+        if entry is None:
             raise WarpwaterError(f"prim_path {prim_path!r} is not a water prim of this writer; "
                                  f"call add_water first (water prims: {sorted(self._water) or 'none'})")
-        count = self._water[prim_path]
+        count = entry
         t = float(check_finite("time_code", time_code))
-        points = _points_array("points", points, count, 3)
-        normals = _points_array("normals", normals, count, 3)
+        points = _frame_array("points", points, count, 3)
+        normals = None if normals is None else _frame_array("normals", normals, count, 3)
+        velocities = None if velocities is None else _frame_array("velocities", velocities, count, 3)
         extra = {}
         for name, values in (primvars or {}).items():
             if not isinstance(name, str) or not Sdf.Path.IsValidIdentifier(name) or name in _RESERVED_PRIMVARS:
                 raise WarpwaterError(f"primvar names must be identifiers other than {_RESERVED_PRIMVARS}, got {name!r}")
-            arr = check_finite(f"primvars[{name!r}]", values)
-            if arr.shape != (count,):
-                raise WarpwaterError(f"primvars[{name!r}] must have shape ({count},), got {arr.shape}")
+            arr = _frame_array(f"primvars[{name!r}]", values, count, 0)
             extra[name] = arr
 
-        mesh = UsdGeom.Mesh(self._stage.GetPrimAtPath(prim_path))
-        mesh.GetPointsAttr().Set(_vec3f(points), t)
-        normals_attr = mesh.GetNormalsAttr()
-        if not normals_attr.HasAuthoredValue() and not normals_attr.GetNumTimeSamples():
-            mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
-        normals_attr.Set(_vec3f(normals), t)
-        mesh.GetExtentAttr().Set(_extent(points), t)
-        pv_api = UsdGeom.PrimvarsAPI(mesh)
-        for name, arr in extra.items():
-            pv = pv_api.GetPrimvar(name)
-            if not pv:
-                pv = pv_api.CreatePrimvar(name, Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.vertex)
-            pv.Set(Vt.FloatArray.FromNumpy(arr.astype(np.float32)), t)
+        mesh = self._meshes.get(prim_path)
+        if mesh is None:
+            mesh = self._meshes[prim_path] = UsdGeom.Mesh(self._stage.GetPrimAtPath(prim_path))
+        mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(points), t)
+        if normals is not None:
+            normals_attr = mesh.GetNormalsAttr()
+            if not normals_attr.HasAuthoredValue() and not normals_attr.GetNumTimeSamples():
+                mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+            normals_attr.Set(Vt.Vec3fArray.FromNumpy(normals), t)
+        if velocities is not None:
+            mesh.GetVelocitiesAttr().Set(Vt.Vec3fArray.FromNumpy(velocities), t)
+        mesh.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(np.stack([points.min(axis=0), points.max(axis=0)])), t)
+        if extra:
+            pv_api = UsdGeom.PrimvarsAPI(mesh)
+            for name, arr in extra.items():
+                pv = pv_api.GetPrimvar(name)
+                if not pv:
+                    pv = pv_api.CreatePrimvar(name, Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.vertex)
+                pv.Set(Vt.FloatArray.FromNumpy(arr), t)
         self._frames.add(t)
 
     def add_camera(self, spec: CameraSpec | None = None, prim_path: str = "/World/Camera") -> None:

@@ -2,6 +2,7 @@
 
 from .base import (
     MODEL_REGISTRY as MODEL_REGISTRY,
+    WAVE_OUTPUTS as WAVE_OUTPUTS,
     LayeredWaves as LayeredWaves,
     WaveEvaluation as WaveEvaluation,
     WaveModel as WaveModel,

@@ -189,6 +189,26 @@ def anchored_phase(phase, omega, t0: float) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 # model base class and registry
 
+WAVE_OUTPUTS = ("displacement", "normal", "velocity", "foam")
+"""What a wave model's ``update(t)`` can bring up to date: the displacement d, the normal (the
+derivatives dd/dx, dd/dz of ``WaveSample``), the velocity dd/dt and the foam map (models with
+``has_foam``). A consumer declares what it reads with :meth:`WaveModel.require`."""
+
+
+def check_wave_outputs(name: str, outputs) -> frozenset:
+    """``outputs`` (a name or an iterable of names of WAVE_OUTPUTS) as a frozenset, or a clear error."""
+    if isinstance(outputs, str):
+        outputs = (outputs,)
+    try:
+        items = list(outputs)
+    except TypeError:
+        raise WarpwaterError(f"{name} must be names from {', '.join(WAVE_OUTPUTS)}, got {outputs!r}") from None
+    bad = [o for o in items if not isinstance(o, str) or o not in WAVE_OUTPUTS]
+    if bad:
+        raise WarpwaterError(f"{name}: unknown wave output(s) {bad}; allowed: {', '.join(WAVE_OUTPUTS)}")
+    return frozenset(items)
+
+
 MODEL_REGISTRY: "dict[str, type[WaveModel]]" = {}
 
 
@@ -324,8 +344,29 @@ class WaveModel:
 
     def update(self, t: float, device=None) -> None:
         """Bring time-dependent device state to time ``t`` before sampling (a no-op for analytic
-        models; a spectral ocean runs its inverse FFTs here). Surfaces, renderers and bodies call
-        it once per frame."""
+        models; a spectral ocean runs its inverse FFTs here, only for :attr:`required_outputs`).
+        Surfaces, renderers and bodies call it once per frame."""
+
+    # -- outputs: what update(t) computes ------------------------------------------------------
+    def require(self, outputs) -> "WaveModel":
+        """Declare that a consumer reads ``outputs`` (names of ``WAVE_OUTPUTS``) of this model:
+        from now on :meth:`update` computes the union of every consumer's request. A model that
+        nothing was required of computes everything. Surfaces require what their ``outputs``
+        need, :func:`warpwater.simulate` what the floating bodies read. Returns the model.
+
+        Outputs that are not required are not refreshed by ``update``: ``sample`` returns their
+        values of the last update that computed them (always finite)."""
+        new = check_wave_outputs("outputs", outputs)
+        old = getattr(self, "_required", None)
+        self._required = new if old is None else old | new
+        return self
+
+    @property
+    def required_outputs(self) -> frozenset:
+        """The outputs :meth:`update` computes: those required so far, or all of ``WAVE_OUTPUTS``
+        when nothing was required."""
+        req = getattr(self, "_required", None)
+        return frozenset(WAVE_OUTPUTS) if req is None else req
 
     # -- attributes (USD schema) -------------------------------------------------------------
     def to_attributes(self) -> dict[str, object]:
@@ -436,6 +477,13 @@ class LayeredWaves(WaveModel):
     def update(self, t, device=None):
         for layer in self.layers:
             layer.update(t, device)
+
+    def require(self, outputs):
+        """Every layer computes the requested outputs (the layers' samples are summed)."""
+        super().require(outputs)
+        for layer in self.layers:
+            layer.require(outputs)
+        return self
 
     @property
     def time_anchor(self):
