@@ -87,3 +87,28 @@ def test_cli_write(tmp_path, capsys):
                  "points,velocities"]) == 0
     got = read_water_frames(str(out))
     assert got.normals is None and got.velocities.shape == (2, 17 * 13, 3) and not got.primvars
+
+
+def test_velocities_match_finite_differences_of_points(tmp_path, rng):
+    """The written velocities are the time derivative of the written points: the central
+    difference (p(t + h) - p(t - h)) / 2h at 240 fps matches within its own error, truncation
+    h^2 / 6 max |p'''| (|p'''| <= sum over modes of (|h0(k)| + |h0(-k)|) omega^3 (1 + lambda))
+    plus the float32 rounding of the points, 2 u |p| / 2h (u = 2^-24)."""
+    seed = int(rng.integers(100))
+    ocean = SpectralOcean(Spectrum("jonswap", wind_speed=9.0, fetch=40_000.0), resolution=64, patch_sizes=(70.0,),
+                          choppiness=0.7, seed=seed)
+    scene = ww.Scene(water=[ww.WaterBody(ocean, size=(30.0, 20.0), resolution=(13, 9))])
+    fps = 240.0
+    got = read_water_frames(ww.simulate(scene, tmp_path / "fd.usdc", frames=5, fps=fps, start_time=3.0, progress=False,
+                                        write=("points", "velocities")))
+    h = 1.0 / fps
+    fd = (got.points[2:].astype(np.float64) - got.points[:-2]) / (2 * h)
+    vel = got.velocities[1:-1].astype(np.float64)
+    h0 = np.hypot(*np.moveaxis(ocean.h0.numpy()[0].astype(np.float64), -1, 0))
+    minus = (-np.arange(64)) % 64
+    p3 = ((h0 + h0[minus][:, minus]) * ocean.omega.numpy()[0] ** 3).sum() * (1 + ocean.choppiness)
+    bound = h * h / 6 * p3 + 2 * 2.0**-24 * np.abs(got.points).max() / (2 * h)
+    err = np.abs(fd - vel).max()
+    print("max |fd - v|", err, "bound", bound, "max |v|", np.abs(vel).max())
+    assert err <= bound
+    assert np.abs(vel).max() > 20 * bound  # the test resolves the velocities

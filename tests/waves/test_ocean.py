@@ -64,8 +64,8 @@ def test_maps_at_unix_time_match_direct_sum(device, rng):
 def test_evolved_modes_are_exact_at_unix_time(device, rng):
     """h~(k, t) = h0 e^{-i omega t} + conj(h0(-k)) e^{i omega t} per mode at t ~ 1.7e9 vs an
     80-bit long-double reference (phase error ~1e-9 rad): within 8 float32 epsilons of
-    (|h0(k)| + |h0(-k)|) (1 + |k_x|) (the phase rounding to float32, cos/sin, two complex products
-    and the packing with k_x h of channel 0)."""
+    2 (|h0(k)| + |h0(-k)|) (the phase rounding to float32, cos/sin, two complex products and the
+    packing with D_x = i k_x / |k| h of channel 0, |k_x / k| <= 1)."""
     from warpwater.waves.ocean import evolve_spectrum
 
     o = sea(seed=int(rng.integers(1000)), device=device)
@@ -76,7 +76,7 @@ def test_evolved_modes_are_exact_at_unix_time(device, rng):
     out = wp.zeros((6, n, n), dtype=wp.vec2, device=device)
     from warpwater.waves.phase64 import split_head_tail
 
-    wp.launch(evolve_spectrum, (1, n, n), inputs=[o.h0, o.omega, o._patch, n, *split_head_tail(t)], outputs=[out],
+    wp.launch(evolve_spectrum, (1, n, n), inputs=[o.h0, o.omega, o._patch, n, *split_head_tail(t), 63], outputs=[out, 0],
               device=device)
     got = out.numpy()[0, ..., 0] + 1j * out.numpy()[0, ..., 1]
     ld = np.longdouble
@@ -88,9 +88,12 @@ def test_evolved_modes_are_exact_at_unix_time(device, rng):
     ph = (ph - np.round(ph / two_pi) * two_pi).astype(np.float64)  # exact to ~1e-9 rad
     e = np.exp(-1j * ph)
     h = a * e + b * np.conj(e)
-    kx = (2 * np.pi * np.fft.fftfreq(n, 1.0 / n) / L).astype(np.float32).astype(np.float64)[:, None]
-    ref = h - kx * h  # pack_pair(h, i k_x h)
-    bound = 8 * 2.0**-24 * (np.abs(a) + np.abs(b)) * (1 + np.abs(kx))
+    k1 = (2 * np.pi * np.fft.fftfreq(n, 1.0 / n) / L).astype(np.float32).astype(np.float64)
+    kx, kz = k1[:, None], k1[None, :]
+    k = np.hypot(kx, kz)
+    ux = np.divide(kx, k, out=np.zeros_like(k), where=k > 0)
+    ref = h - ux * h  # channel 0: pack_pair(h, D_x) = h + i (i k_x / k h)
+    bound = 8 * 2.0**-24 * (np.abs(a) + np.abs(b)) * 2
     assert np.all(np.abs(got - ref) <= bound + 1e-30)
     assert np.abs(ref).max() > 0
 

@@ -12,6 +12,7 @@ import warp as wp
 
 from ..core import (KERNEL_OPTIONS, RAY_BVH, WarpwaterError, check_finite, check_int, check_memory, check_positive,
                     resolve_device)
+from ..cpu_threads import launch
 from ..waves.base import WaveModel, wave_normal
 from .grid import build_grid_indices, build_grid_points
 from .normals import vertex_normals
@@ -41,32 +42,59 @@ def check_surface_outputs(name: str, outputs) -> frozenset:
 
 
 @functools.cache
-def displace_surface_kernel(params_type, sample_func, with_normals: bool = True, with_velocities: bool = True):
+def displace_surface_kernel(params_type, sample_func, with_normals: bool = True, with_velocities: bool = True,
+                            grid_type=None, grid_sample=None):
     """Kernel: rest vertices -> displaced points p = M^-1 (M r + d), and when compiled with them
     unit normals (M^T N, normalised) and velocities (M^-1 v) (local frame). The variants without
     normals or velocities leave those arrays (None at launch) untouched; the points are computed
-    by the same expression in every variant."""
+    by the same expression in every variant. With ``grid_sample`` (the model's ``sample_grid``)
+    the kernel takes the model's ``GridParams`` after ``params`` and samples vertex v with
+    ``grid_sample(params, grid, xz, v)`` (texel-aligned reads). Banded along the vertices
+    (``band_start``, :mod:`warpwater.cpu_threads`)."""
 
-    def displace_surface(
-        params: params_type,
-        rest: wp.array(dtype=wp.vec3),
-        local_to_world: wp.mat44,
-        world_to_local: wp.mat44,
-        t: float,
-        points: wp.array(dtype=wp.vec3),
-        normals: wp.array(dtype=wp.vec3),
-        velocities: wp.array(dtype=wp.vec3),
-    ):
-        i = wp.tid()
-        rw = wp.transform_point(local_to_world, rest[i])
-        s = sample_func(params, wp.vec2(rw[0], rw[2]), t)
-        points[i] = wp.transform_point(world_to_local, rw + s.displacement)
-        if wp.static(with_normals):
-            normals[i] = wp.normalize(wp.transform_vector(wp.transpose(local_to_world), wave_normal(s)))
-        if wp.static(with_velocities):
-            velocities[i] = wp.transform_vector(world_to_local, s.velocity)
+    if grid_sample is None:
+        def displace_surface(
+            params: params_type,
+            rest: wp.array(dtype=wp.vec3),
+            local_to_world: wp.mat44,
+            world_to_local: wp.mat44,
+            t: float,
+            points: wp.array(dtype=wp.vec3),
+            normals: wp.array(dtype=wp.vec3),
+            velocities: wp.array(dtype=wp.vec3),
+            band_start: int,
+        ):
+            i = wp.tid() + band_start
+            rw = wp.transform_point(local_to_world, rest[i])
+            s = sample_func(params, wp.vec2(rw[0], rw[2]), t)
+            points[i] = wp.transform_point(world_to_local, rw + s.displacement)
+            if wp.static(with_normals):
+                normals[i] = wp.normalize(wp.transform_vector(wp.transpose(local_to_world), wave_normal(s)))
+            if wp.static(with_velocities):
+                velocities[i] = wp.transform_vector(world_to_local, s.velocity)
+    else:
+        def displace_surface(
+            params: params_type,
+            grid: grid_type,
+            rest: wp.array(dtype=wp.vec3),
+            local_to_world: wp.mat44,
+            world_to_local: wp.mat44,
+            t: float,
+            points: wp.array(dtype=wp.vec3),
+            normals: wp.array(dtype=wp.vec3),
+            velocities: wp.array(dtype=wp.vec3),
+            band_start: int,
+        ):
+            i = wp.tid() + band_start
+            rw = wp.transform_point(local_to_world, rest[i])
+            s = grid_sample(params, grid, wp.vec2(rw[0], rw[2]), i)
+            points[i] = wp.transform_point(world_to_local, rw + s.displacement)
+            if wp.static(with_normals):
+                normals[i] = wp.normalize(wp.transform_vector(wp.transpose(local_to_world), wave_normal(s)))
+            if wp.static(with_velocities):
+                velocities[i] = wp.transform_vector(world_to_local, s.velocity)
 
-    suffix = ("_n" if with_normals else "") + ("_v" if with_velocities else "")
+    suffix = ("_n" if with_normals else "") + ("_v" if with_velocities else "") + ("_grid" if grid_sample else "")
     displace_surface.__name__ = displace_surface.__qualname__ = f"displace_surface{suffix}"
     return wp.kernel(displace_surface, module="unique", module_options=KERNEL_OPTIONS)
 
@@ -95,6 +123,13 @@ def world_rest_xz(rest: wp.array(dtype=wp.vec3), local_to_world: wp.mat44, out: 
     out[i] = wp.vec2(p[0], p[2])
 
 
+def _translation_only(m: np.ndarray) -> tuple[float, float] | None:
+    """(T_x, T_z) if the row-vector 4x4 ``m`` is a pure translation (exactly), else None."""
+    if np.array_equal(m[:3, :3], np.eye(3)) and np.array_equal(m[:, 3], [0.0, 0.0, 0.0, 1.0]):
+        return float(m[3, 0]), float(m[3, 2])
+    return None
+
+
 class WaterSurface:
     """A water mesh whose vertices follow a wave model; ``update(t)`` displaces it.
 
@@ -120,7 +155,7 @@ class WaterSurface:
 
     def __init__(self, model: WaveModel | None, size=(100.0, 100.0), resolution=(129, 129), center=(0.0, 0.0),
                  rest_points=None, faces=None, normals=None, uvs=None, local_to_world=None, device=None,
-                 outputs=None):
+                 outputs=None, texel_reads=True):
         self.device = resolve_device(device)
         self.model = model
         if model is not None and not isinstance(model, WaveModel):
@@ -155,7 +190,6 @@ class WaterSurface:
             self.uvs = wp.empty(n, dtype=wp.vec2, device=d)
             origin = wp.vec2(float(center[0] - size[0] / 2), float(center[1] - size[1] / 2))
             spacing = wp.vec2(float(size[0]) / (nx - 1), float(size[1]) / (nz - 1))
-            self._grid = (origin, spacing)
             wp.launch(build_grid_points, n, inputs=[origin, spacing, nx, nz], outputs=[self.rest, self.uvs], device=d)
             self.indices = wp.empty(6 * (nx - 1) * (nz - 1), dtype=wp.int32, device=d)
             wp.launch(build_grid_indices, (nx - 1) * (nz - 1), inputs=[nx], outputs=[self.indices], device=d)
@@ -175,7 +209,6 @@ class WaterSurface:
                          f"a water surface of {rest_np.shape[0]} vertices and {faces.shape[0]} triangles")
             self.resolution = None
             self.size = None
-            self._grid = None
             self.rest = wp.array(rest_np.astype(np.float32), dtype=wp.vec3, device=d)
             self.indices = wp.array(faces.astype(np.int32).ravel(), dtype=wp.int32, device=d)
             if uvs is None:
@@ -211,6 +244,20 @@ class WaterSurface:
             self.foam = wp.zeros(n, dtype=float, device=d)
             self._rest_xz = wp.empty(n, dtype=wp.vec2, device=d)
             wp.launch(world_rest_xz, n, inputs=[self.rest, self.local_to_world], outputs=[self._rest_xz], device=d)
+        if not isinstance(texel_reads, (bool, np.bool_)):
+            raise WarpwaterError(f"texel_reads must be True or False, got {texel_reads!r}")
+        self.texel_grid = None
+        """The model's texel grid (e.g. :class:`~warpwater.waves.ocean_maps.TexelGrid`) when this
+        regular grid's vertices sit on the model's texels and ``texel_reads``: each update then
+        reads those texels directly instead of bilinear taps (same values, module ocean_maps);
+        else None."""
+        if texel_reads and rest_points is None and getattr(model, "sample_grid", None) is not None:
+            translation = _translation_only(m)
+            if translation is not None:
+                origin = [float(center[0]) - float(size[0]) / 2 + translation[0],
+                          float(center[1]) - float(size[1]) / 2 + translation[1]]
+                spacing = [float(size[0]) / (nx - 1), float(size[1]) / (nz - 1)]
+                self.texel_grid = model.texel_grid(origin, spacing, nx, d)
         if model is not None:
             model.require([WAVE_OUTPUT_OF[o] for o in wanted])
         self._mesh: wp.Mesh | None = None
@@ -238,20 +285,36 @@ class WaterSurface:
                                  bvh_constructor=RAY_BVH)
         return self._mesh
 
+    @property
+    def texel_aligned(self) -> bool:
+        """Whether updates read the model's texels directly (the fast path, :attr:`texel_grid`)."""
+        return self.texel_grid is not None
+
     def update(self, t: float) -> "WaterSurface":
         """Displace every vertex to time ``t`` [s] (the outputs of :attr:`outputs`); refit the BVH
-        if one was built."""
+        if one was built. CPU launches are banded across threads (:mod:`warpwater.cpu_threads`)."""
         t = float(check_finite("t", t))
         if self.model is not None:
-            self.model.update(t, self.device)
+            model, d = self.model, self.device
+            model.update(t, d)
             want_n, want_v = self.normals is not None, self.velocities is not None
-            kernel = displace_surface_kernel(self.model.Params, self.model.sample, want_n, want_v)
-            tau = self.model.kernel_time(t, self.device)  # local time: phases re-anchored in float64
-            wp.launch(kernel, self.vertex_count, device=self.device,
-                      inputs=[self.model.params(self.device), self.rest, self.local_to_world, self.world_to_local, tau],
-                      outputs=[self.points, self.normals, self.velocities])
+            grid = self.texel_grid
+            if grid is None:
+                kernel = displace_surface_kernel(model.Params, model.sample, want_n, want_v)
+                head = [model.params(d)]
+            else:
+                kernel = displace_surface_kernel(model.Params, model.sample, want_n, want_v, model.GridParams,
+                                                 model.sample_grid)
+                head = [model.params(d), grid]
+            tau = model.kernel_time(t, d)  # local time: phases re-anchored in float64
+            launch(kernel, self.vertex_count, device=d,
+                   inputs=head + [self.rest, self.local_to_world, self.world_to_local, tau],
+                   outputs=[self.points, self.normals, self.velocities])
             if self.foam is not None:
-                self.model.foam_at(self._rest_xz, self.foam)
+                if grid is None:
+                    model.foam_at(self._rest_xz, self.foam)
+                else:
+                    model.foam_on_grid(grid, self._rest_xz, self.foam)
             if self._mesh is not None:
                 self._mesh.refit()
         self.time = t

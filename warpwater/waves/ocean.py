@@ -24,8 +24,13 @@ D = sum i k/|k| h~ exp(i k x) (scaled by the choppiness lambda; this is minus Te
 lambda > 0 sharpens crests as Gerstner's Q does), slopes grad h = sum i k h~ e^.., the Jacobian
 entries dD_a/dx_b = -sum k_a k_b / |k| h~ e^.., and velocities from
 dh~/dt = -i omega h0 e^{-i omega t} + i omega conj(h0(-k)) e^{i omega t}. Real fields are
-transformed two at a time (A + i B), so a cascade costs 6 complex inverse FFTs of size N^2
+transformed two at a time (A + i B), so a cascade costs up to 6 complex inverse FFTs of size N^2
 (:class:`~warpwater.waves.fft.FFT2D`), all cascades in one batch.
+
+Output-driven: :meth:`SpectralOcean.update` evolves, transforms and packs only the channels
+(:data:`CHANNELS_OF`) of the model's ``required_outputs``: displacement alone costs 2 of the 6
+channels, + foam 3, + normal 4, + velocity 6. Each channel is computed by the same code whatever
+else is, so a reduced update gives the full update's values for what it computes, bit for bit.
 
 Cascades split the wave numbers into non-overlapping bands [b_c, b_{c+1}) (b_0 = 0,
 b_C = inf): cascade c keeps only its band, so no energy is counted twice; the band edge
@@ -43,10 +48,13 @@ import numpy as np
 import warp as wp
 
 from ..core import (
-    KERNEL_OPTIONS,WarpwaterError, atomic_output, check_finite, check_int, check_positive, check_power_of_two,
+    KERNEL_OPTIONS, WarpwaterError, atomic_output, check_finite, check_int, check_positive, check_power_of_two,
                     check_range, resolve_device)
-from .base import WaveModel, WaveSample, register_model, wave_sample_zero
+from .base import WaveModel, register_model
+from ..cpu_threads import launch
 from .fft import MAX_RESOLUTION, MIN_RESOLUTION, FFT2D
+from .ocean_maps import (OceanParams, TexelGrid, ocean_sample, ocean_sample_grid, sample_foam_grid, sample_foam_points,
+                         texel_grid)
 from .phase64 import TWO_PI, phase_mod_2pi, split_head_tail
 from .spectrum import Spectrum, SpectrumParams, Swell, spectrum_k
 
@@ -56,20 +64,41 @@ SPECTRUM_FILE_VERSION = 1
 """Version tag of :meth:`SpectralOcean.save_spectrum` files; other versions are refused."""
 
 CHANNELS = 6
-"""Complex transforms per cascade: (h, dh/dx), (dh/dz, Dx), (Dz, dDx/dx), (dDz/dz, dDx/dz),
-(dh/dt, dDx/dt), (dDz/dt, 0)."""
+"""Complex transforms per cascade, each two real fields (re, im): 0 (h, Dx), 1 (Dz, dDx/dx),
+2 (dDz/dz, dDx/dz), 3 (dh/dx, dh/dz), 4 (dh/dt, dDx/dt), 5 (dDz/dt, 0). Channel ch of cascade
+c is entry ch * C + c of the batch (channel-major), so the channels an output set needs lie in
+at most two contiguous runs."""
+
+CHANNELS_OF = {"displacement": (0, 1), "foam": (1, 2), "normal": (1, 2, 3), "velocity": (4, 5)}
+"""The channels each wave output reads: the displacement (h, Dx, Dz); the Jacobian of the foam
+(dDx/dx, dDz/dz, dDx/dz); the normal (the slopes and the same Jacobian entries, ``ddx``/``ddz``);
+the velocity (dh/dt, dDx/dt, dDz/dt)."""
+
+OUT_DISPLACEMENT, OUT_NORMAL, OUT_VELOCITY, OUT_FOAM = 1, 2, 4, 8
+"""Bits of the ``outputs`` mask of :func:`pack_maps`."""
 
 
-@wp.struct
-class OceanParams:
-    displacement: wp.array3d(dtype=wp.vec3)  # (C, N, N): (lambda Dx, h, lambda Dz) [m]
-    ddx: wp.array3d(dtype=wp.vec3)  # d displacement / dx
-    ddz: wp.array3d(dtype=wp.vec3)  # d displacement / dz
-    velocity: wp.array3d(dtype=wp.vec3)  # d displacement / dt [m/s]
-    foam: wp.array3d(dtype=float)  # (C, N, N) in [0, 1]
-    inv_patch: wp.array(dtype=float)  # 1 / L_c [1/m]
-    cascades: int
-    n: int
+def channel_mask(outputs) -> int:
+    """Bit ch set for every channel the wave outputs ``outputs`` read (:data:`CHANNELS_OF`)."""
+    mask = 0
+    for o in outputs:
+        for ch in CHANNELS_OF[o]:
+            mask |= 1 << ch
+    return mask
+
+
+def channel_runs(mask: int) -> list[tuple[int, int]]:
+    """(first channel, count) of each contiguous run of set bits of ``mask``."""
+    runs, ch = [], 0
+    while ch < CHANNELS:
+        if mask >> ch & 1:
+            start = ch
+            while ch < CHANNELS and mask >> ch & 1:
+                ch += 1
+            runs.append((start, ch - start))
+        else:
+            ch += 1
+    return runs
 
 
 # --------------------------------------------------------------------------------------------
@@ -111,53 +140,6 @@ def dispersion64(k: wp.float64, depth: wp.float64, g: wp.float64) -> wp.float64:
 def pack_pair(a: wp.vec2, b: wp.vec2) -> wp.vec2:
     """Spectrum of the complex field a(x) + i b(x) from the spectra of two real fields."""
     return a + times_i(b)
-
-
-@wp.func
-def periodic_lerp_coords(x: float, n: int):
-    """Texel pair (i0, i1) and weight for periodic bilinear lookup at texel coordinate x."""
-    fx = wp.floor(x)
-    w = x - fx
-    i0 = int(fx) % n
-    if i0 < 0:
-        i0 += n
-    i1 = (i0 + 1) % n
-    return i0, i1, w
-
-
-@wp.func
-def bilinear3(a: wp.array3d(dtype=wp.vec3), c: int, i0: int, i1: int, j0: int, j1: int, wi: float,
-              wj: float) -> wp.vec3:
-    return (a[c, i0, j0] * (1.0 - wi) + a[c, i1, j0] * wi) * (1.0 - wj) + (a[c, i0, j1] * (1.0 - wi) + a[c, i1, j1] * wi) * wj
-
-
-@wp.func
-def ocean_sample(p: OceanParams, xz: wp.vec2, t: float) -> WaveSample:
-    """Sum over cascades of the bilinear, periodic lookup of the current maps at rest point xz."""
-    s = wave_sample_zero()
-    for c in range(p.cascades):
-        scale = float(p.n) * p.inv_patch[c]
-        i0, i1, wi = periodic_lerp_coords(xz[0] * scale, p.n)
-        j0, j1, wj = periodic_lerp_coords(xz[1] * scale, p.n)
-        s.displacement += bilinear3(p.displacement, c, i0, i1, j0, j1, wi, wj)
-        s.ddx += bilinear3(p.ddx, c, i0, i1, j0, j1, wi, wj)
-        s.ddz += bilinear3(p.ddz, c, i0, i1, j0, j1, wi, wj)
-        s.velocity += bilinear3(p.velocity, c, i0, i1, j0, j1, wi, wj)
-    return s
-
-
-@wp.func
-def ocean_foam(p: OceanParams, xz: wp.vec2) -> float:
-    """Foam coverage in [0, 1] at rest point xz: the largest cascade value (bilinear)."""
-    f = float(0.0)
-    for c in range(p.cascades):
-        scale = float(p.n) * p.inv_patch[c]
-        i0, i1, wi = periodic_lerp_coords(xz[0] * scale, p.n)
-        j0, j1, wj = periodic_lerp_coords(xz[1] * scale, p.n)
-        v = (p.foam[c, i0, j0] * (1.0 - wi) + p.foam[c, i1, j0] * wi) * (1.0 - wj) + (
-            p.foam[c, i0, j1] * (1.0 - wi) + p.foam[c, i1, j1] * wi) * wj
-        f = wp.max(f, v)
-    return f
 
 
 # --------------------------------------------------------------------------------------------
@@ -211,11 +193,16 @@ def evolve_spectrum(
     n: int,
     t_hi: wp.float64,
     t_lo: wp.float64,
+    channels: int,
     out: wp.array3d(dtype=wp.vec2),
+    band_start: int,
 ):
-    """h~(k, t) and its derivative spectra, packed two real fields per complex channel; the phase
-    omega t mod 2 pi (t = t_hi + t_lo, :func:`.phase64.split_head_tail`) is reduced exactly per mode."""
+    """h~(k, t) and its derivative spectra, packed two real fields per complex channel (CHANNELS,
+    channel ch of cascade c at ch * C + c); only the channels whose bit is set in ``channels``
+    are written. The phase omega t mod 2 pi (t = t_hi + t_lo, :func:`.phase64.split_head_tail`)
+    is reduced exactly per mode. Banded along m (``band_start``, :mod:`warpwater.cpu_threads`)."""
     c, m, l = wp.tid()
+    m += band_start
     i = mode_index(m, n)
     j = mode_index(l, n)
     dk = 2.0 * wp.pi / patch[c]
@@ -242,13 +229,25 @@ def evolve_spectrum(
     dxz = h * (-kx * kz * inv_k)
     dxt = times_i(ht) * (kx * inv_k)
     dzt = times_i(ht) * (kz * inv_k)
-    base = c * 6
-    out[base + 0, m, l] = pack_pair(h, hx)
-    out[base + 1, m, l] = pack_pair(hz, dx)
-    out[base + 2, m, l] = pack_pair(dz, dxx)
-    out[base + 3, m, l] = pack_pair(dzz, dxz)
-    out[base + 4, m, l] = pack_pair(ht, dxt)
-    out[base + 5, m, l] = pack_pair(dzt, wp.vec2(0.0))
+    nc = h0.shape[0]
+    if channels & 1:
+        out[c, m, l] = pack_pair(h, dx)
+    if channels & 2:
+        out[nc + c, m, l] = pack_pair(dz, dxx)
+    if channels & 4:
+        out[2 * nc + c, m, l] = pack_pair(dzz, dxz)
+    if channels & 8:
+        out[3 * nc + c, m, l] = pack_pair(hx, hz)
+    if channels & 16:
+        out[4 * nc + c, m, l] = pack_pair(ht, dxt)
+    if channels & 32:
+        out[5 * nc + c, m, l] = pack_pair(dzt, wp.vec2(0.0))
+
+
+@wp.func
+def jacobian(f1: wp.vec2, f2: wp.vec2, lam: float) -> float:
+    """J = (1 + lambda dDx/dx)(1 + lambda dDz/dz) - (lambda dDx/dz)^2 from channels 1 and 2."""
+    return (1.0 + lam * f1[1]) * (1.0 + lam * f2[0]) - lam * lam * f2[1] * f2[1]
 
 
 @wp.kernel
@@ -258,32 +257,51 @@ def pack_maps(
     foam_threshold: float,
     foam_gain: float,
     foam_keep: float,
+    outputs: int,
     displacement: wp.array3d(dtype=wp.vec3),
     ddx: wp.array3d(dtype=wp.vec3),
     ddz: wp.array3d(dtype=wp.vec3),
     velocity: wp.array3d(dtype=wp.vec3),
     foam: wp.array3d(dtype=float),
-    folded: wp.array(dtype=int),
+    band_start: int,
 ):
-    """Spatial fields -> displacement, derivative and velocity maps; foam from the Jacobian."""
+    """Spatial fields -> the maps whose OUT_* bit is set in ``outputs`` (each from its own
+    channels only); foam from the Jacobian: max(foam keep, clamp((threshold - J) gain, 0, 1)).
+    Banded along m."""
     c, m, l = wp.tid()
-    base = c * 6
-    f0 = fields[base + 0, m, l]
-    f1 = fields[base + 1, m, l]
-    f2 = fields[base + 2, m, l]
-    f3 = fields[base + 3, m, l]
-    f4 = fields[base + 4, m, l]
-    f5 = fields[base + 5, m, l]
+    m += band_start
+    nc = displacement.shape[0]
     lam = choppiness
-    displacement[c, m, l] = wp.vec3(lam * f1[1], f0[0], lam * f2[0])
-    ddx[c, m, l] = wp.vec3(lam * f2[1], f0[1], lam * f3[1])
-    ddz[c, m, l] = wp.vec3(lam * f3[1], f1[0], lam * f3[0])
-    velocity[c, m, l] = wp.vec3(lam * f4[1], f4[0], lam * f5[0])
-    jac = (1.0 + lam * f2[1]) * (1.0 + lam * f3[0]) - lam * lam * f3[1] * f3[1]
-    if jac <= 0.0:
-        wp.atomic_add(folded, c, 1)
-    inject = wp.clamp((foam_threshold - jac) * foam_gain, 0.0, 1.0)
-    foam[c, m, l] = wp.max(foam[c, m, l] * foam_keep, inject)
+    if outputs & 1:
+        f0 = fields[c, m, l]
+        f1 = fields[nc + c, m, l]
+        displacement[c, m, l] = wp.vec3(lam * f0[1], f0[0], lam * f1[0])
+    if outputs & 2:
+        f1 = fields[nc + c, m, l]
+        f2 = fields[2 * nc + c, m, l]
+        f3 = fields[3 * nc + c, m, l]
+        ddx[c, m, l] = wp.vec3(lam * f1[1], f3[0], lam * f2[1])
+        ddz[c, m, l] = wp.vec3(lam * f2[1], f3[1], lam * f2[0])
+    if outputs & 4:
+        f4 = fields[4 * nc + c, m, l]
+        f5 = fields[5 * nc + c, m, l]
+        velocity[c, m, l] = wp.vec3(lam * f4[1], f4[0], lam * f5[0])
+    if outputs & 8:
+        jac = jacobian(fields[nc + c, m, l], fields[2 * nc + c, m, l], lam)
+        inject = wp.clamp((foam_threshold - jac) * foam_gain, 0.0, 1.0)
+        foam[c, m, l] = wp.max(foam[c, m, l] * foam_keep, inject)
+
+
+@wp.kernel
+def count_folded(fields: wp.array3d(dtype=wp.vec2), choppiness: float, out: wp.array2d(dtype=int)):
+    """out[c, m] = texels of row m of cascade c where J <= 0 (one thread per row)."""
+    c, m = wp.tid()
+    nc = out.shape[0]
+    count = int(0)
+    for l in range(fields.shape[2]):
+        if jacobian(fields[nc + c, m, l], fields[2 * nc + c, m, l], choppiness) <= 0.0:
+            count += 1
+    out[c, m] = count
 
 
 @wp.kernel
@@ -301,12 +319,6 @@ def h0_energy(h0: wp.array3d(dtype=wp.vec2), out: wp.array2d(dtype=wp.float64)):
 def scale_h0(h0: wp.array3d(dtype=wp.vec2), factor: float):
     c, m, l = wp.tid()
     h0[c, m, l] = h0[c, m, l] * factor
-
-
-@wp.kernel
-def sample_foam_points(p: OceanParams, rest_xz: wp.array(dtype=wp.vec2), out: wp.array(dtype=float)):
-    i = wp.tid()
-    out[i] = ocean_foam(p, rest_xz[i])
 
 
 # --------------------------------------------------------------------------------------------
@@ -354,6 +366,10 @@ class SpectralOcean(WaveModel):
     Params = OceanParams
     sample = ocean_sample
     has_foam = True
+    GridParams = TexelGrid
+    sample_grid = ocean_sample_grid
+    """``sample_grid(params, grid, xz, v)``: :attr:`sample` at vertex v of a regular grid whose
+    vertices sit on texels (:meth:`texel_grid`), reading those texels directly."""
 
     def __init__(self, spectrum: Spectrum | None = None, resolution: int = 256, patch_sizes=(400.0,),
                  choppiness: float = 1.0, seed: int = 0, loop_period: float | None = None,
@@ -407,7 +423,7 @@ class SpectralOcean(WaveModel):
         self.omega = wp.zeros(shape, dtype=wp.float64, device=d)
         self._spectral = wp.zeros((CHANNELS * c, n, n), dtype=wp.vec2, device=d)
         self._fields = wp.zeros((CHANNELS * c, n, n), dtype=wp.vec2, device=d)
-        self._fft = FFT2D(n, batch=CHANNELS * c, device=d)
+        self._ffts: dict[int, FFT2D] = {}  # channels per run -> plan of batch channels * C (made on use)
         self._patch = wp.array(sizes.astype(np.float32), dtype=float, device=d)
         self._patch64 = wp.array(sizes, dtype=wp.float64, device=d)
         self._maps = OceanParams()
@@ -419,9 +435,11 @@ class SpectralOcean(WaveModel):
         self._maps.inv_patch = wp.array((1.0 / sizes).astype(np.float32), dtype=float, device=d)
         self._maps.cascades = c
         self._maps.n = n
-        self._folded = wp.zeros(c, dtype=int, device=d)
+        self._folded = wp.zeros((c, n), dtype=int, device=d)
         self._params_cache.clear()
         self.time = None
+        self._fresh = frozenset()  # the outputs the maps hold for self.time
+        self._foam_time = None  # time of the last foam update (its decay runs from there)
         if carried is None:
             self._init_spectrum()
         else:
@@ -475,30 +493,52 @@ class SpectralOcean(WaveModel):
             self.h0.assign(wp.array(data["h0"].astype(np.float32), dtype=wp.vec2, device=self.device))
             self.omega.assign(wp.array(data["omega"].astype(np.float64), dtype=wp.float64, device=self.device))
         self.time = None
+        self._foam_time = None
 
     # -- time stepping ----------------------------------------------------------------------------
     def update(self, t: float, device=None) -> None:
         """Evolve the spectrum to time t [s] (float64: any t, e.g. Unix time, module docstring),
-        inverse-FFT every channel of every cascade, rebuild maps/foam."""
+        inverse-FFT and pack the maps of :attr:`required_outputs` (only their channels,
+        :data:`CHANNELS_OF`); foam decays from the last update that computed it. Maps of outputs
+        not required keep their last values. A repeated t computes only what is missing."""
         if device is not None and resolve_device(device) != self.device:
             self._allocate(resolve_device(device))  # the ocean follows its consumer to another device
         t = float(check_finite("t", t))
+        wanted = self.required_outputs
         if self.time is not None and t == self.time:
-            return
+            wanted = wanted - self._fresh
+            if not wanted:
+                return
+        else:
+            self._fresh = frozenset()
         c, n, d = len(self.patch_sizes), self.resolution, self.device
+        mask = channel_mask(wanted)
         phase_t = t if self.loop_period is None else math.fmod(t, self.loop_period)  # exact in float64
-        wp.launch(evolve_spectrum, (c, n, n), device=d,
-                  inputs=[self.h0, self.omega, self._patch, n, *map(wp.float64, split_head_tail(phase_t))],
-                  outputs=[self._spectral])
-        self._fft.inverse(self._spectral, self._fields, scale=1.0)
-        dt = 0.0 if self.time is None else abs(t - self.time)
-        keep = math.exp(-dt / self.foam_decay) if self.time is not None else 0.0
-        self._folded.zero_()
+        launch(evolve_spectrum, (c, n, n), device=d, axis=1,
+               inputs=[self.h0, self.omega, self._patch, n, *map(wp.float64, split_head_tail(phase_t)), mask],
+               outputs=[self._spectral])
+        for first, count in channel_runs(mask):
+            fft = self._ffts.get(count)
+            if fft is None:
+                fft = self._ffts[count] = FFT2D(n, batch=count * c, device=d)
+            rows = slice(first * c, (first + count) * c)
+            fft.inverse(self._spectral[rows], self._fields[rows], scale=1.0)
+        keep = 0.0
+        if "foam" in wanted and self._foam_time is not None:
+            keep = math.exp(-abs(t - self._foam_time) / self.foam_decay)
+        bits = {"displacement": OUT_DISPLACEMENT, "normal": OUT_NORMAL, "velocity": OUT_VELOCITY, "foam": OUT_FOAM}
         m = self._maps
-        wp.launch(pack_maps, (c, n, n), device=d,
-                  inputs=[self._fields, self.choppiness, self.foam_threshold, self.foam_gain, keep],
-                  outputs=[m.displacement, m.ddx, m.ddz, m.velocity, m.foam, self._folded])
+        launch(pack_maps, (c, n, n), device=d, axis=1,
+               inputs=[self._fields, self.choppiness, self.foam_threshold, self.foam_gain, keep,
+                       sum(bits[o] for o in wanted)],
+               outputs=[m.displacement, m.ddx, m.ddz, m.velocity, m.foam])
+        if "foam" in wanted:
+            self._foam_time = t
+        self.last_channels = tuple(ch for ch in range(CHANNELS) if mask >> ch & 1)
+        """The channels (:data:`CHANNELS`) the last update that computed anything evolved and
+        transformed."""
         self.time = t
+        self._fresh = self._fresh | wanted
 
     def _make_params(self, device):
         if device != self.device:
@@ -510,8 +550,11 @@ class SpectralOcean(WaveModel):
     @property
     def folded_fraction(self) -> np.ndarray:
         """Fraction of texels per cascade where the choppy map folds (J <= 0) at the last update
-        (reads back to the host)."""
-        return self._folded.numpy() / float(self.resolution**2)
+        that computed the Jacobian (normal or foam required; reads back to the host)."""
+        c = len(self.patch_sizes)
+        wp.launch(count_folded, (c, self.resolution), inputs=[self._fields, self.choppiness], outputs=[self._folded],
+                  device=self.device)
+        return self._folded.numpy().sum(axis=1) / float(self.resolution**2)
 
     def foam_at(self, rest_xz, out=None) -> wp.array:
         """Foam coverage in [0, 1] at rest points (device array), from the last update."""
@@ -521,8 +564,24 @@ class SpectralOcean(WaveModel):
             rest_xz = wp.array(np.asarray(rest_xz, dtype=np.float32), dtype=wp.vec2, device=self.device)
         if out is None:
             out = wp.empty(rest_xz.shape[0], dtype=float, device=self.device)
-        wp.launch(sample_foam_points, rest_xz.shape[0], inputs=[self.params(self.device), rest_xz], outputs=[out],
-                  device=self.device)
+        launch(sample_foam_points, rest_xz.shape[0], inputs=[self.params(self.device), rest_xz], outputs=[out],
+               device=self.device)
+        return out
+
+    def texel_grid(self, origin, spacing, nx: int, device=None) -> "TexelGrid | None":
+        """For a regular grid of world rest points x = origin + (i, j) spacing (i < ``nx``; x, z
+        in float64), the :class:`~warpwater.waves.ocean_maps.TexelGrid` that lets
+        :attr:`sample_grid` and :meth:`foam_on_grid` read the texels the vertices sit on, or
+        None if no cascade's texels coincide with the grid (module ``ocean_maps``)."""
+        return texel_grid(self.patch_sizes, self.resolution, origin, spacing, nx, resolve_device(device))
+
+    def foam_on_grid(self, grid: TexelGrid, rest_xz: wp.array, out: wp.array) -> wp.array:
+        """:meth:`foam_at` for the vertices of a :meth:`texel_grid` grid (their rest points
+        ``rest_xz``), aligned cascades read directly."""
+        if rest_xz.device != self.device:
+            self._allocate(rest_xz.device)
+        launch(sample_foam_grid, rest_xz.shape[0], inputs=[self.params(self.device), grid, rest_xz], outputs=[out],
+               device=self.device)
         return out
 
     def height_at(self, world_xz, t: float | None = None):
@@ -534,6 +593,7 @@ class SpectralOcean(WaveModel):
         from ..bodies.water_query import query_water
 
         t = self.time if t is None else t
+        self.require(("displacement", "normal", "velocity"))  # what query_water reads
         self.update(0.0 if t is None else t)
         res = query_water(self, world_xz, self.time, device=self.device)
         x0 = res.rest_xz.numpy().astype(np.float64)
