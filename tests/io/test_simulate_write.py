@@ -112,3 +112,25 @@ def test_velocities_match_finite_differences_of_points(tmp_path, rng):
     print("max |fd - v|", err, "bound", bound, "max |v|", np.abs(vel).max())
     assert err <= bound
     assert np.abs(vel).max() > 20 * bound  # the test resolves the velocities
+
+
+def test_bodies_on_a_points_only_ocean_float_as_before(tmp_path):
+    """Floating bodies require what they read of the shared ocean (the union with the surface's
+    points-only request): their poses equal the default run's bit for bit, and so do the points."""
+    def scene():
+        return ww.scene.default_scene(resolution=17, size=60.0, ocean_resolution=64)
+
+    ref_path = ww.simulate(scene(), tmp_path / "ref.usda", frames=4, progress=False)
+    got_path = ww.simulate(scene(), tmp_path / "pts.usda", frames=4, progress=False, write="points")
+    ref, got = ww.load_scene(ref_path), ww.load_scene(got_path)
+    assert ref.body_tracks and set(got.body_tracks) == set(ref.body_tracks)
+    moved = False
+    for path, (times, pos, quat) in ref.body_tracks.items():
+        g_times, g_pos, g_quat = got.body_tracks[path]
+        np.testing.assert_array_equal(g_times, times)
+        np.testing.assert_array_equal(g_pos, pos, err_msg=path)
+        np.testing.assert_array_equal(g_quat, quat, err_msg=path)
+        moved |= bool(np.abs(pos - pos[0]).max() > 1e-4)
+    assert moved
+    np.testing.assert_array_equal(read_water_frames(got_path).points, read_water_frames(ref_path).points)
+    assert read_water_frames(got_path).normals is None

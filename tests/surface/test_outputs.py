@@ -119,3 +119,20 @@ def test_bad_outputs(rng):
         WaterSurface(sines(rng), resolution=(3, 3), outputs=("foam",))
     surf = WaterSurface(sines(rng), resolution=(3, 3), outputs=())  # points are always computed
     assert surf.outputs == {"points"}
+
+
+@pytest.mark.filterwarnings("ignore:the scene has no")
+def test_bvh_built_for_the_renderer_only(rng):
+    """Rendering traces rays: the renderer's water holds a wp.Mesh (over the placed surface
+    points) and draws a lit image; the surfaces it displaces build no second BVH of their own."""
+    import warp as wp
+
+    from warpwater.render.scene_adapter import SceneRenderer
+    from warpwater.scene import Scene, WaterBody
+
+    scene = Scene(water=[WaterBody(sines(rng), size=(20.0, 20.0), resolution=(9, 9))])
+    r = SceneRenderer(scene, 16, 9, "cpu")
+    image = r.render(0.5)[0]
+    assert isinstance(r.render_scene.water.mesh, wp.Mesh) and r.render_scene.water.mesh.points.shape[0] >= 81
+    assert np.isfinite(np.asarray(image)).all() and np.asarray(image).max() > 0
+    assert all(not s.has_bvh for s in r.water.surfaces)

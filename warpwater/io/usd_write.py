@@ -115,9 +115,12 @@ def _affine(name: str, value) -> np.ndarray:
 
 
 def _extent(points: np.ndarray):
+    """Vt.Vec3fArray [min, max] of (N, 3) points; the columns reduced from a transposed copy
+    (numpy's axis-0 reduction of an (N, 3) array is ~40x slower: 5 ms at 66k points)."""
     from pxr import Vt
 
-    return Vt.Vec3fArray.FromNumpy(np.stack([points.min(axis=0), points.max(axis=0)]).astype(np.float32))
+    cols = np.ascontiguousarray(np.asarray(points).T)
+    return Vt.Vec3fArray.FromNumpy(np.stack([cols.min(axis=1), cols.max(axis=1)]).astype(np.float32))
 
 
 def _vec3f(arr: np.ndarray):
@@ -443,7 +446,7 @@ class StageWriter:
             normals_attr.Set(Vt.Vec3fArray.FromNumpy(normals), t)
         if velocities is not None:
             mesh.GetVelocitiesAttr().Set(Vt.Vec3fArray.FromNumpy(velocities), t)
-        mesh.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(np.stack([points.min(axis=0), points.max(axis=0)])), t)
+        mesh.GetExtentAttr().Set(_extent(points), t)
         if extra:
             pv_api = UsdGeom.PrimvarsAPI(mesh)
             for name, arr in extra.items():
