@@ -122,3 +122,39 @@ def test_threaded_surface_equals_one_thread(rng):
     for reads in (True, False):
         for name, a, b in zip(OUTS, out[1, reads], out[2, reads]):
             np.testing.assert_array_equal(b, a, err_msg=f"{name} texel_reads={reads}")
+
+
+def _sines():
+    return SineWaves(WaveSet(wavelength=[7.0, 3.1], amplitude=[0.1, 0.03], direction=[15.0, 80.0]))
+
+
+def _gerstner():
+    from warpwater.waves import GerstnerWaves
+
+    return GerstnerWaves(WaveSet(wavelength=[21.0], amplitude=[0.2], direction=[-30.0], steepness=[0.5]))
+
+
+@pytest.mark.parametrize("order", ["ocean_sines", "sines_ocean", "gerstner_ocean_sines"])
+def test_layered_grid_equals_bilinear_exactly(order, rng):
+    """A layered model reads its ocean layer's texels directly and samples the other layers as
+    ever: the sum equals the all-bilinear surface exactly (foam from the ocean layer, wherever it
+    is in the stack)."""
+    from warpwater.waves import LayeredWaves
+
+    seed = int(rng.integers(1000))
+
+    def model():
+        parts = {"ocean": ocean(seed, (64.0, 16.0)), "sines": _sines(), "gerstner": _gerstner()}
+        return LayeredWaves([parts[k] for k in order.split("_")])
+
+    kw = dict(size=(64.0, 32.0), resolution=(65, 33), center=(0.0, 0.0), device="cpu")
+    fast, slow = WaterSurface(model(), **kw), WaterSurface(model(), texel_reads=False, **kw)
+    assert fast.texel_aligned and not slow.texel_aligned
+    for t in (0.4, 1.1):
+        fast.update(t)
+        slow.update(t)
+        for name in OUTS:
+            np.testing.assert_array_equal(getattr(fast, name).numpy(), getattr(slow, name).numpy(), err_msg=name)
+    assert fast.foam.numpy().max() > 0.0
+    misaligned = WaterSurface(model(), size=(64.0, 32.0), resolution=(60, 33), device="cpu")
+    assert not misaligned.texel_aligned

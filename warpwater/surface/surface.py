@@ -49,7 +49,7 @@ def displace_surface_kernel(params_type, sample_func, with_normals: bool = True,
     normals or velocities leave those arrays (None at launch) untouched; the points are computed
     by the same expression in every variant. With ``grid_sample`` (the model's ``sample_grid``)
     the kernel takes the model's ``GridParams`` after ``params`` and samples vertex v with
-    ``grid_sample(params, grid, xz, v)`` (texel-aligned reads). Banded along the vertices
+    ``grid_sample(params, grid, xz, v, t)`` (texel-aligned reads). Banded along the vertices
     (``band_start``, :mod:`warpwater.cpu_threads`)."""
 
     if grid_sample is None:
@@ -87,7 +87,7 @@ def displace_surface_kernel(params_type, sample_func, with_normals: bool = True,
         ):
             i = wp.tid() + band_start
             rw = wp.transform_point(local_to_world, rest[i])
-            s = grid_sample(params, grid, wp.vec2(rw[0], rw[2]), i)
+            s = grid_sample(params, grid, wp.vec2(rw[0], rw[2]), i, t)
             points[i] = wp.transform_point(world_to_local, rw + s.displacement)
             if wp.static(with_normals):
                 normals[i] = wp.normalize(wp.transform_vector(wp.transpose(local_to_world), wave_normal(s)))

@@ -473,6 +473,11 @@ class LayeredWaves(WaveModel):
             raise WarpwaterError(f"layers must have distinct model names, got {names}")
         self.layers = layers
         self.Params, self.sample = _layered_types(tuple(type(layer) for layer in layers))
+        self.GridParams = self.sample_grid = None
+        if any(getattr(type(layer), "sample_grid", None) is not None for layer in layers):
+            from .layered_grid import layered_grid_types  # texel-aligned reads of the layers that have them
+
+            self.GridParams, self.sample_grid = layered_grid_types(tuple(type(layer) for layer in layers))
 
     def update(self, t, device=None):
         for layer in self.layers:
@@ -501,6 +506,23 @@ class LayeredWaves(WaveModel):
     def foam_at(self, rest_xz, out=None):
         """Foam of the first layer that has foam."""
         return next(layer for layer in self.layers if layer.has_foam).foam_at(rest_xz, out)
+
+    def texel_grid(self, origin, spacing, nx: int, device=None):
+        """The layered grid struct for ``sample_grid`` (:mod:`.layered_grid`) when some layer's
+        texels coincide with the grid x = origin + (i, j) spacing, else None."""
+        from .layered_grid import layered_texel_grid
+
+        return layered_texel_grid(self.layers, origin, spacing, nx, resolve_device(device))
+
+    def foam_on_grid(self, grid, rest_xz, out):
+        """:meth:`foam_at` of the first foam layer on its part of a :meth:`texel_grid` struct."""
+        k = next(i for i, layer in enumerate(self.layers) if layer.has_foam)
+        g = grid
+        for _ in range(k):
+            g = g.tail
+        if k < len(self.layers) - 1:
+            g = g.head
+        return self.layers[k].foam_on_grid(g, rest_xz, out)
 
     def _make_params(self, device):
         def build(layers):

@@ -368,7 +368,7 @@ class SpectralOcean(WaveModel):
     has_foam = True
     GridParams = TexelGrid
     sample_grid = ocean_sample_grid
-    """``sample_grid(params, grid, xz, v)``: :attr:`sample` at vertex v of a regular grid whose
+    """``sample_grid(params, grid, xz, v, t)``: :attr:`sample` at vertex v of a regular grid whose
     vertices sit on texels (:meth:`texel_grid`), reading those texels directly."""
 
     def __init__(self, spectrum: Spectrum | None = None, resolution: int = 256, patch_sizes=(400.0,),
@@ -568,12 +568,13 @@ class SpectralOcean(WaveModel):
                device=self.device)
         return out
 
-    def texel_grid(self, origin, spacing, nx: int, device=None) -> "TexelGrid | None":
+    def texel_grid(self, origin, spacing, nx: int, device=None, always: bool = False) -> "TexelGrid | None":
         """For a regular grid of world rest points x = origin + (i, j) spacing (i < ``nx``; x, z
         in float64), the :class:`~warpwater.waves.ocean_maps.TexelGrid` that lets
         :attr:`sample_grid` and :meth:`foam_on_grid` read the texels the vertices sit on, or
-        None if no cascade's texels coincide with the grid (module ``ocean_maps``)."""
-        return texel_grid(self.patch_sizes, self.resolution, origin, spacing, nx, resolve_device(device))
+        None if no cascade's texels coincide with the grid (module ``ocean_maps``; ``always``: a
+        grid that samples every cascade bilinearly then)."""
+        return texel_grid(self.patch_sizes, self.resolution, origin, spacing, nx, resolve_device(device), always)
 
     def foam_on_grid(self, grid: TexelGrid, rest_xz: wp.array, out: wp.array) -> wp.array:
         """:meth:`foam_at` for the vertices of a :meth:`texel_grid` grid (their rest points

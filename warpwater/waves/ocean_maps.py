@@ -115,8 +115,9 @@ def grid_texel(g: TexelGrid, c: int, v: int, n: int) -> wp.vec2i:
 
 
 @wp.func
-def ocean_sample_grid(p: OceanParams, g: TexelGrid, xz: wp.vec2, v: int) -> WaveSample:
-    """:func:`ocean_sample` at grid vertex v (rest point xz): aligned cascades read their texel."""
+def ocean_sample_grid(p: OceanParams, g: TexelGrid, xz: wp.vec2, v: int, t: float) -> WaveSample:
+    """:func:`ocean_sample` at grid vertex v (rest point xz): aligned cascades read their texel
+    (t unused, as by ``ocean_sample``)."""
     s = wave_sample_zero()
     for c in range(p.cascades):
         if g.aligned[c] != 0:
@@ -183,10 +184,11 @@ def texel_alignment(patch_sizes, n: int, origin, spacing) -> list[tuple[tuple[in
     return out
 
 
-def texel_grid(patch_sizes, n: int, origin, spacing, nx: int, device) -> "TexelGrid | None":
-    """The :class:`TexelGrid` of a grid (see :func:`texel_alignment`), or None if no cascade aligns."""
+def texel_grid(patch_sizes, n: int, origin, spacing, nx: int, device, always: bool = False) -> "TexelGrid | None":
+    """The :class:`TexelGrid` of a grid (see :func:`texel_alignment`), or None if no cascade
+    aligns (``always``: a grid with every cascade bilinear then)."""
     align = texel_alignment(patch_sizes, n, origin, spacing)
-    if all(a is None for a in align):
+    if all(a is None for a in align) and not always:
         return None
     g = TexelGrid()
     g.nx = int(nx)
