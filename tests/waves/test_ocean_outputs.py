@@ -16,7 +16,8 @@ MAPS = {"displacement": ("displacement",), "normal": ("ddx", "ddz"), "velocity":
 def ocean(seed, **kw):
     kw.setdefault("patch_sizes", (150.0, 23.0))
     kw.setdefault("resolution", 64)
-    return SpectralOcean(Spectrum("jonswap", wind_speed=13.0, fetch=80_000.0), choppiness=0.9,
+    kw.setdefault("choppiness", 0.9)
+    return SpectralOcean(Spectrum("jonswap", wind_speed=13.0, fetch=80_000.0),
                          seed=seed, foam_threshold=0.95, **kw)
 
 
@@ -118,3 +119,20 @@ def test_threaded_update_equals_one_thread(rng):
         set_cpu_threads(None)
     for name in out[0]:
         np.testing.assert_array_equal(out[1][name], out[0][name], err_msg=name)
+
+
+def test_folded_fraction_at_the_last_update_whatever_was_required(rng):
+    """folded_fraction is the fraction at the last update's time, also where that update did
+    not need the Jacobian (it is transformed then; the maps stay as they were)."""
+    seed = int(rng.integers(1000))
+    kw = dict(patch_sizes=(60.0,), choppiness=4.0)
+    full, part = ocean(seed, **kw), ocean(seed, **kw).require("displacement")
+    for t in (1.0, 7.5):
+        full.update(t)
+        part.update(t)
+    before = maps(part)
+    np.testing.assert_array_equal(part.folded_fraction, full.folded_fraction)
+    assert full.folded_fraction[0] > 0  # choppy enough to fold somewhere
+    after = maps(part)
+    for name in before:
+        np.testing.assert_array_equal(after[name], before[name])

@@ -513,16 +513,7 @@ class SpectralOcean(WaveModel):
             self._fresh = frozenset()
         c, n, d = len(self.patch_sizes), self.resolution, self.device
         mask = channel_mask(wanted)
-        phase_t = t if self.loop_period is None else math.fmod(t, self.loop_period)  # exact in float64
-        launch(evolve_spectrum, (c, n, n), device=d, axis=1,
-               inputs=[self.h0, self.omega, self._patch, n, *map(wp.float64, split_head_tail(phase_t)), mask],
-               outputs=[self._spectral])
-        for first, count in channel_runs(mask):
-            fft = self._ffts.get(count)
-            if fft is None:
-                fft = self._ffts[count] = FFT2D(n, batch=count * c, device=d)
-            rows = slice(first * c, (first + count) * c)
-            fft.inverse(self._spectral[rows], self._fields[rows], scale=1.0)
+        self._transform(t, mask)
         keep = 0.0
         if "foam" in wanted and self._foam_time is not None:
             keep = math.exp(-abs(t - self._foam_time) / self.foam_decay)
@@ -540,6 +531,21 @@ class SpectralOcean(WaveModel):
         self.time = t
         self._fresh = self._fresh | wanted
 
+    def _transform(self, t: float, mask: int) -> None:
+        """Evolve to t and inverse-FFT the channels of ``mask`` into ``_fields`` (each contiguous
+        run of channels, all cascades, in one batched transform)."""
+        c, n, d = len(self.patch_sizes), self.resolution, self.device
+        phase_t = t if self.loop_period is None else math.fmod(t, self.loop_period)  # exact in float64
+        launch(evolve_spectrum, (c, n, n), device=d, axis=1,
+               inputs=[self.h0, self.omega, self._patch, n, *map(wp.float64, split_head_tail(phase_t)), mask],
+               outputs=[self._spectral])
+        for first, count in channel_runs(mask):
+            fft = self._ffts.get(count)
+            if fft is None:
+                fft = self._ffts[count] = FFT2D(n, batch=count * c, device=d)
+            rows = slice(first * c, (first + count) * c)
+            fft.inverse(self._spectral[rows], self._fields[rows], scale=1.0)
+
     def _make_params(self, device):
         if device != self.device:
             self._allocate(device)
@@ -549,9 +555,12 @@ class SpectralOcean(WaveModel):
 
     @property
     def folded_fraction(self) -> np.ndarray:
-        """Fraction of texels per cascade where the choppy map folds (J <= 0) at the last update
-        that computed the Jacobian (normal or foam required; reads back to the host)."""
+        """Fraction of texels per cascade where the choppy map folds (J <= 0) at the time of the
+        last update (reads back to the host; transforms the Jacobian channels there if that
+        update did not need them)."""
         c = len(self.patch_sizes)
+        if self.time is not None and not self._fresh & {"normal", "foam"}:
+            self._transform(self.time, channel_mask(["foam"]))  # fields only: the maps are untouched
         wp.launch(count_folded, (c, self.resolution), inputs=[self._fields, self.choppiness], outputs=[self._folded],
                   device=self.device)
         return self._folded.numpy().sum(axis=1) / float(self.resolution**2)
