@@ -5,6 +5,7 @@ import itertools
 
 import numpy as np
 import pytest
+import warp as wp
 
 from warpwater import WarpwaterError
 from warpwater.surface import WaterSurface
@@ -33,7 +34,7 @@ OCEANS = [((80.0,), 0.0), ((80.0,), 1.0), ((120.0, 17.0), 0.0), ((120.0, 17.0), 
 
 
 def reduced_sets(with_foam):
-    rest = [o for o in SURFACE_OUTPUTS if o != "points" and (with_foam or o != "foam")]
+    rest = [o for o in SURFACE_OUTPUTS if o not in ("points", "bvh") and (with_foam or o != "foam")]
     return [("points",) + c for k in range(len(rest)) for c in itertools.combinations(rest, k)]
 
 
@@ -78,7 +79,7 @@ def test_ocean_reduced_outputs_equal_full(patches, chop, rng):
             {"points": "displacement", "normals": "normal", "velocities": "velocity", "foam": "foam"}[o]
             for o in outputs)
         full = WaterSurface(ocean(seed, patches, chop), size=(50.0, 37.0), resolution=(21, 17), device="cpu")
-        assert full.outputs == frozenset(SURFACE_OUTPUTS)
+        assert full.outputs == frozenset(SURFACE_OUTPUTS) - {"bvh"}
         assert_same(full, part, times)
 
 
@@ -125,7 +126,6 @@ def test_bad_outputs(rng):
 def test_bvh_built_for_the_renderer_only(rng):
     """Rendering traces rays: the renderer's water holds a wp.Mesh (over the placed surface
     points) and draws a lit image; the surfaces it displaces build no second BVH of their own."""
-    import warp as wp
 
     from warpwater.render.scene_adapter import SceneRenderer
     from warpwater.scene import Scene, WaterBody
@@ -136,3 +136,18 @@ def test_bvh_built_for_the_renderer_only(rng):
     assert isinstance(r.render_scene.water.mesh, wp.Mesh) and r.render_scene.water.mesh.points.shape[0] >= 81
     assert np.isfinite(np.asarray(image)).all() and np.asarray(image).max() > 0
     assert all(not s.has_bvh for s in r.water.surfaces)
+
+
+def test_bvh_output_builds_it_now(rng):
+    """outputs with "bvh": the wp.Mesh exists from construction, over the surface's points, and
+    every update refits it."""
+    surf = WaterSurface(sines(rng), size=(20.0, 20.0), resolution=(9, 9), device="cpu", outputs=("points", "bvh"))
+    assert surf.has_bvh and surf.outputs == {"points", "bvh"} and surf.normals is None
+    mesh = surf.mesh
+    assert isinstance(mesh, wp.Mesh) and mesh.points.ptr == surf.points.ptr
+    refits = []
+    refit = mesh.refit
+    mesh.refit = lambda: (refits.append(1), refit())
+    for t in (0.0, 1.3):
+        surf.update(t)
+    assert surf.mesh is mesh and len(refits) == 2

@@ -20,10 +20,13 @@ from .normals import vertex_normals
 wp.set_module_options(KERNEL_OPTIONS)
 
 
-SURFACE_OUTPUTS = ("points", "normals", "velocities", "foam")
-"""Per-vertex arrays a :class:`WaterSurface` can compute each update ("points" always)."""
+SURFACE_OUTPUTS = ("points", "normals", "velocities", "foam", "bvh")
+"""What a :class:`WaterSurface` can compute each update: per-vertex arrays ("points" always) and
+"bvh", the ``wp.Mesh`` built at construction and refitted every update (without it the BVH is
+built on the first access to ``mesh``)."""
 
-WAVE_OUTPUT_OF = {"points": "displacement", "normals": "normal", "velocities": "velocity", "foam": "foam"}
+WAVE_OUTPUT_OF = {"points": "displacement", "normals": "normal", "velocities": "velocity", "foam": "foam",
+                  "bvh": "displacement"}
 """The wave-model output (``warpwater.waves.base.WAVE_OUTPUTS``) each surface output reads."""
 
 
@@ -139,7 +142,8 @@ class WaterSurface:
     With ``model=None`` the surface is static: the authored mesh as it is (``normals`` optional).
 
     ``outputs``: what each update computes, names of :data:`SURFACE_OUTPUTS` ("points" always;
-    None = every one that applies: "foam" only for models with foam). The surface requires the
+    None = every per-vertex one that applies, "foam" only for models with foam; "bvh" builds the
+    ``wp.Mesh`` now rather than on the first access to ``mesh``). The surface requires the
     matching wave outputs of its model (:meth:`~warpwater.waves.base.WaveModel.require`), so a
     surface that only writes points runs only the displacement work of an FFT ocean.
 
@@ -162,7 +166,7 @@ class WaterSurface:
             raise WarpwaterError(f"model must be a WaveModel or None (static), got {type(model).__name__}")
         has_foam = model is not None and model.has_foam
         if outputs is None:
-            wanted = frozenset(o for o in SURFACE_OUTPUTS if o != "foam" or has_foam)
+            wanted = frozenset(o for o in SURFACE_OUTPUTS if o != "bvh" and (o != "foam" or has_foam))
         else:
             wanted = check_surface_outputs("outputs", outputs) | {"points"}
             if "foam" in wanted and not has_foam:
@@ -261,6 +265,8 @@ class WaterSurface:
         if model is not None:
             model.require([WAVE_OUTPUT_OF[o] for o in wanted])
         self._mesh: wp.Mesh | None = None
+        if "bvh" in wanted:
+            self.mesh  # noqa: B018 (built now; refitted on every update)
         self.time: float | None = None
 
     @property
