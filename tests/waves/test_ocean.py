@@ -66,7 +66,7 @@ def test_evolved_modes_are_exact_at_unix_time(device, rng):
     80-bit long-double reference (phase error ~1e-9 rad): within 8 float32 epsilons of
     2 (|h0(k)| + |h0(-k)|) (the phase rounding to float32, cos/sin, two complex products and the
     packing with D_x = i k_x / |k| h of channel 0, |k_x / k| <= 1)."""
-    from warpwater.waves.ocean import evolve_spectrum
+    from warpwater.waves.ocean_step import evolve_spectrum
 
     o = sea(seed=int(rng.integers(1000)), device=device)
     t = 1.7e9 + rng.uniform(0, 1e6)

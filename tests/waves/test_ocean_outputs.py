@@ -8,7 +8,7 @@ import pytest
 
 from warpwater.cpu_threads import bands, set_cpu_threads
 from warpwater.waves import WAVE_OUTPUTS, SpectralOcean, Spectrum
-from warpwater.waves.ocean import CHANNELS_OF, channel_mask, channel_runs
+from warpwater.waves.ocean_step import CHANNELS_OF, channel_mask, channel_runs
 
 MAPS = {"displacement": ("displacement",), "normal": ("ddx", "ddz"), "velocity": ("velocity",), "foam": ("foam",)}
 
