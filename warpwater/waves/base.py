@@ -189,6 +189,26 @@ def anchored_phase(phase, omega, t0: float) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 # model base class and registry
 
+WAVE_OUTPUTS = ("displacement", "normal", "velocity", "foam")
+"""What a wave model's ``update(t)`` can bring up to date: the displacement d, the normal (the
+derivatives dd/dx, dd/dz of ``WaveSample``), the velocity dd/dt and the foam map (models with
+``has_foam``). A consumer declares what it reads with :meth:`WaveModel.require`."""
+
+
+def check_wave_outputs(name: str, outputs) -> frozenset:
+    """``outputs`` (a name or an iterable of names of WAVE_OUTPUTS) as a frozenset, or a clear error."""
+    if isinstance(outputs, str):
+        outputs = (outputs,)
+    try:
+        items = list(outputs)
+    except TypeError:
+        raise WarpwaterError(f"{name} must be names from {', '.join(WAVE_OUTPUTS)}, got {outputs!r}") from None
+    bad = [o for o in items if not isinstance(o, str) or o not in WAVE_OUTPUTS]
+    if bad:
+        raise WarpwaterError(f"{name}: unknown wave output(s) {bad}; allowed: {', '.join(WAVE_OUTPUTS)}")
+    return frozenset(items)
+
+
 MODEL_REGISTRY: "dict[str, type[WaveModel]]" = {}
 
 
@@ -324,8 +344,29 @@ class WaveModel:
 
     def update(self, t: float, device=None) -> None:
         """Bring time-dependent device state to time ``t`` before sampling (a no-op for analytic
-        models; a spectral ocean runs its inverse FFTs here). Surfaces, renderers and bodies call
-        it once per frame."""
+        models; a spectral ocean runs its inverse FFTs here, only for :attr:`required_outputs`).
+        Surfaces, renderers and bodies call it once per frame."""
+
+    # -- outputs: what update(t) computes ------------------------------------------------------
+    def require(self, outputs) -> "WaveModel":
+        """Declare that a consumer reads ``outputs`` (names of ``WAVE_OUTPUTS``) of this model:
+        from now on :meth:`update` computes the union of every consumer's request. A model that
+        nothing was required of computes everything. Surfaces require what their ``outputs``
+        need, :func:`warpwater.simulate` what the floating bodies read. Returns the model.
+
+        Outputs that are not required are not refreshed by ``update``: ``sample`` returns their
+        values of the last update that computed them (always finite)."""
+        new = check_wave_outputs("outputs", outputs)
+        old = getattr(self, "_required", None)
+        self._required = new if old is None else old | new
+        return self
+
+    @property
+    def required_outputs(self) -> frozenset:
+        """The outputs :meth:`update` computes: those required so far, or all of ``WAVE_OUTPUTS``
+        when nothing was required."""
+        req = getattr(self, "_required", None)
+        return frozenset(WAVE_OUTPUTS) if req is None else req
 
     # -- attributes (USD schema) -------------------------------------------------------------
     def to_attributes(self) -> dict[str, object]:
@@ -432,10 +473,22 @@ class LayeredWaves(WaveModel):
             raise WarpwaterError(f"layers must have distinct model names, got {names}")
         self.layers = layers
         self.Params, self.sample = _layered_types(tuple(type(layer) for layer in layers))
+        self.GridParams = self.sample_grid = None
+        if any(getattr(type(layer), "sample_grid", None) is not None for layer in layers):
+            from .layered_grid import layered_grid_types  # texel-aligned reads of the layers that have them
+
+            self.GridParams, self.sample_grid = layered_grid_types(tuple(type(layer) for layer in layers))
 
     def update(self, t, device=None):
         for layer in self.layers:
             layer.update(t, device)
+
+    def require(self, outputs):
+        """Every layer computes the requested outputs (the layers' samples are summed)."""
+        super().require(outputs)
+        for layer in self.layers:
+            layer.require(outputs)
+        return self
 
     @property
     def time_anchor(self):
@@ -453,6 +506,23 @@ class LayeredWaves(WaveModel):
     def foam_at(self, rest_xz, out=None):
         """Foam of the first layer that has foam."""
         return next(layer for layer in self.layers if layer.has_foam).foam_at(rest_xz, out)
+
+    def texel_grid(self, origin, spacing, nx: int, device=None):
+        """The layered grid struct for ``sample_grid`` (:mod:`.layered_grid`) when some layer's
+        texels coincide with the grid x = origin + (i, j) spacing, else None."""
+        from .layered_grid import layered_texel_grid
+
+        return layered_texel_grid(self.layers, origin, spacing, nx, resolve_device(device))
+
+    def foam_on_grid(self, grid, rest_xz, out):
+        """:meth:`foam_at` of the first foam layer on its part of a :meth:`texel_grid` struct."""
+        k = next(i for i, layer in enumerate(self.layers) if layer.has_foam)
+        g = grid
+        for _ in range(k):
+            g = g.tail
+        if k < len(self.layers) - 1:
+            g = g.head
+        return self.layers[k].foam_on_grid(g, rest_xz, out)
 
     def _make_params(self, device):
         def build(layers):

@@ -24,8 +24,13 @@ D = sum i k/|k| h~ exp(i k x) (scaled by the choppiness lambda; this is minus Te
 lambda > 0 sharpens crests as Gerstner's Q does), slopes grad h = sum i k h~ e^.., the Jacobian
 entries dD_a/dx_b = -sum k_a k_b / |k| h~ e^.., and velocities from
 dh~/dt = -i omega h0 e^{-i omega t} + i omega conj(h0(-k)) e^{i omega t}. Real fields are
-transformed two at a time (A + i B), so a cascade costs 6 complex inverse FFTs of size N^2
+transformed two at a time (A + i B), so a cascade costs up to 6 complex inverse FFTs of size N^2
 (:class:`~warpwater.waves.fft.FFT2D`), all cascades in one batch.
+
+Output-driven: :meth:`SpectralOcean.update` evolves, transforms and packs only the channels
+(:data:`.ocean_step.CHANNELS_OF`) of the model's ``required_outputs``: displacement alone costs 2 of the 6
+channels, + foam 3, + normal 4, + velocity 6. Each channel is computed by the same code whatever
+else is, so a reduced update gives the full update's values for what it computes, bit for bit.
 
 Cascades split the wave numbers into non-overlapping bands [b_c, b_{c+1}) (b_0 = 0,
 b_C = inf): cascade c keeps only its band, so no energy is counted twice; the band edge
@@ -34,7 +39,7 @@ c - 1's Nyquist pi N / L_{c-1}. Foam: J = det(I + lambda dD/dx) < ``foam_thresho
 foam, which decays as exp(-dt / foam_decay).
 
 The model's ``sample(params, xz, t)`` reads the maps of the last :meth:`SpectralOcean.update`
-bilinearly (periodic), summed over cascades; ``t`` is not used by the sampler.
+bilinearly (periodic), summed over cascades (:mod:`.ocean_maps`); ``t`` is not used by the sampler.
 """
 
 import math
@@ -43,11 +48,16 @@ import numpy as np
 import warp as wp
 
 from ..core import (
-    KERNEL_OPTIONS,WarpwaterError, atomic_output, check_finite, check_int, check_positive, check_power_of_two,
+    KERNEL_OPTIONS, WarpwaterError, atomic_output, check_finite, check_int, check_positive, check_power_of_two,
                     check_range, resolve_device)
-from .base import WaveModel, WaveSample, register_model, wave_sample_zero
+from ..cpu_threads import launch
+from .base import WaveModel, register_model
 from .fft import MAX_RESOLUTION, MIN_RESOLUTION, FFT2D
-from .phase64 import TWO_PI, phase_mod_2pi, split_head_tail
+from .ocean_maps import (OceanParams, TexelGrid, ocean_sample, ocean_sample_grid, sample_foam_grid, sample_foam_points,
+                         texel_grid)
+from .ocean_step import (CHANNELS, OUT_DISPLACEMENT, OUT_FOAM, OUT_NORMAL, OUT_VELOCITY, channel_mask, channel_runs,
+                         count_folded, dispersion64, evolve_spectrum, mode_index, pack_maps)
+from .phase64 import TWO_PI, split_head_tail
 from .spectrum import Spectrum, SpectrumParams, Swell, spectrum_k
 
 wp.set_module_options(KERNEL_OPTIONS)
@@ -55,113 +65,9 @@ wp.set_module_options(KERNEL_OPTIONS)
 SPECTRUM_FILE_VERSION = 1
 """Version tag of :meth:`SpectralOcean.save_spectrum` files; other versions are refused."""
 
-CHANNELS = 6
-"""Complex transforms per cascade: (h, dh/dx), (dh/dz, Dx), (Dz, dDx/dx), (dDz/dz, dDx/dz),
-(dh/dt, dDx/dt), (dDz/dt, 0)."""
-
-
-@wp.struct
-class OceanParams:
-    displacement: wp.array3d(dtype=wp.vec3)  # (C, N, N): (lambda Dx, h, lambda Dz) [m]
-    ddx: wp.array3d(dtype=wp.vec3)  # d displacement / dx
-    ddz: wp.array3d(dtype=wp.vec3)  # d displacement / dz
-    velocity: wp.array3d(dtype=wp.vec3)  # d displacement / dt [m/s]
-    foam: wp.array3d(dtype=float)  # (C, N, N) in [0, 1]
-    inv_patch: wp.array(dtype=float)  # 1 / L_c [1/m]
-    cascades: int
-    n: int
-
 
 # --------------------------------------------------------------------------------------------
-# device functions
-
-
-@wp.func
-def mode_index(m: int, n: int) -> int:
-    """numpy frequency order: index m -> integer wavenumber (m < n/2 ? m : m - n)."""
-    if m < n / 2:
-        return m
-    return m - n
-
-
-@wp.func
-def complex_mul(a: wp.vec2, b: wp.vec2) -> wp.vec2:
-    return wp.vec2(a[0] * b[0] - a[1] * b[1], a[0] * b[1] + a[1] * b[0])
-
-
-@wp.func
-def conj(a: wp.vec2) -> wp.vec2:
-    return wp.vec2(a[0], -a[1])
-
-
-@wp.func
-def times_i(a: wp.vec2) -> wp.vec2:
-    return wp.vec2(-a[1], a[0])
-
-
-@wp.func
-def dispersion64(k: wp.float64, depth: wp.float64, g: wp.float64) -> wp.float64:
-    """omega = sqrt(g k tanh(k h)) in float64 (deep water: h <= 0 or k h > 20)."""
-    if depth <= wp.float64(0.0) or k * depth > wp.float64(20.0):
-        return wp.sqrt(g * k)
-    return wp.sqrt(g * k * wp.tanh(k * depth))
-
-
-@wp.func
-def pack_pair(a: wp.vec2, b: wp.vec2) -> wp.vec2:
-    """Spectrum of the complex field a(x) + i b(x) from the spectra of two real fields."""
-    return a + times_i(b)
-
-
-@wp.func
-def periodic_lerp_coords(x: float, n: int):
-    """Texel pair (i0, i1) and weight for periodic bilinear lookup at texel coordinate x."""
-    fx = wp.floor(x)
-    w = x - fx
-    i0 = int(fx) % n
-    if i0 < 0:
-        i0 += n
-    i1 = (i0 + 1) % n
-    return i0, i1, w
-
-
-@wp.func
-def bilinear3(a: wp.array3d(dtype=wp.vec3), c: int, i0: int, i1: int, j0: int, j1: int, wi: float,
-              wj: float) -> wp.vec3:
-    return (a[c, i0, j0] * (1.0 - wi) + a[c, i1, j0] * wi) * (1.0 - wj) + (a[c, i0, j1] * (1.0 - wi) + a[c, i1, j1] * wi) * wj
-
-
-@wp.func
-def ocean_sample(p: OceanParams, xz: wp.vec2, t: float) -> WaveSample:
-    """Sum over cascades of the bilinear, periodic lookup of the current maps at rest point xz."""
-    s = wave_sample_zero()
-    for c in range(p.cascades):
-        scale = float(p.n) * p.inv_patch[c]
-        i0, i1, wi = periodic_lerp_coords(xz[0] * scale, p.n)
-        j0, j1, wj = periodic_lerp_coords(xz[1] * scale, p.n)
-        s.displacement += bilinear3(p.displacement, c, i0, i1, j0, j1, wi, wj)
-        s.ddx += bilinear3(p.ddx, c, i0, i1, j0, j1, wi, wj)
-        s.ddz += bilinear3(p.ddz, c, i0, i1, j0, j1, wi, wj)
-        s.velocity += bilinear3(p.velocity, c, i0, i1, j0, j1, wi, wj)
-    return s
-
-
-@wp.func
-def ocean_foam(p: OceanParams, xz: wp.vec2) -> float:
-    """Foam coverage in [0, 1] at rest point xz: the largest cascade value (bilinear)."""
-    f = float(0.0)
-    for c in range(p.cascades):
-        scale = float(p.n) * p.inv_patch[c]
-        i0, i1, wi = periodic_lerp_coords(xz[0] * scale, p.n)
-        j0, j1, wj = periodic_lerp_coords(xz[1] * scale, p.n)
-        v = (p.foam[c, i0, j0] * (1.0 - wi) + p.foam[c, i1, j0] * wi) * (1.0 - wj) + (
-            p.foam[c, i0, j1] * (1.0 - wi) + p.foam[c, i1, j1] * wi) * wj
-        f = wp.max(f, v)
-    return f
-
-
-# --------------------------------------------------------------------------------------------
-# kernels
+# kernels (the step's kernels are in .ocean_step)
 
 
 @wp.kernel
@@ -203,87 +109,6 @@ def init_spectrum(
     omega[c, m, l] = w
 
 
-@wp.kernel
-def evolve_spectrum(
-    h0: wp.array3d(dtype=wp.vec2),
-    omega: wp.array3d(dtype=wp.float64),
-    patch: wp.array(dtype=float),
-    n: int,
-    t_hi: wp.float64,
-    t_lo: wp.float64,
-    out: wp.array3d(dtype=wp.vec2),
-):
-    """h~(k, t) and its derivative spectra, packed two real fields per complex channel; the phase
-    omega t mod 2 pi (t = t_hi + t_lo, :func:`.phase64.split_head_tail`) is reduced exactly per mode."""
-    c, m, l = wp.tid()
-    i = mode_index(m, n)
-    j = mode_index(l, n)
-    dk = 2.0 * wp.pi / patch[c]
-    kx = float(i) * dk
-    kz = float(j) * dk
-    k = wp.sqrt(kx * kx + kz * kz)
-    a = h0[c, m, l]
-    b = conj(h0[c, (n - m) % n, (n - l) % n])
-    w64 = omega[c, m, l]
-    w = wp.float32(w64)
-    ph = phase_mod_2pi(w64, t_hi, t_lo)
-    e_minus = wp.vec2(wp.cos(ph), -wp.sin(ph))
-    h = complex_mul(a, e_minus) + complex_mul(b, conj(e_minus))
-    ht = times_i(complex_mul(b, conj(e_minus)) - complex_mul(a, e_minus)) * w
-    inv_k = float(0.0)
-    if k > 0.0:
-        inv_k = 1.0 / k
-    hx = times_i(h) * kx
-    hz = times_i(h) * kz
-    dx = times_i(h) * (kx * inv_k)
-    dz = times_i(h) * (kz * inv_k)
-    dxx = h * (-kx * kx * inv_k)
-    dzz = h * (-kz * kz * inv_k)
-    dxz = h * (-kx * kz * inv_k)
-    dxt = times_i(ht) * (kx * inv_k)
-    dzt = times_i(ht) * (kz * inv_k)
-    base = c * 6
-    out[base + 0, m, l] = pack_pair(h, hx)
-    out[base + 1, m, l] = pack_pair(hz, dx)
-    out[base + 2, m, l] = pack_pair(dz, dxx)
-    out[base + 3, m, l] = pack_pair(dzz, dxz)
-    out[base + 4, m, l] = pack_pair(ht, dxt)
-    out[base + 5, m, l] = pack_pair(dzt, wp.vec2(0.0))
-
-
-@wp.kernel
-def pack_maps(
-    fields: wp.array3d(dtype=wp.vec2),
-    choppiness: float,
-    foam_threshold: float,
-    foam_gain: float,
-    foam_keep: float,
-    displacement: wp.array3d(dtype=wp.vec3),
-    ddx: wp.array3d(dtype=wp.vec3),
-    ddz: wp.array3d(dtype=wp.vec3),
-    velocity: wp.array3d(dtype=wp.vec3),
-    foam: wp.array3d(dtype=float),
-    folded: wp.array(dtype=int),
-):
-    """Spatial fields -> displacement, derivative and velocity maps; foam from the Jacobian."""
-    c, m, l = wp.tid()
-    base = c * 6
-    f0 = fields[base + 0, m, l]
-    f1 = fields[base + 1, m, l]
-    f2 = fields[base + 2, m, l]
-    f3 = fields[base + 3, m, l]
-    f4 = fields[base + 4, m, l]
-    f5 = fields[base + 5, m, l]
-    lam = choppiness
-    displacement[c, m, l] = wp.vec3(lam * f1[1], f0[0], lam * f2[0])
-    ddx[c, m, l] = wp.vec3(lam * f2[1], f0[1], lam * f3[1])
-    ddz[c, m, l] = wp.vec3(lam * f3[1], f1[0], lam * f3[0])
-    velocity[c, m, l] = wp.vec3(lam * f4[1], f4[0], lam * f5[0])
-    jac = (1.0 + lam * f2[1]) * (1.0 + lam * f3[0]) - lam * lam * f3[1] * f3[1]
-    if jac <= 0.0:
-        wp.atomic_add(folded, c, 1)
-    inject = wp.clamp((foam_threshold - jac) * foam_gain, 0.0, 1.0)
-    foam[c, m, l] = wp.max(foam[c, m, l] * foam_keep, inject)
 
 
 @wp.kernel
@@ -301,12 +126,6 @@ def h0_energy(h0: wp.array3d(dtype=wp.vec2), out: wp.array2d(dtype=wp.float64)):
 def scale_h0(h0: wp.array3d(dtype=wp.vec2), factor: float):
     c, m, l = wp.tid()
     h0[c, m, l] = h0[c, m, l] * factor
-
-
-@wp.kernel
-def sample_foam_points(p: OceanParams, rest_xz: wp.array(dtype=wp.vec2), out: wp.array(dtype=float)):
-    i = wp.tid()
-    out[i] = ocean_foam(p, rest_xz[i])
 
 
 # --------------------------------------------------------------------------------------------
@@ -354,6 +173,10 @@ class SpectralOcean(WaveModel):
     Params = OceanParams
     sample = ocean_sample
     has_foam = True
+    GridParams = TexelGrid
+    sample_grid = ocean_sample_grid
+    """``sample_grid(params, grid, xz, v, t)``: :attr:`sample` at vertex v of a regular grid whose
+    vertices sit on texels (:meth:`texel_grid`), reading those texels directly."""
 
     def __init__(self, spectrum: Spectrum | None = None, resolution: int = 256, patch_sizes=(400.0,),
                  choppiness: float = 1.0, seed: int = 0, loop_period: float | None = None,
@@ -407,7 +230,7 @@ class SpectralOcean(WaveModel):
         self.omega = wp.zeros(shape, dtype=wp.float64, device=d)
         self._spectral = wp.zeros((CHANNELS * c, n, n), dtype=wp.vec2, device=d)
         self._fields = wp.zeros((CHANNELS * c, n, n), dtype=wp.vec2, device=d)
-        self._fft = FFT2D(n, batch=CHANNELS * c, device=d)
+        self._ffts: dict[int, FFT2D] = {}  # channels per run -> plan of batch channels * C (made on use)
         self._patch = wp.array(sizes.astype(np.float32), dtype=float, device=d)
         self._patch64 = wp.array(sizes, dtype=wp.float64, device=d)
         self._maps = OceanParams()
@@ -419,9 +242,11 @@ class SpectralOcean(WaveModel):
         self._maps.inv_patch = wp.array((1.0 / sizes).astype(np.float32), dtype=float, device=d)
         self._maps.cascades = c
         self._maps.n = n
-        self._folded = wp.zeros(c, dtype=int, device=d)
+        self._folded = wp.zeros((c, n), dtype=int, device=d)
         self._params_cache.clear()
         self.time = None
+        self._fresh = frozenset()  # the outputs the maps hold for self.time
+        self._foam_time = None  # time of the last foam update (its decay runs from there)
         if carried is None:
             self._init_spectrum()
         else:
@@ -475,30 +300,59 @@ class SpectralOcean(WaveModel):
             self.h0.assign(wp.array(data["h0"].astype(np.float32), dtype=wp.vec2, device=self.device))
             self.omega.assign(wp.array(data["omega"].astype(np.float64), dtype=wp.float64, device=self.device))
         self.time = None
+        self._foam_time = None
 
     # -- time stepping ----------------------------------------------------------------------------
     def update(self, t: float, device=None) -> None:
         """Evolve the spectrum to time t [s] (float64: any t, e.g. Unix time, module docstring),
-        inverse-FFT every channel of every cascade, rebuild maps/foam."""
+        inverse-FFT and pack the maps of :attr:`required_outputs` (only their channels,
+        :data:`.ocean_step.CHANNELS_OF`); foam decays from the last update that computed it.
+        Maps of outputs not required keep their last values. A repeated t computes only what is
+        missing."""
         if device is not None and resolve_device(device) != self.device:
             self._allocate(resolve_device(device))  # the ocean follows its consumer to another device
         t = float(check_finite("t", t))
+        wanted = self.required_outputs
         if self.time is not None and t == self.time:
-            return
+            wanted = wanted - self._fresh
+            if not wanted:
+                return
+        else:
+            self._fresh = frozenset()
+        c, n, d = len(self.patch_sizes), self.resolution, self.device
+        mask = channel_mask(wanted)
+        self._transform(t, mask)
+        keep = 0.0
+        if "foam" in wanted and self._foam_time is not None:
+            keep = math.exp(-abs(t - self._foam_time) / self.foam_decay)
+        bits = {"displacement": OUT_DISPLACEMENT, "normal": OUT_NORMAL, "velocity": OUT_VELOCITY, "foam": OUT_FOAM}
+        m = self._maps
+        launch(pack_maps, (c, n, n), device=d, axis=1,
+               inputs=[self._fields, self.choppiness, self.foam_threshold, self.foam_gain, keep,
+                       sum(bits[o] for o in wanted)],
+               outputs=[m.displacement, m.ddx, m.ddz, m.velocity, m.foam])
+        if "foam" in wanted:
+            self._foam_time = t
+        self.last_channels = tuple(ch for ch in range(CHANNELS) if mask >> ch & 1)
+        """The channels (:data:`CHANNELS`) the last update that computed anything evolved and
+        transformed."""
+        self.time = t
+        self._fresh = self._fresh | wanted
+
+    def _transform(self, t: float, mask: int) -> None:
+        """Evolve to t and inverse-FFT the channels of ``mask`` into ``_fields`` (each contiguous
+        run of channels, all cascades, in one batched transform)."""
         c, n, d = len(self.patch_sizes), self.resolution, self.device
         phase_t = t if self.loop_period is None else math.fmod(t, self.loop_period)  # exact in float64
-        wp.launch(evolve_spectrum, (c, n, n), device=d,
-                  inputs=[self.h0, self.omega, self._patch, n, *map(wp.float64, split_head_tail(phase_t))],
-                  outputs=[self._spectral])
-        self._fft.inverse(self._spectral, self._fields, scale=1.0)
-        dt = 0.0 if self.time is None else abs(t - self.time)
-        keep = math.exp(-dt / self.foam_decay) if self.time is not None else 0.0
-        self._folded.zero_()
-        m = self._maps
-        wp.launch(pack_maps, (c, n, n), device=d,
-                  inputs=[self._fields, self.choppiness, self.foam_threshold, self.foam_gain, keep],
-                  outputs=[m.displacement, m.ddx, m.ddz, m.velocity, m.foam, self._folded])
-        self.time = t
+        launch(evolve_spectrum, (c, n, n), device=d, axis=1,
+               inputs=[self.h0, self.omega, self._patch, n, *map(wp.float64, split_head_tail(phase_t)), mask],
+               outputs=[self._spectral])
+        for first, count in channel_runs(mask):
+            fft = self._ffts.get(count)
+            if fft is None:
+                fft = self._ffts[count] = FFT2D(n, batch=count * c, device=d)
+            rows = slice(first * c, (first + count) * c)
+            fft.inverse(self._spectral[rows], self._fields[rows], scale=1.0)
 
     def _make_params(self, device):
         if device != self.device:
@@ -509,9 +363,15 @@ class SpectralOcean(WaveModel):
 
     @property
     def folded_fraction(self) -> np.ndarray:
-        """Fraction of texels per cascade where the choppy map folds (J <= 0) at the last update
-        (reads back to the host)."""
-        return self._folded.numpy() / float(self.resolution**2)
+        """Fraction of texels per cascade where the choppy map folds (J <= 0) at the time of the
+        last update (reads back to the host; transforms the Jacobian channels there if that
+        update did not need them)."""
+        c = len(self.patch_sizes)
+        if self.time is not None and not self._fresh & {"normal", "foam"}:
+            self._transform(self.time, channel_mask(["foam"]))  # fields only: the maps are untouched
+        wp.launch(count_folded, (c, self.resolution), inputs=[self._fields, self.choppiness], outputs=[self._folded],
+                  device=self.device)
+        return self._folded.numpy().sum(axis=1) / float(self.resolution**2)
 
     def foam_at(self, rest_xz, out=None) -> wp.array:
         """Foam coverage in [0, 1] at rest points (device array), from the last update."""
@@ -521,8 +381,25 @@ class SpectralOcean(WaveModel):
             rest_xz = wp.array(np.asarray(rest_xz, dtype=np.float32), dtype=wp.vec2, device=self.device)
         if out is None:
             out = wp.empty(rest_xz.shape[0], dtype=float, device=self.device)
-        wp.launch(sample_foam_points, rest_xz.shape[0], inputs=[self.params(self.device), rest_xz], outputs=[out],
-                  device=self.device)
+        launch(sample_foam_points, rest_xz.shape[0], inputs=[self.params(self.device), rest_xz], outputs=[out],
+               device=self.device)
+        return out
+
+    def texel_grid(self, origin, spacing, nx: int, device=None, always: bool = False) -> "TexelGrid | None":
+        """For a regular grid of world rest points x = origin + (i, j) spacing (i < ``nx``; x, z
+        in float64), the :class:`~warpwater.waves.ocean_maps.TexelGrid` that lets
+        :attr:`sample_grid` and :meth:`foam_on_grid` read the texels the vertices sit on, or
+        None if no cascade's texels coincide with the grid (module ``ocean_maps``; ``always``: a
+        grid that samples every cascade bilinearly then)."""
+        return texel_grid(self.patch_sizes, self.resolution, origin, spacing, nx, resolve_device(device), always)
+
+    def foam_on_grid(self, grid: TexelGrid, rest_xz: wp.array, out: wp.array) -> wp.array:
+        """:meth:`foam_at` for the vertices of a :meth:`texel_grid` grid (their rest points
+        ``rest_xz``), aligned cascades read directly."""
+        if rest_xz.device != self.device:
+            self._allocate(rest_xz.device)
+        launch(sample_foam_grid, rest_xz.shape[0], inputs=[self.params(self.device), grid, rest_xz], outputs=[out],
+               device=self.device)
         return out
 
     def height_at(self, world_xz, t: float | None = None):
@@ -534,6 +411,7 @@ class SpectralOcean(WaveModel):
         from ..bodies.water_query import query_water
 
         t = self.time if t is None else t
+        self.require(("displacement", "normal", "velocity"))  # what query_water reads
         self.update(0.0 if t is None else t)
         res = query_water(self, world_xz, self.time, device=self.device)
         x0 = res.rest_xz.numpy().astype(np.float64)
