@@ -255,12 +255,14 @@ def load_scene(path: str | os.PathLike, water_prim: str | None = None, body_prim
     are bodies' collision shapes are not carried as scenery."""
     from .io import read_scene
     from .io.usd_physics import read_bodies, read_body_frames, read_body_solver
+    from .io.usd_stage import open_stage
 
-    data = read_scene(path, water_prim=water_prim)
+    stage = open_stage(path)  # parsed once, read by every reader below
+    data = read_scene(path, water_prim=water_prim, stage=stage)
     stage_dir = os.path.dirname(os.path.abspath(os.fspath(path)))
     water = [water_body_from_data(w, stage_dir) for w in data.water]
-    bodies = read_bodies(path, body_prims=body_prims)
-    solver = read_body_solver(path) or BodySolverSettings()
+    bodies = read_bodies(stage, body_prims=body_prims)
+    solver = read_body_solver(stage) or BodySolverSettings()
     body_paths = [b.prim_path for b in bodies if b.prim_path]
     meshes = [m for m in data.meshes
               if not any(m.path == p or m.path.startswith(p + "/") for p in body_paths)]
@@ -268,7 +270,7 @@ def load_scene(path: str | os.PathLike, water_prim: str | None = None, body_prim
     for b in bodies:
         if b.prim_path:
             try:
-                times, pos, ori = read_body_frames(path, b.prim_path)
+                times, pos, ori = read_body_frames(stage, b.prim_path)
             except WarpwaterError:
                 continue  # no time-sampled translate/orient: a body yet to be simulated
             if len(times) > 0:

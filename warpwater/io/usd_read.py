@@ -489,7 +489,7 @@ def _find_water_prims(stage, path: str, water_prim: str | None):
     return prims
 
 
-def read_scene(path: str | os.PathLike, water_prim: str | None = None) -> SceneData:
+def read_scene(path: str | os.PathLike, water_prim: str | None = None, stage=None) -> SceneData:
     """Read a warpwater scene: water prims, first camera, first distant light, first dome light,
     scenery meshes (with their UsdPreviewSurface colours, textures and time-sampled points), timing,
     all in warpwater's axes and units (module docstring).
@@ -497,6 +497,8 @@ def read_scene(path: str | os.PathLike, water_prim: str | None = None) -> SceneD
     Args:
         path: a .usda/.usdc/.usd file.
         water_prim: read only this water prim (else every prim carrying ``warpwater:model``).
+        stage: the stage of ``path`` already opened (:func:`~warpwater.io.usd_stage.open_stage`),
+            so that a caller reading more of it parses the file once.
 
     Raises:
         WarpwaterError: missing/unreadable file or layer (:func:`~warpwater.io.usd_stage.open_stage`);
@@ -509,7 +511,8 @@ def read_scene(path: str | os.PathLike, water_prim: str | None = None) -> SceneD
     from pxr import UsdGeom, UsdLux
 
     path = os.fspath(path)
-    stage = open_stage(path)
+    if stage is None:
+        stage = open_stage(path)
     units = stage_units(stage, path)
     water = [_water_prim_data(p, units) for p in _find_water_prims(stage, path, water_prim)]
     for w in water:
