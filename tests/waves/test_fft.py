@@ -54,6 +54,22 @@ def test_matches_numpy(device, rng, method, n, batch):
     np.testing.assert_array_equal(src.numpy()[..., 0], x.real.astype(np.float32))  # input untouched
 
 
+@pytest.mark.parametrize("n, batch", [(128, 2), (512, 1)])
+def test_stockham_odd_log2_sizes(device, rng, n, batch):
+    # log2 N odd: radix-4 stages end with a radix-2 stage (N = 64, 256, 1024 have none)
+    x = random_complex(rng, (batch, n, n))
+    plan = FFT2D(n, batch, device=device, method="stockham")
+    assert rel_l2(from_warp(plan.inverse(to_warp(x, device))), np.fft.ifft2(x)) < TOL
+    assert rel_l2(from_warp(plan.forward(to_warp(x, device))), np.fft.fft2(x)) < TOL
+
+
+def test_stockham_one_kernel_for_every_size():
+    # N is a launch argument: a new grid size compiles no new module
+    plans = [FFT2D(n, device="cpu", method="stockham") for n in (64, 128, 256, 512, 1024)]
+    assert all(p._kernels["inverse"] is plans[0]._kernels["inverse"] for p in plans)
+    assert all(p._kernels["forward"] is plans[0]._kernels["inverse"] for p in plans)
+
+
 def test_largest_size_default_method(device, rng):
     n = 1024
     x = random_complex(rng, (1, n, n))
@@ -138,6 +154,8 @@ def test_bad_plan_arguments():
         FFT2D(64, method="cufft", device="cpu")
     with pytest.raises(WarpwaterError, match="tile_rows"):
         FFT2D(64, method="tile", tile_rows=3, device="cpu")
+    with pytest.raises(WarpwaterError, match="tile_rows"):
+        FFT2D(64, method="stockham", tile_rows=32, device="cpu")
 
 
 def test_bad_arrays():

@@ -35,7 +35,7 @@ transpose kernels. Two implementations of the row pass:
   otherwise) and stores the tile transposed through shared memory. Default on CUDA.
 * ``"stockham"``: one thread transforms ``rows`` rows with a radix-4 Stockham
   (self-sorting) FFT in a thread-local buffer, twiddles from a float64-accurate table, and
-  writes them transposed. Default on CPU, where it is ~1.7x faster than the tile path and
+  writes them transposed. N is a launch argument: one compiled kernel serves every size. Default on CPU, where it is ~1.7x faster than the tile path and
   ~15x more accurate (Warp's CPU tile FFT builds twiddles by repeated multiplication). On
   GPU it is correct but slow (one thread per row).
 
@@ -69,6 +69,10 @@ transposed store."""
 
 STOCKHAM_ROWS_GPU = 1
 """Rows per thread for the Stockham pass on GPU (thread-local buffers live in local memory)."""
+
+STOCKHAM_MAX_ROWS = 16
+"""Most rows per thread for the Stockham pass (``tile_rows``): 16 rows of thread-local
+buffers are 2 x 132 KiB of stack."""
 
 TILE_ROWS_CPU = 8
 """Rows per tile for the tile pass on CPU (a 64 B line per transposed store)."""
@@ -148,6 +152,35 @@ def _radix4_stage(
 
 
 @wp.func
+def _radix4_first_stage(
+    x: wp.array2d(dtype=wp.vec2f),
+    y: wp.array2d(dtype=wp.vec2f),
+    twiddle: wp.array(dtype=wp.vec2f),
+    row_x: int,
+    row_y: int,
+    n: int,
+    sign: float,
+):
+    """:func:`_radix4_stage` at stride s = 1 (the first stage), without its inner loop."""
+    n4 = n // 4
+    for p in range(n4):
+        a = x[row_x, p]
+        b = x[row_x, p + n4]
+        c = x[row_x, p + 2 * n4]
+        d = x[row_x, p + 3 * n4]
+        apc = a + c
+        amc = a - c
+        bpd = b + d
+        bmd = b - d
+        jbmd = wp.vec2f(-sign * bmd[1], sign * bmd[0])
+        o = 4 * p
+        y[row_y, o] = apc + bpd
+        y[row_y, o + 1] = complex_mul(twiddle[p], amc - jbmd)
+        y[row_y, o + 2] = complex_mul(twiddle[2 * p], apc - bpd)
+        y[row_y, o + 3] = complex_mul(twiddle[3 * p], amc + jbmd)
+
+
+@wp.func
 def _radix2_stage(x: wp.array2d(dtype=wp.vec2f), y: wp.array2d(dtype=wp.vec2f), row_x: int, row_y: int, s: int):
     """Radix-2 Stockham stage of sub-length 2, stride s: y = (a + b, a - b)."""
     for q in range(s):
@@ -184,20 +217,22 @@ def tile_pass_kernel(n: int, rows: int, inverse: bool):
     return wp.kernel(fft_rows_transposed, module="unique", module_options=KERNEL_OPTIONS)
 
 
-@functools.cache
-def stockham_pass_kernel(n: int, rows: int):
-    """Kernel: ``rows`` rows of ``src[b]`` per thread -> 1-D DFT (``sign`` +1 forward with the
-    forward twiddle table, -1 inverse with the conjugate table) -> times ``scale`` ->
-    transposed into ``dst[b]``.
+STOCKHAM_BUFFER = MAX_RESOLUTION + 8
+"""Row length of the Stockham pass's thread-local buffers: every supported N fits, and the 8
+spare entries keep the rows of a buffer from falling on the same L1 cache sets (a stride of
+8 KiB would)."""
 
+
+@functools.cache
+def stockham_pass_kernel(rows: int):
+    """Kernel: ``rows`` rows of ``src[b]`` per thread -> 1-D DFT of length ``n`` (``sign`` +1
+    forward with the forward twiddle table, -1 inverse with the conjugate table) -> times
+    ``scale`` -> transposed into ``dst[b]``.
+
+    One kernel serves every N (a launch argument, with ``log2n``): a new grid size compiles
+    nothing. ``log2n // 2`` radix-4 stages, then one radix-2 stage when ``log2n`` is odd.
     Launch with ``wp.launch(dim=(B, n // rows))``.
     """
-    log2n = n.bit_length() - 1
-    radix4_stages = log2n // 2
-    assert radix4_stages >= 1, "n >= 4"
-    has_radix2 = log2n % 2 == 1
-    # stage 1 writes buffer b, then they alternate; the result is in b after an odd count
-    result_in_b = (radix4_stages + int(has_radix2)) % 2 == 1
 
     def fft_rows_stockham(
         src: wp.array3d(dtype=wp.vec2f),
@@ -205,16 +240,22 @@ def stockham_pass_kernel(n: int, rows: int):
         twiddle: wp.array(dtype=wp.vec2f),
         sign: float,
         scale: float,
+        n: int,
+        log2n: int,
     ):
         b, block = wp.tid()
         row0 = block * rows
         rows_in = src[b]
-        buf_a = wp.zeros(shape=(rows, n), dtype=wp.vec2f)
-        buf_b = wp.zeros(shape=(rows, n), dtype=wp.vec2f)
+        buf_a = wp.empty(shape=(rows, STOCKHAM_BUFFER), dtype=wp.vec2f)  # every entry read is written first
+        buf_b = wp.empty(shape=(rows, STOCKHAM_BUFFER), dtype=wp.vec2f)
+        radix4_stages = log2n // 2
+        radix2 = log2n % 2
+        # stage 1 writes buffer b, then they alternate; the result is in b after an odd count
+        result_in_b = (radix4_stages + radix2) % 2 == 1
         for r in range(rows):
             # the first stage reads the input rows, then stages alternate b -> a -> b ...
-            _radix4_stage(rows_in, buf_b, twiddle, row0 + r, r, n, 1, sign)
-            sub = int(n // 4)
+            _radix4_first_stage(rows_in, buf_b, twiddle, row0 + r, r, n, sign)
+            sub = n // 4
             stride = int(4)
             for stage in range(1, radix4_stages):
                 if stage % 2 == 1:
@@ -223,20 +264,23 @@ def stockham_pass_kernel(n: int, rows: int):
                     _radix4_stage(buf_a, buf_b, twiddle, r, r, sub, stride, sign)
                 sub = sub // 4
                 stride = stride * 4
-            if wp.static(has_radix2):
-                if wp.static(radix4_stages % 2 == 1):
+            if radix2 == 1:
+                if radix4_stages % 2 == 1:
                     _radix2_stage(buf_b, buf_a, r, r, stride)
                 else:
                     _radix2_stage(buf_a, buf_b, r, r, stride)
-        for k in range(n):
-            for r in range(rows):
-                if wp.static(result_in_b):
+        if result_in_b:
+            for k in range(n):
+                for r in range(wp.static(rows)):  # unrolled: one cache line of stores
                     dst[b, k, row0 + r] = buf_b[r, k] * scale
-                else:
+        else:
+            for k in range(n):
+                for r in range(wp.static(rows)):
                     dst[b, k, row0 + r] = buf_a[r, k] * scale
 
-    fft_rows_stockham.__name__ = fft_rows_stockham.__qualname__ = f"fft_rows_stockham_{n}x{rows}"
-    return wp.kernel(fft_rows_stockham, module="unique", module_options=KERNEL_OPTIONS)
+    fft_rows_stockham.__name__ = fft_rows_stockham.__qualname__ = f"fft_rows_stockham_x{rows}"
+    # max_unroll 1: Warp would paste the row loop's body ``rows`` times (8 on CPU), for no gain
+    return wp.kernel(fft_rows_stockham, module="unique", module_options={**KERNEL_OPTIONS, "max_unroll": 1})
 
 
 # --------------------------------------------------------------------------------------------
@@ -259,7 +303,8 @@ class FFT2D:
         batch: Number B of transforms done together (e.g. channels x cascades), >= 1.
         device: Warp device (None: current device).
         method: ``"auto"``, ``"tile"`` (``wp.tile_fft``) or ``"stockham"`` (own radix-4).
-        tile_rows: Rows per block for the tile pass (power of two dividing n); default by device.
+        tile_rows: Rows per block for the tile pass (power of two dividing n), or per thread for
+            the Stockham pass (at most ``STOCKHAM_MAX_ROWS``); default by device.
         block_dim: Threads per block for the tile pass on CUDA (divides n); default by device.
 
     Attributes:
@@ -292,10 +337,10 @@ class FFT2D:
             self._twiddle = None
         else:
             rows = STOCKHAM_ROWS_GPU if self.device.is_cuda else STOCKHAM_ROWS_CPU
-            if tile_rows is not None:
-                rows = check_power_of_two("tile_rows", tile_rows, 1, self.n)
+            if tile_rows is not None:  # each row takes 2 x 8 KiB of thread-local buffers
+                rows = check_power_of_two("tile_rows", tile_rows, 1, min(self.n, STOCKHAM_MAX_ROWS))
             self.rows, self.block_dim = rows, None
-            self._kernels = {d: stockham_pass_kernel(self.n, rows) for d in ("forward", "inverse")}
+            self._kernels = {d: stockham_pass_kernel(rows) for d in ("forward", "inverse")}
             k = np.arange(self.n, dtype=np.float64)
             w = np.exp(-2j * np.pi * k / self.n)  # float64 twiddles, rounded once to float32
             self._twiddle = {
@@ -396,8 +441,8 @@ class FFT2D:
                                       device=self.device, record_cmd=True)
             else:
                 sign = -1.0 if direction == "inverse" else 1.0
-                cmd = wp.launch(kernel, dim=grid, inputs=[src, dst, self._twiddle[direction], sign, scale],
-                                device=self.device, record_cmd=True)
+                cmd = wp.launch(kernel, dim=grid, inputs=[src, dst, self._twiddle[direction], sign, scale, self.n,
+                                                          self.n.bit_length() - 1], device=self.device, record_cmd=True)
             if len(self._launches) >= _LAUNCH_CACHE_SIZE:
                 self._launches.pop(next(iter(self._launches)))
             entry = self._launches[key] = [cmd, scale]
