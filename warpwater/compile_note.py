@@ -1,43 +1,63 @@
-"""A one-line note on stderr while Warp compiles kernels (a cold kernel cache).
+"""A one-line note on stderr while Warp compiles warpwater's kernels (a cold kernel cache).
 
 Warp compiles each kernel module on its first use and caches the binary (``~/.cache/warp`` or
-``$WARP_CACHE_PATH``); a first ``warpwater`` run on a new machine therefore spends about a minute
-compiling on a CPU, with Warp's own per-module lines turned off by the CLI. :func:`enable` prints
+``$WARP_CACHE_PATH``); a first run on a new machine therefore spends some seconds compiling,
+with Warp's own per-module lines turned off by the command-line tool. :func:`enable` prints
 
-    warpwater: compiling Warp kernels for the CPU (about a minute on a first run; cached for later runs in DIR)
+    warpwater: compiling Warp kernels for the CPU (first run only: cached in DIR)
 
-once per process, just before the first module is compiled, and nothing when every module is
-loaded from the cache. The command-line tool enables it; a script may call it too.
+once per process, just before the first warpwater module is compiled, and nothing when every
+module is loaded from the cache or when the module compiled is not warpwater's (a script's own
+kernels). ``warpwater.core`` enables it on import, so the command line and the Python API both
+say it; ``WARPWATER_COMPILE_NOTE=0`` turns it off.
 
 Hook: Warp 1.20's ``Module._run_codegen`` (warp/_src/context.py), which ``Module._compile`` calls
-only after its cache lookup missed. With a Warp that lacks it, :func:`enable` returns False and
-nothing is printed.
+only after its cache lookup missed (from any thread: the note is printed once under a lock).
+With a Warp that lacks it, :func:`enable` returns False and nothing is printed.
 """
 
 import functools
+import os
 import sys
 import threading
+
+ENV = "WARPWATER_COMPILE_NOTE"
+"""Environment variable: ``0`` keeps :func:`enable` from turning the note on."""
 
 _lock = threading.Lock()
 _state = {"enabled": False, "printed": False, "original": None, "stream": None}
 
 
-def _note(is_cpu: bool) -> None:
+def _is_warpwater(module) -> bool:
+    """Whether a Warp module holds a warpwater kernel (named ``warpwater.*``, or a kernel made by a
+    warpwater factory, whose module Warp names after the function)."""
+    if str(getattr(module, "name", "")).startswith("warpwater."):
+        return True
+    for kernel in list(getattr(module, "kernels", {}).values()):
+        if str(getattr(getattr(kernel, "func", None), "__module__", "")).startswith("warpwater."):
+            return True
+    return False
+
+
+def _note(module, is_cpu: bool) -> None:
     with _lock:
-        if not _state["enabled"] or _state["printed"]:
+        if not _state["enabled"] or _state["printed"] or not _is_warpwater(module):
             return
         _state["printed"] = True
     import warp as wp
 
     where = "the CPU" if is_cpu else "the GPU"
     stream = _state["stream"] or sys.stderr
-    print(f"warpwater: compiling Warp kernels for {where} (about a minute on a first run; cached for later "
-          f"runs in {wp.config.kernel_cache_dir})", file=stream, flush=True)
+    print(f"warpwater: compiling Warp kernels for {where} (first run only: cached in {wp.config.kernel_cache_dir})",
+          file=stream, flush=True)
 
 
 def enable(stream=None) -> bool:
     """Print the compile note (module docstring) once in this process, to ``stream`` (default
-    stderr at the time of printing). Returns whether Warp's compile step could be hooked."""
+    stderr at the time of printing). Returns whether Warp's compile step was hooked (False
+    with ``WARPWATER_COMPILE_NOTE=0``)."""
+    if os.environ.get(ENV, "").strip() == "0":
+        return False
     try:
         from warp._src import context
     except ImportError:  # another Warp layout: no note, nothing else changes
@@ -50,7 +70,7 @@ def enable(stream=None) -> bool:
     if _state["original"] is None:
         @functools.wraps(original)
         def _run_codegen(self, options, is_cpu, *args, **kwargs):
-            _note(bool(is_cpu))
+            _note(self, bool(is_cpu))
             return original(self, options, is_cpu, *args, **kwargs)
 
         _state["original"] = original

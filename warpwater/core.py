@@ -16,6 +16,10 @@ from contextlib import contextmanager
 import numpy as np
 import warp as wp
 
+from . import compile_note
+
+compile_note.enable()  # a first run says once that kernels are compiling (WARPWATER_COMPILE_NOTE=0: not)
+
 GRAVITY = 9.81
 """Standard gravity g [m/s^2] used by the dispersion relation and by buoyancy."""
 
