@@ -82,15 +82,20 @@ def cmd_demo(args) -> int:
 
         w, h = (check_int("--image-size", v, 1, 1 << 15) for v in args.image_size)
         check_frame_memory(w, h, DEFAULT_SUPERSAMPLE, args.device, name="--image-size")
-    scene = ww.default_scene(resolution=args.resolution, bodies=not args.no_bodies)
+    def make_scene():
+        return ww.default_scene(resolution=args.resolution, bodies=not args.no_bodies)
+
+    scene = make_scene()
+    frame = None
+    if not args.no_image:  # frame 0 on a second thread: its kernels compile beside the simulation's
+        from warpwater.cli.frame_ahead import FrameAhead
+
+        frame = FrameAhead(make_scene, 0.0, w, h, device=args.device)
     path = ww.simulate(scene, os.path.join(out_dir, "demo.usda"), frames=args.frames, fps=args.fps,
                        device=args.device, progress=not args.quiet)
     print(f"wrote {path} ({args.frames} frames at {args.fps:g} fps, {len(scene.bodies)} floating bodies)")
-    if not args.no_image:
-        from warpwater.render.scene_adapter import render_png
-
-        png = render_png(scene, 0.0, os.path.join(out_dir, "demo.png"), width=args.image_size[0],
-                         height=args.image_size[1], device=args.device)
+    if frame is not None:
+        png = frame.save(os.path.join(out_dir, "demo.png"))
         print(f"wrote {png} (ray-traced frame 0, {DEFAULT_SUPERSAMPLE} x {DEFAULT_SUPERSAMPLE} rays a pixel)")
     return 0
 
