@@ -9,8 +9,11 @@ beside the simulation compiles the two halves on two cores.
 The worker renders its own copy of the scene, built by ``make_scene`` (the demo's
 ``default_scene`` again, deterministic), because a scene's water keeps per-time state (its
 ocean maps, its cached surface) that the simulation moves on; frame 0 is the same picture either
-way. The worker keeps the linear image in memory only; :meth:`FrameAhead.save` writes the PNG
-(atomically) on the calling thread, so an interrupted demo leaves no partial file behind.
+way. ``warpwater demo`` starts it before the simulation on the CPU only: on a GPU both threads
+would share the device's stream, which a CUDA graph capture must have to itself; there it runs
+after the simulation. The worker keeps the linear image in memory only;
+:meth:`FrameAhead.save` writes the PNG (atomically) on the calling thread, so an interrupted
+demo leaves no partial file behind.
 """
 
 from __future__ import annotations
@@ -19,14 +22,22 @@ import threading
 
 
 class FrameAhead:
-    """Start ray-tracing frame ``t`` of ``make_scene()`` now; :meth:`save` waits and writes it."""
+    """Ray-trace frame ``t`` of ``make_scene()`` on a worker thread from :meth:`start` on;
+    :meth:`save` waits and writes it."""
 
     def __init__(self, make_scene, t: float, width: int, height: int, device=None, supersample: int | None = None):
         self._image = None
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._render, args=(make_scene, t, width, height, device, supersample),
                                         name="warpwater-frame-ahead", daemon=True)
-        self._thread.start()
+        self._started = False
+
+    def start(self) -> "FrameAhead":
+        """Start the worker (once); :meth:`wait` starts it too."""
+        if not self._started:
+            self._started = True
+            self._thread.start()
+        return self
 
     def _render(self, make_scene, t, width, height, device, supersample):
         try:
@@ -39,7 +50,7 @@ class FrameAhead:
 
     def wait(self):
         """The linear RGB image (an (H, W) vec3 wp.array); re-raises the worker's error."""
-        self._thread.join()
+        self.start()._thread.join()
         if self._error is not None:
             raise self._error
         return self._image

@@ -87,10 +87,13 @@ def cmd_demo(args) -> int:
 
     scene = make_scene()
     frame = None
-    if not args.no_image:  # frame 0 on a second thread: its kernels compile beside the simulation's
+    if not args.no_image:  # frame 0 on a second thread: on the CPU its kernels compile beside the simulation's
         from warpwater.cli.frame_ahead import FrameAhead
+        from warpwater.core import resolve_device
 
         frame = FrameAhead(make_scene, 0.0, w, h, device=args.device)
+        if resolve_device(args.device).is_cpu:
+            frame.start()
     path = ww.simulate(scene, os.path.join(out_dir, "demo.usda"), frames=args.frames, fps=args.fps,
                        device=args.device, progress=not args.quiet)
     print(f"wrote {path} ({args.frames} frames at {args.fps:g} fps, {len(scene.bodies)} floating bodies)")

@@ -35,9 +35,10 @@ transpose kernels. Two implementations of the row pass:
   otherwise) and stores the tile transposed through shared memory. Default on CUDA.
 * ``"stockham"``: one thread transforms ``rows`` rows with a radix-4 Stockham
   (self-sorting) FFT in a thread-local buffer, twiddles from a float64-accurate table, and
-  writes them transposed. N is a launch argument: one compiled kernel serves every size. Default on CPU, where it is ~1.7x faster than the tile path and
+  writes them transposed. Default on CPU, where it is ~1.7x faster than the tile path and
   ~15x more accurate (Warp's CPU tile FFT builds twiddles by repeated multiplication). On
-  GPU it is correct but slow (one thread per row).
+  GPU it is correct but slow (one thread per row). N is a launch argument, so one compiled
+  kernel serves every size (the tile pass compiles one per N: tile shapes are static).
 
 Both run on any device. Float32 round-off grows like eps32 * log2(N): the relative L2
 error against a float64 reference is ~1e-7 (``stockham``) to ~3e-6 (``tile`` on CPU) at
