@@ -122,8 +122,8 @@ def fft_variants(sm_count: int) -> list[tuple[wp.Kernel, int]]:
     """(kernel, block_dim) of every tile-FFT pass the default plans and the tuning sweep use."""
     fake = types.SimpleNamespace(is_cuda=True, sm_count=sm_count)
     out = []
+    fft.stockham_pass_kernel(fft.STOCKHAM_ROWS_GPU)  # one kernel for every n
     for n in FFT_SIZES:
-        fft.stockham_pass_kernel(n, fft.STOCKHAM_ROWS_GPU)
         default_bd = fft.tile_config(n, 1, fake)[1]
         for rows in ROWS:
             for inverse in (True, False):
