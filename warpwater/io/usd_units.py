@@ -3,7 +3,7 @@ close to a misspelt one.
 
 Every attribute a water prim, a body or the physics scene may carry has a dimension here:
 ``L`` a length (x metersPerUnit), ``V`` a speed (x metersPerUnit, per second), ``1/L`` an
-inverse length (/ metersPerUnit), ``rho`` a density (x kilogramsPerUnit / metersPerUnit^3) or
+inverse length (/ metersPerUnit), ``L^2`` an area rate such as a viscosity (x metersPerUnit^2), ``rho`` a density (x kilogramsPerUnit / metersPerUnit^3) or
 ``-`` none (counts, ratios, angles in degrees, times in seconds, tokens, files). Horizontal
 pairs (x, z) and directions stay in warpwater's frame (the stage's frame turned Y-up); only
 their lengths scale. On a stage in metres the values pass unchanged, and a name the table does
@@ -20,7 +20,7 @@ import numpy as np
 from ..core import WarpwaterError
 from .usd_conventions import NAMESPACE, SURFACE_ATTRIBUTES
 
-L, V, INV_L, RHO, NONE = "L", "V", "1/L", "rho", "-"
+L, V, INV_L, L2, RHO, NONE = "L", "V", "1/L", "L^2", "rho", "-"
 
 SURFACE_UNITS = {"size": L, "resolution": NONE, "center": L}
 
@@ -52,6 +52,10 @@ MODEL_UNITS: dict[str, dict[str, str]] = {
         "obstacle_circles": L, "obstacle_polygon_points": L, "obstacle_polygon_counts": NONE,
         "flow_resolution": NONE, "cycle": NONE, "strength": NONE, "detail_amplitude": L,
         "detail_wavelength": L, "phase_noise": NONE, "noise_scale": L, "level": L,
+    },
+    "dynamic": {
+        "grid_size": L, "grid_resolution": NONE, "grid_center": L, "depth": L, "dt": NONE, "damping": NONE,
+        "viscosity": L2, "gravity": L, "border": NONE, "absorption": NONE, "start_time": NONE,
     },
 }
 """Attribute name -> dimension, per wave model (``layered`` takes ``layers`` and each layer's
@@ -94,7 +98,7 @@ def _dimension(model_name: str, key: str, attrs) -> str | None:
 
 def _scale(dimension: str, units) -> float:
     m, kg = units.meters_per_unit, units.kilograms_per_unit
-    return {L: m, V: m, INV_L: 1.0 / m, RHO: kg / m**3, NONE: 1.0}[dimension]
+    return {L: m, V: m, INV_L: 1.0 / m, L2: m * m, RHO: kg / m**3, NONE: 1.0}[dimension]
 
 
 def _scaled(value, factor: float):

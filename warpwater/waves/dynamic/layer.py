@@ -34,9 +34,10 @@ import warp as wp
 
 from ...core import (GRAVITY, WarpwaterError, check_finite, check_int, check_memory, check_positive,
                     check_power_of_two, check_range, resolve_device)
-from ..base import WaveModel, reject_unknown
+from ..base import WaveModel, register_model, reject_unknown
 from ..fft import MAX_RESOLUTION, MIN_RESOLUTION, FFT2D
 from . import kernels as K
+from . import sources as S
 
 BORDER_DEFAULT = 0.125
 """Absorbing band width per side, as a fraction of the grid side."""
@@ -70,6 +71,12 @@ def default_absorption(size: float, border: float, gravity: float) -> float:
     return ABSORPTION_PER_OMEGA * math.sqrt(gravity * 2.0 * math.pi / (border * size))
 
 
+ATTRIBUTE_NAMES = {"size": "grid_size", "resolution": "grid_resolution", "center": "grid_center"}
+"""Constructor argument -> ``warpwater:`` attribute name where they differ: a water prim's own
+``size``, ``resolution`` and ``center`` shape its surface mesh (``SURFACE_ATTRIBUTES``)."""
+
+
+@register_model("dynamic")
 class DynamicWaves(WaveModel):
     """Dynamic wave layer: linear water waves on a square grid, exact spectral propagator.
 
@@ -93,7 +100,6 @@ class DynamicWaves(WaveModel):
     :class:`~warpwater.waves.base.LayeredWaves`.
     """
 
-    model_name = "dynamic"  # not yet in the registry: the USD step of issue 17 registers it with its units
     Params = K.DynamicParams
     sample = K.dynamic_sample
 
@@ -319,6 +325,37 @@ class DynamicWaves(WaveModel):
         self._spectrum_valid = False
         self._dirty = True
 
+    def add_line_impulse(self, x0: float, z0: float, x1: float, z1: float, radius: float, strength: float,
+                         kind: str = "height") -> None:
+        """Add a Gaussian tube g(x) = strength exp(-d^2 / radius^2) around the segment from (x0, z0)
+        to (x1, z1) [m] (d = distance to the segment; a point impulse when the ends coincide), at
+        the state time: a paddle, a plank slapped flat, a wave maker. ``kind`` as in
+        :meth:`add_impulse`; a height tube adds the volume
+        strength (pi radius^2 + sqrt(pi) radius |segment|) (``sources.line_volume``)."""
+        S.line_impulse(self, x0, z0, x1, z1, radius, strength, kind, IMPULSE_KINDS)
+        self._touch_state()
+
+    def move_volume_sources(self, new_xz, new_volume, radius, old_xz=None, old_volume=None) -> None:
+        """Add the change of a distribution of volume sources to h at the state time: each source s
+        puts V_s [m^3] at p_s = (x, z) [m], spread by a truncated Gaussian of radius a_s [m]
+        normalised on the grid (``sources.py``), so the water added is sum_s (V_new - V_old)
+        exactly (float32 rounding); a source that did not change adds exactly 0. This is how a
+        floating body's displaced volume enters the layer (``warpwater.bodies.wave_sources``).
+
+        Args: host arrays or ``wp.array`` on the layer's device (device arrays are used as is,
+        unchecked): ``new_xz`` (S, 2) / vec2, ``new_volume`` (S,), ``radius`` a number or (S,)
+        in (0, ``sources.max_source_radius``], ``old_xz``, ``old_volume`` likewise or both None
+        (sources appearing from nothing)."""
+        S.move_volume_sources(self, new_xz, new_volume, radius, old_xz, old_volume)
+        self._touch_state()
+
+    def _touch_state(self) -> None:
+        """The state was edited in place: the spectrum and the maps are stale."""
+        if self._t_start is None:
+            self._t_start = 0.0 if self.start_time is None else self.start_time
+        self._spectrum_valid = False
+        self._dirty = True
+
     def set_state(self, height, potential=None) -> None:
         """Replace the state by host arrays h [m] and phi [m^2/s] of shape (N, N) (index [i, j] at
         x_ij, i along x); phi None = 0."""
@@ -355,7 +392,9 @@ class DynamicWaves(WaveModel):
 
     # -- attributes -------------------------------------------------------------------------------
     def to_attributes(self):
-        attrs = {"size": self.size, "resolution": self.resolution, "center": self.center, "dt": self.dt,
+        """The ``warpwater:`` attributes (``size``, ``resolution``, ``center`` as ``grid_*``, see
+        ``ATTRIBUTE_NAMES``)."""
+        attrs = {"grid_size": self.size, "grid_resolution": self.resolution, "grid_center": self.center, "dt": self.dt,
                  "damping": self.damping, "viscosity": self.viscosity, "gravity": self.gravity,
                  "border": self.border}
         if self.depth is not None:
@@ -371,6 +410,11 @@ class DynamicWaves(WaveModel):
         attrs = dict(attrs)
         keys = ("size", "resolution", "center", "depth", "dt", "damping", "viscosity", "gravity", "border",
                 "absorption", "start_time")
-        kw = {k: attrs.pop(k) for k in keys if k in attrs}
-        reject_unknown("dynamic", attrs, keys)
+        names = [ATTRIBUTE_NAMES.get(k, k) for k in keys]
+        kw = {k: attrs.pop(name) for k, name in zip(keys, names) if name in attrs}
+        reject_unknown("dynamic", attrs, names)
+        if "resolution" in kw:
+            kw["resolution"] = check_int("grid_resolution", kw["resolution"])
+        if "center" in kw:
+            kw["center"] = tuple(check_finite("grid_center", kw["center"]).reshape(-1))
         return cls(**kw)

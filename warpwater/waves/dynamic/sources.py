@@ -1,0 +1,205 @@
+"""Sources of the dynamic wave layer: line impulses and moving volume sources (issue 17, step 2).
+
+Line impulse (``add_line_impulse``): the Gaussian tube g(x) = strength exp(-d(x)^2 / r^2), d the
+distance from x to the segment [a, b], added to h (height, [m]) or to phi (potential, [m^2/s]).
+Its volume (height kind) is strength (pi r^2 + sqrt(pi) r |b - a|) on an unbounded plane.
+
+Volume sources (``move_volume_sources``): each source s is a volume V_s [m^3] at a point p_s,
+spread over the grid by the truncated Gaussian w_s(x_ij) = exp(-|x_ij - p_s|^2 / a_s^2) for
+|x_ij - p_s| < 3 a_s (else 0), normalised on the grid so that sum_ij dh_ij dx^2 = V_s exactly
+(in float32 rounding):
+
+    dh_ij = V_s w_s(x_ij) / (dx^2 sum_kl w_s(x_kl)).
+
+A source that moves from (p_old, V_old) to (p_new, V_new) adds the difference of its two spreads,
+computed per cell in one thread before one atomic add, so a source that did not change adds
+exactly 0. Cells outside the grid are left out of both the spread and its normalisation (a source
+partly outside the grid puts its whole volume inside; one wholly outside adds nothing).
+"""
+
+import math
+
+import numpy as np
+import warp as wp
+
+from ...core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_positive
+
+wp.set_module_options(KERNEL_OPTIONS)
+
+SPREAD_CUTOFF = 3.0
+"""The volume-source Gaussian is cut at SPREAD_CUTOFF radii (exp(-9) = 1.2e-4 of its peak)."""
+
+MAX_WINDOW = 64
+"""Largest half-width [cells] of one source's window (radius <= MAX_WINDOW dx / SPREAD_CUTOFF)."""
+
+
+@wp.func
+def segment_distance2(p: wp.vec2, a: wp.vec2, b: wp.vec2) -> float:
+    """|p - q|^2, q the point of segment [a, b] nearest p (a point when a == b)."""
+    ab = b - a
+    len2 = wp.dot(ab, ab)
+    s = float(0.0)
+    if len2 > 0.0:
+        s = wp.clamp(wp.dot(p - a, ab) / len2, 0.0, 1.0)
+    d = p - (a + ab * s)
+    return wp.dot(d, d)
+
+
+@wp.kernel
+def add_line_gaussian(field: wp.array2d(dtype=wp.vec2), origin: wp.vec2, cell: float, a: wp.vec2, b: wp.vec2,
+                      inv_r2: float, strength: float, component: int):
+    """field[i, j][component] += strength exp(-d^2 / r^2), d the distance of x_ij to [a, b]."""
+    i, j = wp.tid()
+    p = origin + wp.vec2(float(i), float(j)) * cell
+    g = strength * wp.exp(-segment_distance2(p, a, b) * inv_r2)
+    v = field[i, j]
+    if component == 0:
+        v = wp.vec2(v[0] + g, v[1])
+    else:
+        v = wp.vec2(v[0], v[1] + g)
+    field[i, j] = v
+
+
+@wp.func
+def spread_weight(p: wp.vec2, center: wp.vec2, inv_a2: float) -> float:
+    """Truncated Gaussian exp(-r^2 / a^2) for r < SPREAD_CUTOFF a, else 0."""
+    d = p - center
+    q = wp.dot(d, d) * inv_a2
+    if q >= SPREAD_CUTOFF * SPREAD_CUTOFF:
+        return 0.0
+    return wp.exp(-q)
+
+
+@wp.func
+def spread_sum(origin: wp.vec2, cell: float, n: int, center: wp.vec2, inv_a2: float, ci: int, cj: int,
+               half: int) -> float:
+    """sum of ``spread_weight`` over the grid cells of the window (ci +- half, cj +- half)."""
+    s = float(0.0)
+    for di in range(-half, half + 1):
+        i = ci + di
+        if i >= 0 and i < n:
+            for dj in range(-half, half + 1):
+                j = cj + dj
+                if j >= 0 and j < n:
+                    s += spread_weight(origin + wp.vec2(float(i), float(j)) * cell, center, inv_a2)
+    return s
+
+
+@wp.kernel
+def spread_volume_change(field: wp.array2d(dtype=wp.vec2), origin: wp.array(dtype=wp.vec2), cell: float,
+                         old_xz: wp.array(dtype=wp.vec2), old_volume: wp.array(dtype=float),
+                         new_xz: wp.array(dtype=wp.vec2), new_volume: wp.array(dtype=float),
+                         radius: wp.array(dtype=float), use_old: int):
+    """h += (new spread - old spread) / dx^2 for one source per thread (module docstring)."""
+    s = wp.tid()
+    n = field.shape[0]
+    o = origin[0]
+    a = radius[s]
+    inv_a2 = 1.0 / (a * a)
+    inv_cell = 1.0 / cell
+    half = wp.min(int(wp.ceil(SPREAD_CUTOFF * a * inv_cell)) + 1, MAX_WINDOW)
+    pn = new_xz[s]
+    vn = new_volume[s]
+    ni = int(wp.round((pn[0] - o[0]) * inv_cell))
+    nj = int(wp.round((pn[1] - o[1]) * inv_cell))
+    sn = spread_sum(o, cell, n, pn, inv_a2, ni, nj, half)
+    cn = float(0.0)
+    if sn > 0.0:
+        cn = vn / (sn * cell * cell)
+    po = pn
+    co = float(0.0)
+    oi = ni
+    oj = nj
+    if use_old != 0:
+        po = old_xz[s]
+        oi = int(wp.round((po[0] - o[0]) * inv_cell))
+        oj = int(wp.round((po[1] - o[1]) * inv_cell))
+        so = spread_sum(o, cell, n, po, inv_a2, oi, oj, half)
+        if so > 0.0:
+            co = old_volume[s] / (so * cell * cell)
+    if cn == 0.0 and co == 0.0:
+        return
+    # one window covering both spreads
+    i0 = wp.max(wp.min(ni, oi) - half, 0)
+    i1 = wp.min(wp.max(ni, oi) + half, n - 1)
+    j0 = wp.max(wp.min(nj, oj) - half, 0)
+    j1 = wp.min(wp.max(nj, oj) + half, n - 1)
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            p = o + wp.vec2(float(i), float(j)) * cell
+            dh = cn * spread_weight(p, pn, inv_a2) - co * spread_weight(p, po, inv_a2)
+            if dh != 0.0:
+                wp.atomic_add(field, i, j, wp.vec2(dh, 0.0))
+
+
+def line_impulse(layer, x0, z0, x1, z1, radius, strength, kind: str, kinds) -> None:
+    """Validate and add a line impulse to ``layer`` (see ``DynamicWaves.add_line_impulse``)."""
+    pts = [float(check_finite(name, v)) for name, v in (("x0", x0), ("z0", z0), ("x1", x1), ("z1", z1))]
+    radius = float(check_positive("radius", radius))
+    strength = float(check_finite("strength", strength))
+    if kind not in kinds:
+        raise WarpwaterError(f"kind must be one of {', '.join(map(repr, kinds))}; got {kind!r}")
+    n = layer.resolution
+    wp.launch(add_line_gaussian, (n, n), device=layer.device,
+              inputs=[layer._field, wp.vec2(*layer.origin), layer.cell, wp.vec2(pts[0], pts[1]), wp.vec2(pts[2], pts[3]),
+                      1.0 / (radius * radius), strength, kinds.index(kind)])
+
+
+def max_source_radius(layer) -> float:
+    """Largest volume-source radius [m] the window holds (MAX_WINDOW - 1 cells / SPREAD_CUTOFF)."""
+    return (MAX_WINDOW - 1) * layer.cell / SPREAD_CUTOFF
+
+
+def _device_array(name: str, value, dtype, count: int | None, device):
+    """``value`` as a device array of ``dtype``: a wp.array is used as is (no checks: device data
+    stays on the device), host data is checked finite and shaped."""
+    if isinstance(value, wp.array):
+        if value.dtype != dtype:
+            raise WarpwaterError(f"{name} must be a wp.array of {dtype.__name__}, got {value.dtype.__name__}")
+        return value
+    width = 2 if dtype is wp.vec2 else 1
+    arr = check_finite(name, value)
+    if width == 2 and (arr.ndim != 2 or arr.shape[1] != 2):
+        raise WarpwaterError(f"{name} must have shape (N, 2) [m], got {arr.shape}")
+    if width == 1:
+        arr = arr.reshape(-1) if arr.ndim else np.full(count or 1, float(arr))
+    if count is not None and arr.shape[0] != count:
+        raise WarpwaterError(f"{name} must have {count} entries (one per source), got {arr.shape[0]}")
+    return wp.array(arr.astype(np.float32), dtype=dtype, device=device)
+
+
+def move_volume_sources(layer, new_xz, new_volume, radius, old_xz=None, old_volume=None) -> None:
+    """Validate and add (new spread - old spread) to ``layer`` (``DynamicWaves.move_volume_sources``)."""
+    d = layer.device
+    new_xz = _device_array("new_xz", new_xz, wp.vec2, None, d)
+    count = new_xz.shape[0]
+    new_volume = _device_array("new_volume", new_volume, float, count, d)
+    if not isinstance(radius, wp.array):
+        r = check_positive("radius", radius)
+        hi = max_source_radius(layer)
+        if np.any(r > hi):
+            raise WarpwaterError(
+                f"radius must be in (0, {hi:.4g}] m on this grid ({MAX_WINDOW - 1} cells of {layer.cell:.4g} m / "
+                f"{SPREAD_CUTOFF:g}), got {float(np.max(r)):g}")
+    radius = _device_array("radius", radius, float, count, d)
+    if (old_xz is None) != (old_volume is None):
+        raise WarpwaterError("old_xz and old_volume must be given together (or neither)")
+    use_old = old_xz is not None
+    if use_old:
+        old_xz = _device_array("old_xz", old_xz, wp.vec2, count, d)
+        old_volume = _device_array("old_volume", old_volume, float, count, d)
+    else:
+        old_xz, old_volume = new_xz, new_volume
+    for name, a in (("new_volume", new_volume), ("radius", radius), ("old_xz", old_xz), ("old_volume", old_volume)):
+        if a.shape[0] != count:
+            raise WarpwaterError(f"{name} must have {count} entries (one per source), got {a.shape[0]}")
+    if count == 0:
+        return
+    wp.launch(spread_volume_change, count, device=d,
+              inputs=[layer._field, layer._params.origin, layer.cell, old_xz, old_volume, new_xz, new_volume, radius,
+                      int(use_old)])
+
+
+def line_volume(length: float, radius: float, strength: float) -> float:
+    """Volume [m^3] of a height line impulse on an unbounded plane: strength (pi r^2 + sqrt(pi) r L)."""
+    return strength * (math.pi * radius * radius + math.sqrt(math.pi) * radius * length)
