@@ -154,7 +154,7 @@ def _device_array(name: str, value, dtype, count: int | None, device):
     """``value`` as a device array of ``dtype``: a wp.array is used as is (no checks: device data
     stays on the device), host data is checked finite and shaped."""
     if isinstance(value, wp.array):
-        if value.dtype != dtype:
+        if value.dtype != (wp.float32 if dtype is float else dtype):
             raise WarpwaterError(f"{name} must be a wp.array of {dtype.__name__}, got {value.dtype.__name__}")
         return value
     width = 2 if dtype is wp.vec2 else 1
