@@ -169,7 +169,8 @@ def test_bad_coupling_input_is_named():
     solver = wb.BodySolver()
     layer = DynamicWaves(size=16.0, resolution=64, dt=DT, device="cpu")
     for kwargs, name in [({"strength": float("nan")}, "strength"), ({"strength": -1.0}, "strength"),
-                         ({"spread": 0.1}, "spread"), ({"spread": float("inf")}, "spread"),
+                         ({"strength": 1.5}, "strength"), ({"spread": 0.1}, "spread"),
+                         ({"spread": float("inf")}, "spread"), ({"spread": 40.0}, "spread"),
                          ({"base": layer}, "base"), ({"base": LayeredWaves([FlatWater(), layer])}, "base"),
                          ({"layer": FlatWater()}, "layer")]:
         args = {"solver": solver, "model": model, "layer": layer, **kwargs}

@@ -56,6 +56,7 @@ import warp as wp
 from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_range
 from ..waves.base import LayeredWaves, WaveModel
 from ..waves.dynamic import DynamicWaves
+from ..waves.dynamic.sources import max_source_radius
 from ..waves.flat import FlatWater
 from .cell_cut import cuboid_cut
 from .integrator import BodySolver
@@ -134,8 +135,9 @@ class CoupledStep:
         layer: the dynamic layer (its dt is the coupling step dt_l).
         base: the sea under the layer (any wave model; None = still water at y = 0). Bodies float
             on ``self.water`` = base + layer; their displacement is measured against the base.
-        strength: source scale >= 0: 1 = the displaced volume (eq. 1 of the module docstring);
-            0 = one-way (bodies feel the layer, radiate nothing).
+        strength: source scale in [0, 1]: 1 = the displaced volume (eq. 1 of the module docstring);
+            0 = one-way (bodies feel the layer, radiate nothing). Above 1 the waves would gain more
+            energy than the bodies lose (the energy argument of the module docstring), so it is refused.
         spread: smallest source radius in layer cells (>= 0.5); a body's samples spread over
             max(spread dx, its cell size).
 
@@ -152,7 +154,7 @@ class CoupledStep:
             raise WarpwaterError(f"model must be a BodyModel (from BodyBuilder.finalize()), got {type(model).__name__}")
         if not isinstance(layer, DynamicWaves):
             raise WarpwaterError(f"layer must be a DynamicWaves layer, got {type(layer).__name__}")
-        self.strength = float(check_range("strength", strength, 0.0))
+        self.strength = float(check_range("strength", strength, 0.0, 1.0))
         self.spread = float(check_range("spread", spread, 0.5))
         self.solver, self.model, self.layer = solver, model, layer
         self.base_layers = _base_layers(base)
@@ -191,11 +193,12 @@ class CoupledStep:
         cell = self.model.body_cell_size.numpy().astype(np.float64)
         body = self.model.sample_body.numpy()
         per_body = np.maximum(self.spread * self.layer.cell, np.maximum(cell[:, 0], cell[:, 2]))
-        hi = self.layer.cell * 63 / 3.0
+        hi = max_source_radius(self.layer)
         if np.any(per_body > hi):
             raise WarpwaterError(
-                f"a body's sample cells ({per_body.max():.4g} m) are wider than the layer's largest source "
-                f"radius {hi:.4g} m (63 cells of {self.layer.cell:.4g} m / 3); use more samples per axis or a finer layer")
+                f"spread: a body's source radius {per_body.max():.4g} m (its sample cell, or spread x the layer's "
+                f"{self.layer.cell:.4g} m cells) is above the layer's largest source radius {hi:.4g} m; use more "
+                "samples per axis, a smaller spread or a coarser layer")
         return per_body[body]
 
     # -- the coupled step -------------------------------------------------------------------------
