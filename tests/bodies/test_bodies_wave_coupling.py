@@ -18,7 +18,7 @@ import pytest
 import warpwater.bodies as wb
 from warpwater import WarpwaterError
 from warpwater.bodies.wave_sources import CoupledStep
-from warpwater.waves import FlatWater, LayeredWaves
+from warpwater.waves import FlatWater, LayeredWaves, SineWaves, WaveSet
 from warpwater.waves.dynamic import DynamicWaves
 
 RHO, G = 1000.0, 9.81
@@ -143,6 +143,53 @@ def test_injected_volume_is_the_change_of_displaced_volume():
     total = cs.displaced_volume()[0] - model.host_volume[0] * 0.4
     h = layer.state_numpy()[0]
     assert h.sum() * layer.cell**2 == pytest.approx(total, rel=1e-4)
+
+
+def test_sphere_and_box_sources_are_each_their_change_of_volume():
+    b = wb.BodyBuilder()
+    b.add_box((0.5, 0.25, 0.5), density=500.0, position=(-3.0, 0.1, 0.0), samples_per_axis=4)
+    b.add_sphere(0.4, density=300.0, position=(3.0, 0.3, 1.0), samples_per_axis=6)
+    model = b.finalize("cpu")
+    layer = DynamicWaves(size=16.0, resolution=64, dt=DT, border=0.0, device="cpu")
+    cs = CoupledStep(wb.BodySolver(), model, layer)
+    s0, s1 = model.state(), model.state()
+    layer.update(0.0)
+    cs.sample(s0, 0.0)
+    v0 = cs.displaced_volume()
+    wb.BodySolver().step(model, cs.water, s0, s1, 0.2, 0.0)
+    cs.radiate(s1, 0.2)
+    dv = cs.displaced_volume() - v0
+    h = layer.state_numpy()[0]
+    gx, _ = layer.grid_xz()
+    bound = h.size * np.finfo(np.float32).eps * np.abs(h).max() * layer.cell**2
+    halves = [h[gx < 0].sum() * layer.cell**2, h[gx >= 0].sum() * layer.cell**2]  # the box's, the sphere's
+    print("per body dV", dv, "water added left / right", halves, "bound", bound)
+    assert np.all(dv > 1e-3)
+    np.testing.assert_allclose(halves, dv, rtol=0, atol=bound)
+
+
+def test_one_way_on_a_zero_layer_is_the_plain_solver():
+    """strength 0 keeps the layer at exactly 0, and base + 0 samples exactly as the base: the bodies
+    move bit for bit as BodySolver.step on the base alone (a swell base, rolling and heaving)."""
+    base = SineWaves(WaveSet(wavelength=[12.0, 5.0], amplitude=[0.15, 0.05], direction=[0.0, 60.0]))
+    runs = []
+    for coupled in (True, False):
+        model = box_model(y0=0.03)
+        solver = wb.BodySolver()
+        s0, s1 = model.state(), model.state()
+        if coupled:
+            layer = DynamicWaves(size=16.0, resolution=64, dt=DT, device="cpu")
+            cs = CoupledStep(solver, model, layer, base=base, strength=0.0)
+        for k in range(60):
+            if coupled:
+                cs.step(s0, s1, DT, k * DT)
+            else:
+                solver.step(model, base, s0, s1, DT, k * DT)
+            s0, s1 = s1, s0
+        runs.append(s0.body_q.numpy())
+    assert np.abs(runs[0][0][3:6]).max() > 1e-3  # the swell does tilt the box
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert np.all(layer.state_numpy()[0] == 0)
 
 
 def test_one_long_step_equals_single_steps():
