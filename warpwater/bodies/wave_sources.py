@@ -41,10 +41,15 @@ spring (up to rho g A while the displaced water is still under the footprint) on
 hydrostatic rho g A. Measured (docs/dynamic_waves.md, "Two-way coupling"): a heaving box (omega_0 =
 sqrt(rho g A / m) = 6.26 rad/s) is stable up to dt_l = 0.07 s (omega_0 dt_l = 0.44) and grows
 without bound from dt_l = 0.08 s (0.50), on 64^2 and 128^2 grids alike; a 2 x 2 m box and a
-lighter one (8.86 rad/s) go at the same omega_0 dt_l, a heavier one (4.18 rad/s) later. ``CoupledStep`` refuses a
-layer with dt_l > ``MAX_OMEGA_DT`` / omega_max (omega_max = ``BodyModel.heave_frequency_bound``, an
-upper bound on omega_0: 6.93 rad/s for that box, limit 0.05 s) and says which dt to use; it does
-not substep, because the layer's dt is fixed when the layer is built.
+lighter one (8.86 rad/s) go at the same omega_0 dt_l, a heavier one (4.18 rad/s) later.
+``CoupledStep`` refuses a layer with dt_l > ``MAX_OMEGA_DT`` / omega_max (omega_max =
+``BodyModel.heave_frequency_bound``, an upper bound on omega_0: 6.93 rad/s for that box, limit
+0.05 s) and says which dt to use; it does not substep, because the layer's dt is fixed when the
+layer is built.
+
+Resolution: the radiation damping converges once the layer resolves the radiated wavelength
+lambda_0 = 2 pi g / omega_0^2, dx <= lambda_0 / 10; a coarser layer under-damps (measured
+0.10 / 0.35 / 0.46 1/s at lambda_0 / dx = 3 / 6 / 12 for the box above).
 """
 
 import functools
