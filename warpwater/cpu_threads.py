@@ -94,17 +94,20 @@ def bands(count: int, threads: int, inner: int = 1) -> list[tuple[int, int]]:
     return out
 
 
-def launch(kernel, dim, inputs, outputs=(), device=None, axis: int = 0, threads: int | None = None) -> None:
+def launch(kernel, dim, inputs, outputs=(), device=None, axis: int = 0, threads: int | None = None,
+           element_cost: int = 1) -> None:
     """``wp.launch(kernel, dim, inputs + outputs + [band_start], device)``, split into bands of
-    ``axis`` across the CPU's threads (module docstring); a single launch on CUDA."""
+    ``axis`` across the CPU's threads (module docstring); a single launch on CUDA.
+    ``element_cost``: the work of one element in units of a simple element (e.g. rows x N for a
+    thread that transforms whole rows), for the MIN_BAND_ELEMENTS rule."""
     device = wp.get_device(device)
     dims = (int(dim),) if isinstance(dim, int) else tuple(int(x) for x in dim)
     args = list(inputs) + list(outputs)
     n = cpu_threads() if threads is None else threads
-    if not device.is_cpu or n <= 1:
+    if not device.is_cpu or n <= 1 or device.is_capturing:  # a CPU graph capture records one launch
         wp.launch(kernel, dims, inputs=args + [0], device=device)
         return
-    inner = 1
+    inner = max(1, int(element_cost))
     for k, x in enumerate(dims):
         if k != axis:
             inner *= x

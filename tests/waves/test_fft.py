@@ -179,3 +179,29 @@ def test_bad_arrays():
         for call in (plan.inverse, plan.forward):
             with pytest.raises(WarpwaterError, match=rf"{name} .*{what}|{name} must be a {what}"):
                 call(src, dst)
+
+
+@pytest.mark.parametrize("n,batch", [(128, 1), (256, 3)])
+def test_stockham_threads_equal_one_thread(rng, monkeypatch, n, batch):
+    """On the CPU the Stockham row passes run in bands of row blocks across threads; each
+    thread transforms its own rows, so 2 threads give the 1-thread result bit for bit. The
+    launches are counted so the test cannot pass without a split."""
+    from warpwater import cpu_threads
+
+    x = random_complex(rng, (batch, n, n))
+    plan = FFT2D(n, batch=batch, method="stockham", device="cpu")
+    old = cpu_threads.cpu_threads()
+    try:
+        cpu_threads.set_cpu_threads(1)
+        one = {d: getattr(plan, d)(to_warp(x, "cpu")).numpy().copy() for d in ("forward", "inverse")}
+        cpu_threads.set_cpu_threads(2)
+        calls = []
+        real = wp.launch
+        monkeypatch.setattr(cpu_threads.wp, "launch", lambda *a, **k: (calls.append(k.get("dim", a[1])), real(*a, **k))[1])
+        two = {d: getattr(plan, d)(to_warp(x, "cpu")).numpy().copy() for d in ("forward", "inverse")}
+    finally:
+        cpu_threads.set_cpu_threads(old)
+    assert len(calls) == 8, calls  # 2 passes x 2 directions x 2 bands
+    for d in one:
+        assert np.array_equal(one[d], two[d]), d
+    assert rel_l2(from_warp(wp.array(two["forward"], dtype=wp.vec2f)), np.fft.fft2(x)) < TOL

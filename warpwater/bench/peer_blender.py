@@ -160,11 +160,31 @@ def simulate_write_arg() -> tuple[list[str], str | None]:
 
 
 def write_job_scene(n: int, path: str, device=None) -> str:
-    """The warpwater job's input stage: the ocean on its grid (written by a one-frame simulate)."""
-    from ..scene import Scene, WaterBody, simulate
+    """The warpwater job's input stage, as a user authors one (and as ``usd_assets/`` ship them):
+    an Xform water prim carrying the ocean's ``warpwater:`` attributes, the grid generated from
+    ``size`` and ``resolution``; the fps, Y-up metres. Nothing simulated is stored in it: like
+    Blender's side, the job starts from the scene's description."""
+    from pxr import Sdf, Usd, UsdGeom
 
-    scene = Scene(water=[WaterBody(_ocean(n, device), size=(SIZE, SIZE), resolution=(n + 1, n + 1))], fps=FPS)
-    return simulate(scene, path, frames=1, device=device, progress=False)
+    from ..core import atomic_output
+    from ..io.usd_conventions import usd_attribute_value
+    from ..scene import WaterBody
+
+    body = WaterBody(_ocean(n, device), size=(SIZE, SIZE), resolution=(n + 1, n + 1))
+    with atomic_output(path, "path") as tmp:
+        stage = Usd.Stage.CreateNew(tmp)
+        UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+        UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+        stage.SetTimeCodesPerSecond(FPS)
+        stage.SetFramesPerSecond(FPS)
+        stage.SetDefaultPrim(UsdGeom.Xform.Define(stage, "/World").GetPrim())
+        prim = UsdGeom.Xform.Define(stage, "/World/Ocean").GetPrim()
+        prim.CreateAttribute("warpwater:model", Sdf.ValueTypeNames.Token, custom=True).Set(body.model_name)
+        for name, value in body.attributes().items():
+            type_name, v = usd_attribute_value(name, value)
+            prim.CreateAttribute(f"warpwater:{name}", type_name, custom=True).Set(v)
+        stage.GetRootLayer().Save()
+    return path
 
 
 def warpwater_job(scene_path: str, out: str, frames: int, device=None, timeout: float = 1800.0) -> dict:

@@ -51,6 +51,7 @@ import math
 import numpy as np
 import warp as wp
 
+from .. import cpu_threads
 from ..core import KERNEL_OPTIONS, WarpwaterError, check_choice, check_int, check_power_of_two, resolve_device
 
 wp.set_module_options(KERNEL_OPTIONS)
@@ -232,7 +233,10 @@ def stockham_pass_kernel(rows: int):
 
     One kernel serves every N (a launch argument, with ``log2n``): a new grid size compiles
     nothing. ``log2n // 2`` radix-4 stages, then one radix-2 stage when ``log2n`` is odd.
-    Launch with ``wp.launch(dim=(B, n // rows))``.
+    Launch with ``wp.launch(dim=(B, n // rows))``; ``band_start`` (last) offsets the row-block
+    index: on the CPU the launch runs in bands of row blocks across the cores
+    (:func:`warpwater.cpu_threads.launch`; each thread transforms its own rows, so the result is
+    the one-thread launch's bit for bit), on CUDA it is 0.
     """
 
     def fft_rows_stockham(
@@ -243,9 +247,10 @@ def stockham_pass_kernel(rows: int):
         scale: float,
         n: int,
         log2n: int,
+        band_start: int,
     ):
         b, block = wp.tid()
-        row0 = block * rows
+        row0 = (block + band_start) * rows
         rows_in = src[b]
         buf_a = wp.empty(shape=(rows, STOCKHAM_BUFFER), dtype=wp.vec2f)  # every entry read is written first
         buf_b = wp.empty(shape=(rows, STOCKHAM_BUFFER), dtype=wp.vec2f)
@@ -432,6 +437,13 @@ class FFT2D:
 
     def _launch(self, direction: str, stage: int, src: wp.array, dst: wp.array, scale: float):
         """Launch one row pass, replaying a recorded launch when the arrays repeat."""
+        if (self.method == "stockham" and self.device.is_cpu and cpu_threads.cpu_threads() > 1
+                and not self.device.is_capturing):  # banded across the cores, launched anew each call
+            sign = -1.0 if direction == "inverse" else 1.0
+            cpu_threads.launch(self._kernels[direction], (self.batch, self.n // self.rows),
+                               [src, dst, self._twiddle[direction], sign, scale, self.n, self.n.bit_length() - 1],
+                               device=self.device, axis=1, element_cost=self.rows * self.n)
+            return
         key = (direction, stage, src.ptr, src.strides, dst.ptr, dst.strides)
         entry = self._launches.get(key)
         if entry is None:
@@ -442,8 +454,8 @@ class FFT2D:
                                       device=self.device, record_cmd=True)
             else:
                 sign = -1.0 if direction == "inverse" else 1.0
-                cmd = wp.launch(kernel, dim=grid, inputs=[src, dst, self._twiddle[direction], sign, scale, self.n,
-                                                          self.n.bit_length() - 1], device=self.device, record_cmd=True)
+                args = [src, dst, self._twiddle[direction], sign, scale, self.n, self.n.bit_length() - 1]
+                cmd = wp.launch(kernel, dim=grid, inputs=args + [0], device=self.device, record_cmd=True)
             if len(self._launches) >= _LAUNCH_CACHE_SIZE:
                 self._launches.pop(next(iter(self._launches)))
             entry = self._launches[key] = [cmd, scale]
