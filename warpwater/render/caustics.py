@@ -30,6 +30,7 @@ import warp as wp
 
 from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, check_range, resolve_device
 from ..waves.base import anchored_phase, split_time
+from . import bands
 from .camera import Camera
 from .optics import beer_lambert, fresnel_dielectric, hash01, refract
 from .scene_args import RenderOptions, SceneArgs
@@ -103,9 +104,11 @@ def splat_caustics(scene: SceneArgs, opts: RenderOptions, args: CausticsArgs, n_
 
 
 @wp.kernel
-def blend_map(flux_map: wp.array2d(dtype=wp.vec3), cell_area: float, a: float, irr: wp.array2d(dtype=wp.vec3)):
-    """E <- (1 - a) E + a phi / A_cell."""
+def blend_map(flux_map: wp.array2d(dtype=wp.vec3), cell_area: float, a: float, irr: wp.array2d(dtype=wp.vec3),
+              band_start: int):
+    """E <- (1 - a) E + a phi / A_cell (rows from ``band_start``, :mod:`~warpwater.render.bands`)."""
     i, j = wp.tid()
+    i += band_start
     irr[i, j] = (1.0 - a) * irr[i, j] + (a / cell_area) * flux_map[i, j]
 
 
@@ -131,9 +134,11 @@ def caustics_shade(cam: Camera, scene: SceneArgs, opts: RenderOptions, args: Cau
                    irr: wp.array2d(dtype=wp.vec3), color: wp.array2d(dtype=wp.vec3),
                    position: wp.array2d(dtype=wp.vec3), normal: wp.array2d(dtype=wp.vec3),
                    mask: wp.array2d(dtype=wp.int32), fresnel: wp.array2d(dtype=float),
-                   dummy: wp.array(dtype=int), out: wp.array2d(dtype=wp.vec3)):
-    """Swap the flat-interface sun on the refracted floor point for the map (module docstring)."""
+                   dummy: wp.array(dtype=int), out: wp.array2d(dtype=wp.vec3), band_start: int):
+    """Swap the flat-interface sun on the refracted floor point for the map (module docstring;
+    rows from ``band_start``)."""
     i, j = wp.tid()
+    i += band_start
     c = color[i, j]
     out[i, j] = c
     if mask[i, j] == 0:
@@ -232,8 +237,7 @@ class CausticsMap:
                   inputs=[scene.device_args(dev), renderer.options, args, self.rays], outputs=[self._flux, self._flux_in])
         a = 1.0 if self.frame == 0 else self.blend
         cell = area / self.resolution ** 2
-        wp.launch(blend_map, dim=(self.resolution, self.resolution), device=dev,
-                  inputs=[self._flux, cell, a], outputs=[self.irradiance])
+        bands.launch(blend_map, (self.resolution, self.resolution), [self._flux, cell, a], [self.irradiance], dev)
         self.frame += 1
         self._last_args = args
         return self.irradiance
@@ -254,10 +258,10 @@ class CausticsMap:
         dev = self.device
         shape = (camera.height, camera.width)
         out = wp.zeros(shape, dtype=wp.vec3, device=dev)
-        wp.launch(caustics_shade, dim=shape, device=dev,
-                  inputs=[camera, scene.device_args(dev), renderer.options, self._last_args, self.irradiance, color,
-                          buffers["water_position"], buffers["water_normal"], buffers["water_mask"],
-                          buffers["water_fresnel"], self._dummy], outputs=[out])
+        bands.launch(caustics_shade, shape,
+                     [camera, scene.device_args(dev), renderer.options, self._last_args, self.irradiance, color,
+                      buffers["water_position"], buffers["water_normal"], buffers["water_mask"],
+                      buffers["water_fresnel"], self._dummy], [out], dev)
         return out
 
 
@@ -294,10 +298,11 @@ def texture_caustics_shade(cam: Camera, scene: SceneArgs, opts: RenderOptions, w
                            phases: wp.array(dtype=float), tile: float, focus: float, strength: float, falloff: float, t_anim: float,
                            color: wp.array2d(dtype=wp.vec3), position: wp.array2d(dtype=wp.vec3),
                            normal: wp.array2d(dtype=wp.vec3), mask: wp.array2d(dtype=wp.int32),
-                           fresnel: wp.array2d(dtype=float), out: wp.array2d(dtype=wp.vec3)):
+                           fresnel: wp.array2d(dtype=float), out: wp.array2d(dtype=wp.vec3), band_start: int):
     """E_floor -> E_flat (1 + s exp(-h / falloff) (I(x_s) - 1)), x_s the floor point projected
-    along the refracted sun to the surface (depth h)."""
+    along the refracted sun to the surface (depth h); rows from ``band_start``."""
     i, j = wp.tid()
+    i += band_start
     c = color[i, j]
     out[i, j] = c
     if mask[i, j] == 0:
@@ -386,10 +391,10 @@ class CausticsTexture:
         shape = (camera.height, camera.width)
         out = wp.zeros(shape, dtype=wp.vec3, device=dev)
         t = float(getattr(scene.water, "time", 0.0) or 0.0) if self.time is None else self.time
-        wp.launch(texture_caustics_shade, dim=shape, device=dev,
-                  inputs=[camera, scene.device_args(dev), renderer.options, self.waves, self.phases, self.tile,
-                          self.focus, self.strength, self.falloff, self.kernel_time(t), color, buffers["water_position"],
-                          buffers["water_normal"], buffers["water_mask"], buffers["water_fresnel"]], outputs=[out])
+        bands.launch(texture_caustics_shade, shape,
+                     [camera, scene.device_args(dev), renderer.options, self.waves, self.phases, self.tile,
+                      self.focus, self.strength, self.falloff, self.kernel_time(t), color, buffers["water_position"],
+                      buffers["water_normal"], buffers["water_mask"], buffers["water_fresnel"]], [out], dev)
         return out
 
 

@@ -20,6 +20,7 @@ tilt, bilinear; outside the texture the sky along the mirror direction is used (
 import warp as wp
 
 from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_range, resolve_device
+from . import bands
 from .camera import Camera, camera_project, camera_ray
 from .environment import Environment, environment_lookup
 from .scene_args import RenderOptions, SceneArgs
@@ -50,9 +51,10 @@ def mirror_camera(camera: Camera, height: float = 0.0, scale: float = 1.0) -> Ca
 
 @wp.kernel
 def planar_render_kernel(mcam: Camera, scene: SceneArgs, env_reflected: Environment, opts: RenderOptions,
-                         clip_height: float, out: wp.array2d(dtype=wp.vec3)):
+                         clip_height: float, out: wp.array2d(dtype=wp.vec3), band_start: int):
     """Mirror-camera texture with the clip plane y = clip_height."""
     i, j = wp.tid()
+    i += band_start
     o, d = camera_ray(mcam, i, j)
     if d[1] <= 1.0e-7 and o[1] < clip_height:
         out[i, j] = environment_lookup(env_reflected, d)
@@ -68,9 +70,10 @@ def planar_render_kernel(mcam: Camera, scene: SceneArgs, env_reflected: Environm
 def planar_lookup_kernel(cam: Camera, mcam: Camera, tex: wp.array2d(dtype=wp.vec3), env_reflected: Environment,
                          position: wp.array2d(dtype=wp.vec3), normal: wp.array2d(dtype=wp.vec3),
                          mask: wp.array2d(dtype=wp.int32), distortion: float,
-                         out: wp.array2d(dtype=wp.vec3), status: wp.array2d(dtype=wp.int32)):
+                         out: wp.array2d(dtype=wp.vec3), status: wp.array2d(dtype=wp.int32), band_start: int):
     """Projective lookup of the planar texture, perturbed by the normal's tilt (module docstring)."""
     i, j = wp.tid()
+    i += band_start
     out[i, j] = wp.vec3(0.0)
     status[i, j] = STATUS_NONE
     if mask[i, j] == 0:
@@ -126,9 +129,10 @@ class PlanarReflection:
         shape = (self.mirror.height, self.mirror.width)
         if self.texture is None or tuple(self.texture.shape) != shape or self.texture.device != dev:
             self.texture = wp.zeros(shape, dtype=wp.vec3, device=dev)
-        wp.launch(planar_render_kernel, dim=shape, device=dev,
-                  inputs=[self.mirror, scene.device_args(dev), scene.environment.struct(False), renderer.options,
-                          self.height + self.clip_offset], outputs=[self.texture])
+        bands.launch(planar_render_kernel, shape,
+                     [self.mirror, scene.device_args(dev), scene.environment.struct(False), renderer.options,
+                      self.height + self.clip_offset],
+                     [self.texture], dev)
         return self.texture
 
     def lookup(self, buffers: dict, camera: Camera, environment, device=None) -> dict[str, wp.array]:
@@ -140,9 +144,10 @@ class PlanarReflection:
         shape = (camera.height, camera.width)
         out = wp.zeros(shape, dtype=wp.vec3, device=device)
         status = wp.zeros(shape, dtype=wp.int32, device=device)
-        wp.launch(planar_lookup_kernel, dim=shape, device=device,
-                  inputs=[camera, self.mirror, self.texture, environment.struct(False), b["position"], b["normal"],
-                          b["mask"], self.distortion], outputs=[out, status])
+        bands.launch(planar_lookup_kernel, shape,
+                     [camera, self.mirror, self.texture, environment.struct(False), b["position"], b["normal"],
+                      b["mask"], self.distortion],
+                     [out, status], device)
         return {"reflection": out, "status": status}
 
     def __call__(self, renderer, scene, camera: Camera, buffers: dict | None = None) -> dict[str, wp.array]:

@@ -63,6 +63,7 @@ from ..core import (
     resolve_device,
     with_max_registers,
 )
+from . import bands
 from .camera import Camera, tile_launch_size
 from .scene_args import FRESNEL_MODES, MAX_BOUNCES_LIMIT, SPECULAR_MODES, VOLUME_MODES, RenderOptions
 from .scene_data import RenderScene
@@ -322,24 +323,24 @@ class Renderer:
                 self._volume_ratio = wp.zeros(low, dtype=wp.vec3, device=dev)
             args.volume_ratio = self._volume_ratio
             args.volume_width = self.width
-            wp.launch(kernels.volume_prepass, dim=low, device=dev,
-                      inputs=[camera, args, wave, params, self.options], outputs=[self._volume_ratio])
+            bands.launch(kernels.volume_prepass, low, [camera, args, wave, params, self.options],
+                         [self._volume_ratio], dev)
         if buffers:
             if dev.is_cuda and BUFFERS_BLOCK_DIM > 256 and (BUFFERS_MAX_REGISTERS or 256) * BUFFERS_BLOCK_DIM > 65536:
                 raise WarpwaterError(f"BUFFERS_BLOCK_DIM {BUFFERS_BLOCK_DIM} needs BUFFERS_MAX_REGISTERS <= "
                                      f"{65536 // BUFFERS_BLOCK_DIM} (an SM holds 65536 registers), got "
                                      f"{BUFFERS_MAX_REGISTERS}")
             th, tw = BUFFERS_TILE
-            wp.launch(with_max_registers(kernels.buffers, BUFFERS_MAX_REGISTERS, dev),
-                      dim=tile_launch_size(*shape, th, tw), device=dev, block_dim=BUFFERS_BLOCK_DIM,
-                      inputs=[camera, args, wave, params, env, self.options, th, tw],
-                      outputs=[b["scene_color"], b["depth"], b["position"], b["normal"], b["material_id"],
-                               b["water_mask"], b["water_depth"], b["water_position"], b["water_normal"],
-                               b["water_fresnel"], b["water_refracted_position"], b["water_refracted_distance"]])
+            k_buffers = with_max_registers(kernels.buffers, BUFFERS_MAX_REGISTERS, dev)
+            bands.launch(k_buffers, tile_launch_size(*shape, th, tw),
+                         [camera, args, wave, params, env, self.options, th, tw],
+                         [b["scene_color"], b["depth"], b["position"], b["normal"], b["material_id"],
+                          b["water_mask"], b["water_depth"], b["water_position"], b["water_normal"],
+                          b["water_fresnel"], b["water_refracted_position"], b["water_refracted_distance"]],
+                         dev, BUFFERS_BLOCK_DIM)
         common = [args, wave, params, env, env_reflected, self.options]
         if self.schedule == "megakernel":
-            wp.launch(kernels.color, dim=shape, device=dev, inputs=[camera, *common, self._camera_medium],
-                      outputs=[b["color"]])
+            bands.launch(kernels.color, shape, [camera, *common, self._camera_medium], [b["color"]], dev)
             return b
         queues, water, opaque, counts = self._wavefront_queues()
         counts.zero_()

@@ -15,6 +15,7 @@ import numpy as np
 import warp as wp
 
 from ..core import KERNEL_OPTIONS, WarpwaterError, check_range, resolve_device
+from . import bands
 from .camera import Camera
 from .environment import Environment
 from .optics import reflect
@@ -31,9 +32,10 @@ wp.set_module_options(KERNEL_OPTIONS)
 @wp.kernel
 def probe_reflection_kernel(cam: Camera, position: wp.array2d(dtype=wp.vec3), normal: wp.array2d(dtype=wp.vec3),
                             mask: wp.array2d(dtype=wp.int32), probe: ProbeArgs, roughness: float,
-                            out: wp.array2d(dtype=wp.vec3)):
+                            out: wp.array2d(dtype=wp.vec3), band_start: int):
     """Cubemap / probe reflection: probe_lookup(p, r, roughness) at each reflective pixel."""
     i, j = wp.tid()
+    i += band_start
     if mask[i, j] == 0:
         out[i, j] = wp.vec3(0.0)
         return
@@ -45,10 +47,11 @@ def probe_reflection_kernel(cam: Camera, position: wp.array2d(dtype=wp.vec3), no
 def traced_reflection_kernel(cam: Camera, scene: SceneArgs, env_reflected: Environment, opts: RenderOptions,
                              position: wp.array2d(dtype=wp.vec3), normal: wp.array2d(dtype=wp.vec3),
                              mask: wp.array2d(dtype=wp.int32), out: wp.array2d(dtype=wp.vec3),
-                             single: wp.array2d(dtype=wp.int32)):
+                             single: wp.array2d(dtype=wp.int32), band_start: int):
     """Ray-traced single-bounce mirror reflection: shade the first opaque hit along r, else the sky;
     ``single`` = 1 unless the mirror ray meets the water again first (grazing ripples)."""
     i, j = wp.tid()
+    i += band_start
     single[i, j] = 0
     if mask[i, j] == 0:
         out[i, j] = wp.vec3(0.0)
@@ -69,9 +72,10 @@ def traced_reflection_kernel(cam: Camera, scene: SceneArgs, env_reflected: Envir
 @wp.kernel
 def composite_kernel(color: wp.array2d(dtype=wp.vec3), mask: wp.array2d(dtype=wp.int32),
                      fresnel: wp.array2d(dtype=float), new_refl: wp.array2d(dtype=wp.vec3),
-                     old_refl: wp.array2d(dtype=wp.vec3), out: wp.array2d(dtype=wp.vec3)):
+                     old_refl: wp.array2d(dtype=wp.vec3), out: wp.array2d(dtype=wp.vec3), band_start: int):
     """out = color + mask F (L_new - L_old)."""
     i, j = wp.tid()
+    i += band_start
     c = color[i, j]
     if mask[i, j] != 0:
         c = c + fresnel[i, j] * (new_refl[i, j] - old_refl[i, j])
@@ -92,8 +96,9 @@ def probe_reflection(buffers: dict, camera: Camera, probe: ReflectionProbe, roug
     shape = (camera.height, camera.width)
     if out is None or out.shape != shape or out.device != device or out.dtype != wp.vec3:
         out = _zeros(shape, wp.vec3, device)
-    wp.launch(probe_reflection_kernel, dim=shape, device=device,
-              inputs=[camera, b["position"], b["normal"], b["mask"], probe.struct(), rough], outputs=[out])
+    bands.launch(probe_reflection_kernel, shape,
+                 [camera, b["position"], b["normal"], b["mask"], probe.struct(), rough],
+                 [out], device)
     return out
 
 
@@ -109,9 +114,10 @@ def traced_reflection(renderer, scene, camera: Camera, buffers: dict | None = No
     shape = (camera.height, camera.width)
     out = _zeros(shape, wp.vec3, dev)
     single = _zeros(shape, wp.int32, dev) if single is None else single
-    wp.launch(traced_reflection_kernel, dim=shape, device=dev,
-              inputs=[camera, scene.device_args(dev), scene.environment.struct(False), renderer.options,
-                      b["position"], b["normal"], b["mask"]], outputs=[out, single])
+    bands.launch(traced_reflection_kernel, shape,
+                 [camera, scene.device_args(dev), scene.environment.struct(False), renderer.options,
+                  b["position"], b["normal"], b["mask"]],
+                 [out, single], dev)
     return out
 
 
@@ -126,7 +132,9 @@ def composite_reflection(color, mask, fresnel, reflection, replaced=None, device
     r = as_buffer("reflection", reflection, "vec3", shape, device)
     o = _zeros(shape, wp.vec3, device) if replaced is None else as_buffer("replaced", replaced, "vec3", shape, device)
     out = _zeros(shape, wp.vec3, device) if out is None else out
-    wp.launch(composite_kernel, dim=shape, inputs=[c, m, f, r, o], outputs=[out], device=device)
+    bands.launch(composite_kernel, shape,
+                 [c, m, f, r, o],
+                 [out], device)
     return out
 
 

@@ -25,6 +25,7 @@ in-scattered as the ray tracer does).
 import warp as wp
 
 from ..core import KERNEL_OPTIONS, check_range, resolve_device
+from . import bands
 from .camera import Camera, camera_project
 from .optics import beer_lambert, refract
 from .scene_args import RenderOptions, SceneArgs
@@ -44,9 +45,10 @@ def ss_refraction_kernel(cam: Camera, scene_color: wp.array2d(dtype=wp.vec3), de
                          water_depth: wp.array2d(dtype=float), position: wp.array2d(dtype=wp.vec3),
                          normal: wp.array2d(dtype=wp.vec3), mask: wp.array2d(dtype=wp.int32), ior: float,
                          sigma: wp.vec3, scatter: wp.vec3, strength: float, max_depth: float,
-                         out: wp.array2d(dtype=wp.vec3), status: wp.array2d(dtype=wp.int32)):
+                         out: wp.array2d(dtype=wp.vec3), status: wp.array2d(dtype=wp.int32), band_start: int):
     """L_t per water pixel (module docstring)."""
     i, j = wp.tid()
+    i += band_start
     out[i, j] = wp.vec3(0.0)
     status[i, j] = 0
     if mask[i, j] == 0:
@@ -84,9 +86,10 @@ def ss_refraction_kernel(cam: Camera, scene_color: wp.array2d(dtype=wp.vec3), de
 @wp.kernel
 def traced_refraction_kernel(cam: Camera, scene: SceneArgs, env: Environment, opts: RenderOptions,
                              position: wp.array2d(dtype=wp.vec3), normal: wp.array2d(dtype=wp.vec3),
-                             mask: wp.array2d(dtype=wp.int32), out: wp.array2d(dtype=wp.vec3)):
+                             mask: wp.array2d(dtype=wp.int32), out: wp.array2d(dtype=wp.vec3), band_start: int):
     """Ray-traced primary refraction: first opaque hit along t, Beer-Lambert + in-scatter."""
     i, j = wp.tid()
+    i += band_start
     out[i, j] = wp.vec3(0.0)
     if mask[i, j] == 0:
         return
@@ -107,9 +110,10 @@ def traced_refraction_kernel(cam: Camera, scene: SceneArgs, env: Environment, op
 @wp.kernel
 def composite_refraction_kernel(color: wp.array2d(dtype=wp.vec3), mask: wp.array2d(dtype=wp.int32),
                                 fresnel: wp.array2d(dtype=float), scale: float, new_refr: wp.array2d(dtype=wp.vec3),
-                                old_refr: wp.array2d(dtype=wp.vec3), out: wp.array2d(dtype=wp.vec3)):
+                                old_refr: wp.array2d(dtype=wp.vec3), out: wp.array2d(dtype=wp.vec3), band_start: int):
     """out = color + mask (1 - F) scale (L_new - L_old), scale = (1 / ior)^2."""
     i, j = wp.tid()
+    i += band_start
     c = color[i, j]
     if mask[i, j] != 0:
         c = c + ((1.0 - fresnel[i, j]) * scale) * (new_refr[i, j] - old_refr[i, j])
@@ -122,11 +126,12 @@ def traced_refraction(renderer, scene, camera: Camera, buffers: dict | None = No
     b = buffers if buffers is not None else renderer.buffers
     shape = (camera.height, camera.width)
     out = wp.zeros(shape, dtype=wp.vec3, device=dev)
-    wp.launch(traced_refraction_kernel, dim=shape, device=dev,
-              inputs=[camera, scene.device_args(dev), scene.environment.struct(True), renderer.options,
-                      as_buffer("position", b["water_position"], "vec3", shape, dev),
-                      as_buffer("normal", b["water_normal"], "vec3", shape, dev),
-                      as_buffer("mask", b["water_mask"], "int", shape, dev)], outputs=[out])
+    bands.launch(traced_refraction_kernel, shape,
+                 [camera, scene.device_args(dev), scene.environment.struct(True), renderer.options,
+                  as_buffer("position", b["water_position"], "vec3", shape, dev),
+                  as_buffer("normal", b["water_normal"], "vec3", shape, dev),
+                  as_buffer("mask", b["water_mask"], "int", shape, dev)],
+                 [out], dev)
     return out
 
 
@@ -157,9 +162,10 @@ class ScreenSpaceRefraction:
                 as_buffer("water_mask", b["water_mask"], "int", shape, device)]
         out = wp.zeros(shape, dtype=wp.vec3, device=device)
         status = wp.zeros(shape, dtype=wp.int32, device=device)
-        wp.launch(ss_refraction_kernel, dim=shape, device=device,
-                  inputs=[camera, *args, float(water.ior), wp.vec3(*water.absorption), wp.vec3(*water.scatter_color),
-                          self.strength, self.max_depth], outputs=[out, status])
+        bands.launch(ss_refraction_kernel, shape,
+                     [camera, *args, float(water.ior), wp.vec3(*water.absorption), wp.vec3(*water.scatter_color),
+                      self.strength, self.max_depth],
+                     [out, status], device)
         return {"refraction": out, "status": status}
 
     def apply(self, renderer, scene, camera, buffers: dict, color) -> wp.array:
@@ -170,9 +176,9 @@ class ScreenSpaceRefraction:
         shape = (camera.height, camera.width)
         out = wp.zeros(shape, dtype=wp.vec3, device=dev)
         scale = 1.0 / float(scene.water.ior) ** 2
-        wp.launch(composite_refraction_kernel, dim=shape, device=dev,
-                  inputs=[color, buffers["water_mask"], buffers["water_fresnel"], scale, r["refraction"], old],
-                  outputs=[out])
+        bands.launch(composite_refraction_kernel, shape,
+                     [color, buffers["water_mask"], buffers["water_fresnel"], scale, r["refraction"], old],
+                     [out], dev)
         self.last = r
         return out
 

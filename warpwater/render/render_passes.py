@@ -153,10 +153,12 @@ def render_kernels(params_type=None, sample_func=None):
         water_fresnel: wp.array2d(dtype=float),
         water_refracted_position: wp.array2d(dtype=wp.vec3),
         water_refracted_distance: wp.array2d(dtype=float),
+        band_start: int,
     ):
         """Per-pixel G-buffer of the primary ray: scene without water, and the water surface (a
-        1-D launch in pixel tiles, :func:`~warpwater.render.camera.tile_pixel`)."""
-        i, j = tile_pixel(wp.tid(), cam.width, tile_h, tile_w)
+        1-D launch in pixel tiles, :func:`~warpwater.render.camera.tile_pixel`; threads from
+        ``band_start``, :mod:`~warpwater.render.bands`)."""
+        i, j = tile_pixel(wp.tid() + band_start, cam.width, tile_h, tile_w)
         if i >= cam.height or j >= cam.width:
             return
         o, d = camera_ray(cam, i, j)
@@ -263,11 +265,13 @@ def render_kernels(params_type=None, sample_func=None):
         opts: RenderOptions,
         camera_medium: wp.array(dtype=wp.int32),
         color: wp.array2d(dtype=wp.vec3),
+        band_start: int,
     ):
         """Linear radiance per pixel, one thread per pixel ("megakernel"): the path tree
         (:func:`trace_ray`, then ``water_segment`` or :func:`shade_surface_in`) walked depth
-        first with an explicit stack."""
+        first with an explicit stack (rows from ``band_start``, :mod:`~warpwater.render.bands`)."""
         i, j = wp.tid()
+        i += band_start
         o0, d0 = camera_ray(cam, i, j)
         st_o = stack_vec3()
         st_d = stack_vec3()
@@ -366,13 +370,15 @@ def render_kernels(params_type=None, sample_func=None):
         wp.atomic_add(color, pix // width, pix % width, radiance)
 
     def volume_prepass(cam: Camera, scene: SceneArgs, wave: WaterWaveArgs, params: params_type,
-                       opts: RenderOptions, ratio: wp.array2d(dtype=wp.vec3)):
+                       opts: RenderOptions, ratio: wp.array2d(dtype=wp.vec3), band_start: int):
         """``volume_resolution`` k > 1: at the centre pixel of every k x k block, the first
         underwater segment of its camera path (the camera ray under water, else its refraction
         into the water) is marched (:func:`~warpwater.render.volume.traced_inscatter`, with the
         pixel's own jitter) and divided by its analytic fog; 1 where the path has no such
-        segment. The colour pass multiplies each pixel's own fog by this ratio, interpolated."""
+        segment. The colour pass multiplies each pixel's own fog by this ratio, interpolated (rows
+        of blocks from ``band_start``, :mod:`~warpwater.render.bands`)."""
         a, b = wp.tid()
+        a += band_start
         k = opts.volume_resolution
         i = wp.min(a * k + k // 2, cam.height - 1)
         j = wp.min(b * k + k // 2, cam.width - 1)

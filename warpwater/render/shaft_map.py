@@ -30,6 +30,7 @@ import numpy as np
 import warp as wp
 
 from ..core import KERNEL_OPTIONS, check_int
+from . import bands
 from .optics import refract
 from .scene_args import RenderOptions, SceneArgs, ShaftTexel
 from .sun_beam import exp3, flat_sun, focus_at, focus_terms
@@ -42,9 +43,11 @@ SHAFT_MAP_HEIGHT = 1.0e3
 
 
 @wp.kernel
-def build_shaft_map(scene: SceneArgs, opts: RenderOptions, start_height: float, texels: wp.array(dtype=ShaftTexel)):
+def build_shaft_map(scene: SceneArgs, opts: RenderOptions, start_height: float, texels: wp.array(dtype=ShaftTexel),
+                    band_start: int):
     """One thread per texel (module docstring): trace its sun ray to the water and store the beam."""
     k = wp.tid()
+    k += band_start
     res = scene.shaft_res
     i = k // res
     j = k % res
@@ -189,8 +192,9 @@ class ShaftMap:
         args.shaft_texels = self.texels
 
     def build(self, args: SceneArgs, opts: RenderOptions):
-        wp.launch(build_shaft_map, dim=self.resolution * self.resolution, device=self.device,
-                  inputs=[args, opts, SHAFT_MAP_HEIGHT], outputs=[self.texels])
+        bands.launch(build_shaft_map, self.resolution * self.resolution,
+                     [args, opts, SHAFT_MAP_HEIGHT],
+                     [self.texels], self.device)
 
 
 def shaft_map_region(extinction, scattering, camera_position, sun_direction, ior: float):

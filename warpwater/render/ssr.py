@@ -53,6 +53,7 @@ from ..core import (
     resolve_device,
     with_max_registers,
 )
+from . import bands
 from .camera import Camera, camera_project, tile_launch_size, tile_pixel
 from .hiz import HiZ, build_hiz as build_hiz
 from .probes import ProbeArgs, ReflectionProbe, probe_lookup
@@ -227,12 +228,12 @@ def ssr_kernel(cam: Camera, color: wp.array2d(dtype=wp.vec3), depth: wp.array2d(
                hiz: wp.array(dtype=wp.vec3), fallback_mode: int, probe: ProbeArgs, roughness: float,
                tile_rows: int, ssr_color: wp.array2d(dtype=wp.vec3), confidence: wp.array2d(dtype=float),
                status: wp.array2d(dtype=wp.int32), fallback: wp.array2d(dtype=wp.vec3),
-               reflection: wp.array2d(dtype=wp.vec3)):
+               reflection: wp.array2d(dtype=wp.vec3), band_start: int):
     """One pass per pixel (a 1-D launch, :func:`~warpwater.render.camera.tile_pixel`): :func:`ssr_pixel`, the fallback
     where its confidence w < 1 (probe lookup along r, a given buffer, or black) and the blend
     w L_ssr + (1 - w) L_fallback. ``fallback`` is written unless it is the caller's buffer
     (FALLBACK_BUFFER)."""
-    i, j = tile_pixel(wp.tid(), cam.width, tile_rows, 32 // tile_rows)
+    i, j = tile_pixel(wp.tid() + band_start, cam.width, tile_rows, 32 // tile_rows)
     if i >= cam.height or j >= cam.width:
         return
     c = wp.vec3(0.0)
@@ -338,10 +339,10 @@ def screen_space_reflections(buffers: dict, camera: Camera, fallback=None, setti
     rough = float(check_range("roughness", roughness, 0.0, 1.0))
     tile_rows = check_choice("SSR_TILE_ROWS", SSR_TILE_ROWS, (1, 2, 4, 8))
     kernel = with_max_registers(ssr_kernel, SSR_MAX_REGISTERS, device, fast_math=SSR_FAST_MATH)
-    wp.launch(kernel, dim=tile_launch_size(*shape, tile_rows, 32 // tile_rows), device=device, block_dim=SSR_BLOCK_DIM,
-              inputs=[camera, b["color"], b["depth"], b["position"], b["normal"], b["mask"], wdepth, opts,
-                      hiz.data, int(mode), probe, rough, tile_rows],
-              outputs=[ssr, conf, status, fb, refl])
+    bands.launch(kernel, tile_launch_size(*shape, tile_rows, 32 // tile_rows),
+                 [camera, b["color"], b["depth"], b["position"], b["normal"], b["mask"], wdepth, opts,
+                  hiz.data, int(mode), probe, rough, tile_rows],
+                 [ssr, conf, status, fb, refl], device, SSR_BLOCK_DIM)
     result = {"reflection": refl, "ssr": ssr, "confidence": conf, "status": status, "fallback": fb, "hiz": hiz,
               "own_fallback": own, "shape": shape, "device": device}
     if "water_depth" not in buffers:
