@@ -32,8 +32,12 @@ sample is capped at m_i / dt with m_i = m V_i / V (its share of the mass), so on
 step can at most stop, never reverse, the relative velocity (this keeps quadratic drag
 stable at any speed).
 
-Forces and torques tau = r_i x F are summed atomically about the centre of mass into
-``body_f`` (force, torque; world frame). Finally every body gets the angular damping torque
+Forces and torques tau = r_i x F are summed about the centre of mass into ``body_f`` (force,
+torque; world frame): on CUDA atomically; on the CPU each sample's wrench is written to its
+own slot and every body sums its samples in index order (:func:`reduce_sample_wrench`), the
+order a one-thread atomic launch adds them in, so the sums are those of the one-thread launch
+bit for bit however many threads (:mod:`warpwater.cpu_threads`) run the samples. Finally every
+body gets the angular damping torque
 
     tau_d = -lambda_3 (V_sub / V) I_world omega.                                      (3)
 
@@ -46,6 +50,7 @@ import functools
 
 import warp as wp
 
+from .. import cpu_threads
 from ..core import KERNEL_OPTIONS, WarpwaterError
 from ..waves.base import WaveModel
 from .cell_cut import cuboid_cut
@@ -57,7 +62,10 @@ wp.set_module_options(KERNEL_OPTIONS)
 
 @functools.cache
 def water_wrench_kernel(params_type, sample_func):
-    """Kernel adding eqs. (1)-(2) of every sample into ``body_f`` and ``body_submerged_volume``."""
+    """Kernel of eqs. (1)-(2) per sample: ``per_sample`` 0 adds them into ``body_f`` and
+    ``body_submerged_volume`` atomically; 1 writes the sample's wrench and V_sub to
+    ``sample_wrench[i]`` and ``sample_vsub[i]`` (-1: the sample adds nothing) for
+    :func:`reduce_sample_wrench`. Samples from ``band_start`` (:mod:`warpwater.cpu_threads`)."""
     query = height_at(params_type, sample_func)
 
     def accumulate_water_wrench(
@@ -77,10 +85,14 @@ def water_wrench_kernel(params_type, sample_func):
         gravity: float,
         dt: float,
         body_hull: wp.array(dtype=wp.int32),
+        per_sample: int,
         body_f: wp.array(dtype=wp.spatial_vector),
         body_submerged_volume: wp.array(dtype=float),
+        sample_wrench: wp.array(dtype=wp.spatial_vector),
+        sample_vsub: wp.array(dtype=float),
+        band_start: int,
     ):
-        i = wp.tid()
+        i = wp.tid() + band_start
         b = sample_body[i]
         pose = body_q[b]
         rot = wp.quat_to_matrix(wp.transform_get_rotation(pose))
@@ -97,6 +109,8 @@ def water_wrench_kernel(params_type, sample_func):
         cut = cuboid_cut(w, n[1] * (water.height - p[1]))
         frac = cut[3]
         if frac <= 0.0:
+            if per_sample != 0:
+                sample_vsub[i] = -1.0
             return
         r = r + rot * wp.cw_mul(wp.vec3(cut[0], cut[1], cut[2]), c)
         vol = sample_volume[i]
@@ -113,11 +127,42 @@ def water_wrench_kernel(params_type, sample_func):
             k = wp.min(k, body_mass[b] * vol / (body_volume[b] * dt))
         f = f - k * v_rel
 
-        wp.atomic_add(body_f, b, wp.spatial_vector(f, wp.cross(r, f)))
+        wrench = wp.spatial_vector(f, wp.cross(r, f))
+        if per_sample != 0:
+            sample_wrench[i] = wrench
+            sample_vsub[i] = vsub
+            return
+        wp.atomic_add(body_f, b, wrench)
         if not hull_body:
             wp.atomic_add(body_submerged_volume, b, vsub)
 
     return wp.kernel(accumulate_water_wrench, module="unique", module_options=KERNEL_OPTIONS)
+
+
+@wp.kernel
+def reduce_sample_wrench(
+    body_sample_start: wp.array(dtype=wp.int32),
+    body_hull: wp.array(dtype=wp.int32),
+    sample_wrench: wp.array(dtype=wp.spatial_vector),
+    sample_vsub: wp.array(dtype=float),
+    body_f: wp.array(dtype=wp.spatial_vector),
+    body_submerged_volume: wp.array(dtype=float),
+    band_start: int,
+):
+    """Per body b: body_f[b] += sum of its samples' wrenches, and (sample bodies) V_sub[b] +=
+    sum of their V_sub, added in sample order (those with ``sample_vsub`` < 0 add nothing)."""
+    b = wp.tid() + band_start
+    f = body_f[b]
+    v = body_submerged_volume[b]
+    own_volume = body_hull[b] == 0
+    for s in range(body_sample_start[b], body_sample_start[b + 1]):
+        vs = sample_vsub[s]
+        if vs >= 0.0:
+            f = f + sample_wrench[s]
+            if own_volume:
+                v = v + vs
+    body_f[b] = f
+    body_submerged_volume[b] = v
 
 
 @functools.cache
@@ -131,14 +176,22 @@ def eval_hull_buoyancy(model, water: WaveModel, state, t: float, water_density: 
     ``state.body_submerged_volume``: vertex depths, then the clipped triangles."""
     device = model.device
     kernel = hull_vertex_kernel(water.Params, water.sample)
-    wp.launch(kernel, dim=model.hull_vertex_count, device=device,
-              inputs=[water.params(device), water.kernel_time(t, device),
-                      state.body_q, model.hull_vertex_body, model.hull_vertex],
-              outputs=[model.hull_r, model.hull_depth])
+    cpu_threads.launch(kernel, model.hull_vertex_count,
+                       [water.params(device), water.kernel_time(t, device), state.body_q, model.hull_vertex_body,
+                        model.hull_vertex],
+                       [model.hull_r, model.hull_depth], device)
     wp.launch(hull_triangle_buoyancy, dim=model.hull_triangle_count, device=device,
               inputs=[model.hull_triangle, model.hull_triangle_body, model.hull_r, model.hull_depth,
                       float(water_density), float(gravity)],
               outputs=[state.body_f, state.body_submerged_volume])
+
+
+def _sample_scratch(model):
+    """(wrench, V_sub) slots of every sample, the CPU path's (allocated on first use)."""
+    if model.sample_scratch is None or model.sample_scratch[1].shape[0] != model.sample_count:
+        model.sample_scratch = (wp.empty(model.sample_count, dtype=wp.spatial_vector, device=model.device),
+                                wp.empty(model.sample_count, dtype=float, device=model.device))
+    return model.sample_scratch
 
 
 @wp.kernel
@@ -181,12 +234,18 @@ def eval_water_wrench(model, water: WaveModel, state, t: float, water_density: f
     if model.sample_count == 0 and model.hull_triangle_count == 0:
         return
     kernel = water_wrench_kernel(water.Params, water.sample)
-    wp.launch(kernel, dim=model.sample_count, device=device,
-              inputs=[water.params(device), water.kernel_time(t, device), state.body_q, state.body_qd, model.sample_body,
-                      model.sample_point, model.sample_volume, model.body_cell_size, model.body_volume,
-                      model.body_mass, model.body_linear_drag, model.body_quadratic_drag,
-                      float(water_density), float(gravity), float(dt), model.body_hull],
-              outputs=[state.body_f, state.body_submerged_volume])
+    per_sample = wp.get_device(device).is_cpu and model.sample_count > 0
+    wrench, vsub = _sample_scratch(model) if per_sample else (None, None)
+    cpu_threads.launch(kernel, model.sample_count,
+                       [water.params(device), water.kernel_time(t, device), state.body_q, state.body_qd,
+                        model.sample_body, model.sample_point, model.sample_volume, model.body_cell_size,
+                        model.body_volume, model.body_mass, model.body_linear_drag, model.body_quadratic_drag,
+                        float(water_density), float(gravity), float(dt), model.body_hull, int(per_sample)],
+                       [state.body_f, state.body_submerged_volume, wrench, vsub], device)
+    if per_sample:
+        cpu_threads.launch(reduce_sample_wrench, model.body_count,
+                           [model.body_sample_start, model.body_hull, wrench, vsub],
+                           [state.body_f, state.body_submerged_volume], device)
     if model.hull_triangle_count:
         eval_hull_buoyancy(model, water, state, t, water_density, gravity)
     wp.launch(add_angular_damping, dim=model.body_count, device=device,

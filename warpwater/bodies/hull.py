@@ -248,7 +248,8 @@ def clipped_triangle(r0: wp.vec3, r1: wp.vec3, r2: wp.vec3, d0: float, d1: float
 
 
 def hull_vertex_kernel_fn(params_type, sample_func):
-    """Kernel: per hull vertex, its offset r = R p from the centre of mass and its depth eta - y."""
+    """Kernel: per hull vertex, its offset r = R p from the centre of mass and its depth eta - y
+    (vertices from ``band_start``, :mod:`warpwater.cpu_threads`)."""
     query = height_at(params_type, sample_func)
 
     def hull_vertex_depth(
@@ -259,8 +260,9 @@ def hull_vertex_kernel_fn(params_type, sample_func):
         hull_vertex: wp.array(dtype=wp.vec3),
         hull_r: wp.array(dtype=wp.vec3),
         hull_depth: wp.array(dtype=float),
+        band_start: int,
     ):
-        i = wp.tid()
+        i = wp.tid() + band_start
         pose = body_q[hull_vertex_body[i]]
         r = wp.quat_rotate(wp.transform_get_rotation(pose), hull_vertex[i])
         p = wp.transform_get_translation(pose) + r

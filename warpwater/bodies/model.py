@@ -47,6 +47,8 @@ class BodyModel:
         """Sample point in the body frame [m], ``wp.vec3``."""
         self.sample_volume: wp.array | None = None
         """Volume represented by the sample [m^3], float32."""
+        self.sample_scratch: tuple | None = None
+        """(wrench, V_sub) per sample, the CPU buoyancy pass's scratch (``buoyancy.py``; first use)."""
 
         self.body_hull: wp.array | None = None
         """1 where the body's buoyancy comes from its hull triangles (sphere, capsule, mesh;

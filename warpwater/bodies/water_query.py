@@ -24,6 +24,7 @@ import functools
 import numpy as np
 import warp as wp
 
+from .. import cpu_threads
 from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, resolve_device
 from ..waves.base import WaveModel, wave_normal
 
@@ -93,7 +94,8 @@ def height_at(params_type, sample_func, iterations: int = HEIGHT_ITERATIONS):
 
 @functools.cache
 def query_water_kernel(params_type, sample_func):
-    """Kernel writing :class:`WaterQuery` fields at world points (x, z)."""
+    """Kernel writing :class:`WaterQuery` fields at world points (x, z) (points from
+    ``band_start``, :mod:`warpwater.cpu_threads`)."""
     query = height_at(params_type, sample_func)
 
     def query_water_points(
@@ -104,8 +106,9 @@ def query_water_kernel(params_type, sample_func):
         out_velocity: wp.array(dtype=wp.vec3),
         out_normal: wp.array(dtype=wp.vec3),
         out_rest_xz: wp.array(dtype=wp.vec2),
+        band_start: int,
     ):
-        i = wp.tid()
+        i = wp.tid() + band_start
         q = query(params, world_xz[i], t)
         out_height[i] = q.height
         out_velocity[i] = q.velocity
@@ -158,6 +161,6 @@ def query_water(model: WaveModel, world_xz, t: float = 0.0, device=None) -> Wate
     if n == 0:
         return out
     kernel = query_water_kernel(model.Params, model.sample)
-    wp.launch(kernel, dim=n, device=device, inputs=[model.params(device), world_xz, model.kernel_time(t, device)],
-              outputs=[out.height, out.velocity, out.normal, out.rest_xz])
+    cpu_threads.launch(kernel, n, [model.params(device), world_xz, model.kernel_time(t, device)],
+                       [out.height, out.velocity, out.normal, out.rest_xz], device)
     return out
