@@ -47,6 +47,7 @@ import warp as wp
 
 from ..io.water_optics import WaterOptics, differing_optics
 from ..core import KERNEL_OPTIONS, RAY_BVH, WarpwaterError, check_finite, check_int, check_positive, resolve_device
+from . import bands
 from .camera import make_camera
 from .environment import EnvironmentMap, Sun
 from .frame_memory import check_frame_memory
@@ -69,9 +70,9 @@ DEFAULT_SUN = dict(elevation_deg=35.0, azimuth_deg=-60.0, irradiance=3.0)
 @wp.kernel
 def place_points(src_points: wp.array(dtype=wp.vec3), src_normals: wp.array(dtype=wp.vec3), m: wp.mat44,
                  normal_matrix: wp.mat44, offset: int, points: wp.array(dtype=wp.vec3),
-                 normals: wp.array(dtype=wp.vec3)):
+                 normals: wp.array(dtype=wp.vec3), band_start: int):
     """points[offset + i] = M p_i; normals[offset + i] = normalize(M^-T n_i) (world space)."""
-    i = wp.tid()
+    i = wp.tid() + band_start
     points[offset + i] = wp.transform_point(m, src_points[i])
     n = wp.transform_vector(normal_matrix, src_normals[i])
     length = wp.length(n)
@@ -82,9 +83,10 @@ def place_points(src_points: wp.array(dtype=wp.vec3), src_normals: wp.array(dtyp
 
 
 @wp.kernel
-def box_downsample(src: wp.array2d(dtype=wp.vec3), k: int, dst: wp.array2d(dtype=wp.vec3)):
+def box_downsample(src: wp.array2d(dtype=wp.vec3), k: int, dst: wp.array2d(dtype=wp.vec3), band_start: int):
     """dst[i, j] = mean of the k x k block src[k i : k i + k, k j : k j + k] (supersampling)."""
     i, j = wp.tid()
+    i += band_start
     acc = wp.vec3(0.0)
     for a in range(k):
         for b in range(k):
@@ -94,9 +96,9 @@ def box_downsample(src: wp.array2d(dtype=wp.vec3), k: int, dst: wp.array2d(dtype
 
 @wp.kernel
 def lerp_points(samples: wp.array(dtype=wp.vec3), offset_a: int, offset_b: int, w: float, m: wp.mat44,
-                points: wp.array(dtype=wp.vec3)):
+                points: wp.array(dtype=wp.vec3), band_start: int):
     """points[i] = M ((1 - w) a_i + w b_i): time-sampled scenery between two samples."""
-    i = wp.tid()
+    i = wp.tid() + band_start
     p = (1.0 - w) * samples[offset_a + i] + w * samples[offset_b + i]
     points[i] = wp.transform_point(m, p)
 
@@ -228,8 +230,8 @@ class _Water:
 
     def _place(self):
         for surf, off, (_, m, nm) in zip(self.surfaces, self.offsets, self.matrices):
-            wp.launch(place_points, dim=surf.vertex_count, device=self.device,
-                      inputs=[surf.points, surf.normals, m, nm, off], outputs=[self.points, self.normals])
+            bands.launch(place_points, surf.vertex_count, [surf.points, surf.normals, m, nm, off],
+                         [self.points, self.normals], self.device)
             if surf.foam is not None:
                 wp.copy(self.foam, surf.foam, dest_offset=off, src_offset=0, count=surf.vertex_count)
 
@@ -383,9 +385,8 @@ class _Scenery:
             ia = ib - 1
             w = (tc - times[ia]) / (times[ib] - times[ia])
         mesh = self.scene_mesh.mesh
-        wp.launch(lerp_points, dim=self.count, device=self.device,
-                  inputs=[self.samples, ia * self.count, ib * self.count, float(w), self.matrix],
-                  outputs=[mesh.points])
+        bands.launch(lerp_points, self.count, [self.samples, ia * self.count, ib * self.count, float(w), self.matrix],
+                     [mesh.points], self.device)
         mesh.refit()
 
 
@@ -597,8 +598,7 @@ class SceneRenderer:
             color = p.apply(self.renderer, self.render_scene, self.camera, buffers, color)
         if self._color is None:
             return color, buffers
-        wp.launch(box_downsample, dim=(self.height, self.width), device=self.device,
-                  inputs=[color, self.supersample], outputs=[self._color])
+        bands.launch(box_downsample, (self.height, self.width), [color, self.supersample], [self._color], self.device)
         return self._color, buffers
 
     @classmethod
