@@ -162,9 +162,10 @@ def advected_uv(flow: FlowMapParams, a: AdvectionParams, xz: wp.vec2, t: float) 
 
 @wp.kernel
 def advect_grid_kernel(flow: FlowMapParams, a: AdvectionParams, origin: wp.vec2, spacing: wp.vec2, nx: int,
-                       t: float, out: wp.array(dtype=wp.vec4)):
-    """One frame of advected detail (h, dh/dx, dh/dz, dh/dt) at the nodes of a pixel grid."""
-    i = wp.tid()
+                       t: float, out: wp.array(dtype=wp.vec4), band_start: int):
+    """One frame of advected detail (h, dh/dx, dh/dz, dh/dt) at the nodes of a pixel grid (nodes
+    from ``band_start``, :mod:`warpwater.cpu_threads`)."""
+    i = wp.tid() + band_start
     xz = origin + wp.vec2(float(i % nx) * spacing[0], float(i // nx) * spacing[1])
     out[i] = advected_detail(flow, a, xz, t)
 

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+from .. import cpu_threads
 from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, check_positive, check_range, resolve_device
 from .flowmap import FlowMap
 
@@ -142,9 +143,11 @@ def _setup_kernel(line: wp.array(dtype=wp.vec2), count: int, width: float, speed
 
 @wp.kernel
 def _sor_kernel(psi: wp.array2d(dtype=float), f: wp.array2d(dtype=float), mask: wp.array2d(dtype=int),
-                color: int, cx: float, cz: float, omega: float):
-    """One colour of red-black SOR: psi <- (1 - w) psi + w (cx (E + W) + cz (N + S) - f) / (2 (cx + cz))."""
+                color: int, cx: float, cz: float, omega: float, band_start: int):
+    """One colour of red-black SOR: psi <- (1 - w) psi + w (cx (E + W) + cz (N + S) - f) / (2 (cx + cz)).
+    A colour's nodes read only the other colour's, so rows run in bands (from ``band_start``) exactly."""
     j, i = wp.tid()
+    j += band_start
     if (i + j) % 2 != color or mask[j, i] != 0:
         return
     gs = (cx * (psi[j, i + 1] + psi[j, i - 1]) + cz * (psi[j + 1, i] + psi[j - 1, i]) - f[j, i]) / (2.0 * (cx + cz))
@@ -153,8 +156,10 @@ def _sor_kernel(psi: wp.array2d(dtype=float), f: wp.array2d(dtype=float), mask: 
 
 @wp.kernel
 def _residual_kernel(psi: wp.array2d(dtype=float), f: wp.array2d(dtype=float), mask: wp.array2d(dtype=int),
-                     cx: float, cz: float, out: wp.array(dtype=float)):
+                     cx: float, cz: float, out: wp.array(dtype=float), band_start: int):
+    """max |residual| into out[0] (a max: the same in any order, so rows run in bands)."""
     j, i = wp.tid()
+    j += band_start
     if mask[j, i] != 0:
         return
     c = psi[j, i]
@@ -164,9 +169,10 @@ def _residual_kernel(psi: wp.array2d(dtype=float), f: wp.array2d(dtype=float), m
 
 @wp.kernel
 def _velocity_kernel(psi: wp.array2d(dtype=float), mask: wp.array2d(dtype=int), spacing: wp.vec2, nx: int, nz: int,
-                     out: wp.array2d(dtype=wp.vec2)):
+                     out: wp.array2d(dtype=wp.vec2), band_start: int):
     """u = (d psi/dz, -d psi/dx) by central differences (one-sided on the domain edge); zero in solids."""
     j, i = wp.tid()
+    j += band_start
     m = mask[j, i]
     if m == FIXED_BANK or m == FIXED_OBSTACLE:
         out[j, i] = wp.vec2(0.0)
@@ -307,22 +313,22 @@ class StreamFunctionSolver:
         cx, cz = 1.0 / self.spacing[0] ** 2, 1.0 / self.spacing[1] ** 2
         for _ in range(count):
             for color in (0, 1):
-                wp.launch(_sor_kernel, dim=(nz, nx), inputs=[self.psi, self.f, self.mask, color, cx, cz, omega],
-                          device=self.device)
+                cpu_threads.launch(_sor_kernel, (nz, nx), [self.psi, self.f, self.mask, color, cx, cz, omega],
+                                   device=self.device)
 
     def residual(self) -> float:
         nx, nz = self.problem.resolution
         cx, cz = 1.0 / self.spacing[0] ** 2, 1.0 / self.spacing[1] ** 2
         self._residual.zero_()
-        wp.launch(_residual_kernel, dim=(nz, nx), inputs=[self.psi, self.f, self.mask, cx, cz, self._residual],
-                  device=self.device)
+        cpu_threads.launch(_residual_kernel, (nz, nx), [self.psi, self.f, self.mask, cx, cz, self._residual],
+                           device=self.device)
         h2 = min(self.spacing) ** 2
         return float(self._residual.numpy()[0]) * h2 / max(self.problem.discharge, 1e-30)
 
     def compute_velocity(self):
         nx, nz = self.problem.resolution
-        wp.launch(_velocity_kernel, dim=(nz, nx), inputs=[self.psi, self.mask, wp.vec2(*self.spacing), nx, nz],
-                  outputs=[self.velocity], device=self.device)
+        cpu_threads.launch(_velocity_kernel, (nz, nx), [self.psi, self.mask, wp.vec2(*self.spacing), nx, nz],
+                           [self.velocity], device=self.device)
 
     def solve(self, tolerance=1e-5, max_iterations=20000, omega=None, check_every=25) -> SolveInfo:
         tolerance = float(check_positive("tolerance", tolerance))

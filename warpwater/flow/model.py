@@ -18,6 +18,7 @@ import os
 import numpy as np
 import warp as wp
 
+from .. import cpu_threads
 from ..core import WarpwaterError, check_finite, check_positive, check_range, resolve_device
 from ..waves.base import WaveModel, WaveSample, register_model, reject_unknown, wave_sample_zero
 from .advection import AdvectionParams, advect_grid_kernel, advected_detail, stretch_kernel
@@ -127,9 +128,9 @@ class FlowWater(WaveModel):
         device = resolve_device(device)
         nz, nx = int(shape[0]), int(shape[1])
         out = out if out is not None else wp.empty(nx * nz, dtype=wp.vec4, device=device)
-        wp.launch(advect_grid_kernel, dim=nx * nz, device=device,
-                  inputs=[self.flow.params(device), self.advection_params(), wp.vec2(*map(float, origin)),
-                          wp.vec2(*map(float, spacing)), nx, float(self.local_time(t, device))], outputs=[out])
+        cpu_threads.launch(advect_grid_kernel, nx * nz,
+                           [self.flow.params(device), self.advection_params(), wp.vec2(*map(float, origin)),
+                            wp.vec2(*map(float, spacing)), nx, float(self.local_time(t, device))], [out], device)
         return out
 
     def stretch(self, cycle: float | None = None, quantile: float = 1.0, device=None) -> float:
