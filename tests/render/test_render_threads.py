@@ -105,6 +105,32 @@ def test_two_threads_draw_the_one_thread_frame(band_spy, volume):
         expect += ["ssr_kernel", "planar_render_kernel", "planar_lookup_kernel", "probe_reflection_kernel",
                    "traced_reflection_kernel", "composite_kernel", "ss_refraction_kernel",
                    "traced_refraction_kernel", "composite_refraction_kernel", "caustics_shade",
-                   "texture_caustics_shade", "blend_map"]
+                   "texture_caustics_shade", "blend_map", "splat_caustics"]
     for name in expect:
         assert any(name in k for k in split), (name, sorted(band_spy))
+
+
+def test_caustics_in_ray_order_equal_the_atomic_splat():
+    """The CPU's per-ray slots summed in ray order (add_ray_flux) against the atomic splat on one
+    CPU thread: the same flux map and flux_in, bit for bit."""
+    import warp as wp
+
+    from warpwater.render.caustics import CausticsMap, splat_caustics
+
+    scene = _scene(volume_scattering=False)
+    r = Renderer(W, H, "cpu")
+    cm = CausticsMap((-10.0, -2.0), (20.0, 20.0), resolution=16, rays=48, floor_depth=2.0, device="cpu")
+    cpu_threads.set_cpu_threads(2)
+    try:
+        cm.update(r, scene)
+    finally:
+        cpu_threads.set_cpu_threads(None)
+    args, _area = cm._args(scene, scene.water.ior)
+    args.seed = 0
+    flux = wp.zeros((16, 16), dtype=wp.vec3, device="cpu")
+    flux_in = wp.zeros(1, dtype=wp.vec3, device="cpu")
+    wp.launch(splat_caustics, dim=(48, 48), device="cpu",
+              inputs=[scene.device_args("cpu"), r.options, args, 48, 0, flux, flux_in, None, None, 0])
+    assert np.array_equal(cm.flux_map.numpy(), flux.numpy())
+    assert np.array_equal(cm._flux_in.numpy(), flux_in.numpy())
+    assert np.count_nonzero(flux.numpy()) > 10

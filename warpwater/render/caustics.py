@@ -10,7 +10,9 @@ section through its share of the horizontal emission area) [W].
 **Transport**: at its water hit (interpolated vertex normal n) the ray keeps
 phi (1 - F(cos_i)) (exact dielectric Fresnel, n_air = 1, n_water = ior), is refracted by Snell's
 law and, after s metres to the first opaque hit, phi (1 - F) exp(-sigma_a s) (Beer-Lambert per
-channel) is added into the map cell (x, z) of that hit (``wp.atomic_add``). Radiance scaling by
+channel) is added into the map cell (x, z) of that hit (``wp.atomic_add`` on CUDA; on the CPU the
+rays run in bands (:mod:`~warpwater.render.bands`), each writing its flux to its own slot, and
+one thread adds them in ray order: the one-thread sums bit for bit). Radiance scaling by
 (n_t / n_i)^2 does not apply to flux. Rays that miss the water, or whose opaque hit lies outside
 the map, deposit nothing; :attr:`CausticsMap.flux_in` sums the transmitted flux of every ray
 that reached the floor, inside the map or not (the conservation check).
@@ -61,10 +63,16 @@ class CausticsArgs:
 
 
 @wp.kernel
-def splat_caustics(scene: SceneArgs, opts: RenderOptions, args: CausticsArgs, n_rays: int,
-                   flux_map: wp.array2d(dtype=wp.vec3), flux_in: wp.array(dtype=wp.vec3)):
-    """Trace one sun ray per emission cell (module docstring) and splat its flux."""
+def splat_caustics(scene: SceneArgs, opts: RenderOptions, args: CausticsArgs, n_rays: int, per_ray: int,
+                   flux_map: wp.array2d(dtype=wp.vec3), flux_in: wp.array(dtype=wp.vec3),
+                   ray_phi: wp.array2d(dtype=wp.vec3), ray_cell: wp.array2d(dtype=int), band_start: int):
+    """Trace one sun ray per emission cell (module docstring) and splat its flux: ``per_ray`` 0
+    adds it atomically; 1 writes it to ``ray_phi`` and its map cell (row res + column; -1 off the
+    map, -2 no flux) to ``ray_cell`` for :func:`add_ray_flux`. Rows of rays from ``band_start``."""
     a, b = wp.tid()
+    a += band_start
+    if per_ray != 0:
+        ray_cell[a, b] = -2
     l = scene.sun_direction
     ja = hash01(a, b, 2 * args.seed)
     jb = hash01(b, a, 2 * args.seed + 1)
@@ -92,15 +100,34 @@ def splat_caustics(scene: SceneArgs, opts: RenderOptions, args: CausticsArgs, n_
     if hs.mesh < 0:
         return
     phi = wp.cw_mul(args.ray_flux * (1.0 - f), beer_lambert(scene.water_absorption, hs.t))
-    wp.atomic_add(flux_in, 0, phi)
     hit = q + t * hs.t
     u = (hit[0] - args.origin[0]) / args.size[0]
     v = (hit[2] - args.origin[1]) / args.size[1]
-    if u < 0.0 or v < 0.0 or u >= 1.0 or v >= 1.0:
+    cell = int(-1)
+    if u >= 0.0 and v >= 0.0 and u < 1.0 and v < 1.0:
+        ci = wp.min(int(v * float(args.res)), args.res - 1)
+        cell = ci * args.res + wp.min(int(u * float(args.res)), args.res - 1)
+    if per_ray != 0:
+        ray_phi[a, b] = phi
+        ray_cell[a, b] = cell
         return
-    ci = wp.min(int(v * float(args.res)), args.res - 1)
-    cj = wp.min(int(u * float(args.res)), args.res - 1)
-    wp.atomic_add(flux_map, ci, cj, phi)
+    wp.atomic_add(flux_in, 0, phi)
+    if cell >= 0:
+        wp.atomic_add(flux_map, cell // args.res, cell % args.res, phi)
+
+
+@wp.kernel
+def add_ray_flux(ray_phi: wp.array2d(dtype=wp.vec3), ray_cell: wp.array2d(dtype=int), res: int,
+                 flux_map: wp.array2d(dtype=wp.vec3), flux_in: wp.array(dtype=wp.vec3)):
+    """One thread: every ray's flux added in launch order (row by row), the sums of the atomic
+    splat on one CPU thread bit for bit (the CPU path: the rays themselves run in bands)."""
+    for a in range(ray_phi.shape[0]):
+        for b in range(ray_phi.shape[1]):
+            c = ray_cell[a, b]
+            if c >= -1:
+                flux_in[0] = flux_in[0] + ray_phi[a, b]
+            if c >= 0:
+                flux_map[c // res, c % res] = flux_map[c // res, c % res] + ray_phi[a, b]
 
 
 @wp.kernel
@@ -200,6 +227,7 @@ class CausticsMap:
         self._flux = wp.zeros((r, r), dtype=wp.vec3, device=self.device)
         self._flux_in = wp.zeros(1, dtype=wp.vec3, device=self.device)
         self._dummy = wp.zeros(1, dtype=int, device=self.device)
+        self._ray_phi = self._ray_cell = None  # per-ray flux and cell (the CPU path), on first use
         self.frame = 0
 
     def _args(self, scene, ior: float) -> tuple[CausticsArgs, float]:
@@ -233,8 +261,16 @@ class CausticsMap:
         args, area = self._args(scene, scene.water.ior)
         self._flux.zero_()
         self._flux_in.zero_()
-        wp.launch(splat_caustics, dim=(self.rays, self.rays), device=dev,
-                  inputs=[scene.device_args(dev), renderer.options, args, self.rays], outputs=[self._flux, self._flux_in])
+        per_ray = dev.is_cpu
+        if per_ray and self._ray_phi is None:
+            self._ray_phi = wp.empty((self.rays, self.rays), dtype=wp.vec3, device=dev)
+            self._ray_cell = wp.empty((self.rays, self.rays), dtype=int, device=dev)
+        bands.launch(splat_caustics, (self.rays, self.rays),
+                     [scene.device_args(dev), renderer.options, args, self.rays, int(per_ray)],
+                     [self._flux, self._flux_in, self._ray_phi, self._ray_cell], dev)
+        if per_ray:
+            wp.launch(add_ray_flux, dim=1, inputs=[self._ray_phi, self._ray_cell, self.resolution],
+                      outputs=[self._flux, self._flux_in], device=dev)
         a = 1.0 if self.frame == 0 else self.blend
         cell = area / self.resolution ** 2
         bands.launch(blend_map, (self.resolution, self.resolution), [self._flux, cell, a], [self.irradiance], dev)
