@@ -13,7 +13,8 @@ Rows (``area`` "threads", CPU only):
 ``baseline_ms`` is the one-thread time, ``ms`` the time at ``threads`` (default: the cores this
 process may use, at least 2), ``speedup`` = ``scaling`` = baseline_ms / ms. The two are timed
 alternately, ``rounds`` times, each the median of ``repeats``; the row holds the medians over the
-rounds. ``error`` = the largest |difference| between the 1-thread and the N-thread output (the
+rounds; ``best_scaling`` = min over the rounds at 1 thread / min at N (less hurt by other
+processes sharing the cores, which can only slow a round down). ``error`` = the largest |difference| between the 1-thread and the N-thread output (the
 colour buffer; the body poses and velocities): 0 when banding is exact, as it must be.
 """
 
@@ -140,7 +141,8 @@ def run(device=None, repeats=5, quick=False, threads=None, rounds=3, names=None)
             ms1, msn = statistics.median(t1), statistics.median(tn)
             rows.append({"area": "threads", "case": name, "quality": n, "quality_name": "threads", "size": size,
                          "device": "cpu", "ms": msn, "baseline": "the same work on one CPU thread",
-                         "baseline_ms": ms1, "speedup": ms1 / msn, "scaling": ms1 / msn, "threads": n,
+                         "baseline_ms": ms1, "speedup": ms1 / msn, "scaling": ms1 / msn,
+                         "best_scaling": min(t1) / min(tn), "threads": n,
                          "rounds_ms_1": t1, "rounds_ms_n": tn, "error": err,
                          "error_metric": "max |out(N threads) - out(1 thread)| (0: bit for bit)"})
     finally:
