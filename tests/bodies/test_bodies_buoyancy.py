@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warpwater.bodies import BodyBuilder, BodySolver, hull
+from warpwater.bodies import BodyBuilder, BodySolver, hull, query_water
 from warpwater.bodies.cell_cut import eval_cuboid_cut
 from warpwater.waves.flat import FlatWater
 
@@ -118,9 +118,13 @@ def test_hull_wrench_vs_float64(device, rng):
 
     water = GerstnerWaves.from_wind(wind_speed=9.0, count=8, seed=int(rng.integers(100)), steepness=0.8)
     ico = trimesh.creation.icosphere(subdivisions=2, radius=0.6)
+    t = rng.uniform(0, 100)
     b = BodyBuilder()
     for k in range(8):
         pos = (rng.uniform(-20, 20), rng.uniform(-0.8, 0.8), rng.uniform(-20, 20))
+        if k % 2 == 0:  # a sphere or the icosphere (radius >= 0.3 m), centre within 0.15 m of the surface: wet
+            pos = (pos[0], float(query_water(water, [[pos[0], pos[2]]], t).height.numpy()[0]) + pos[1] * 0.15 / 0.8,
+                   pos[2])
         opts = dict(density=rng.uniform(100, 900), position=pos, orientation=random_quat(rng),
                     linear_velocity=rng.normal(size=3), angular_velocity=rng.normal(size=3))
         [lambda: b.add_sphere(rng.uniform(0.3, 1.5), **opts),
@@ -129,12 +133,11 @@ def test_hull_wrench_vs_float64(device, rng):
          lambda: b.add_box(rng.uniform(0.3, 0.8, 3), **opts)][k % 4]()
     model = b.finalize(device)
     state = model.state()
-    t = rng.uniform(0, 100)
     BodySolver().eval_forces(model, water, state, t)
     fr, tr = reference_wrench(model, water, state.body_q.numpy(), state.body_qd.numpy(), t)
     f = state.body_f.numpy().astype(np.float64)
     scale = (RHO * G * model.host_volume)[:, None]
-    assert np.sum(f[:, 1] > 0.0) >= 5  # the test says something: most bodies are wet
+    assert np.sum(f[:, 1] > 0.0) >= 4  # the test says something: the bodies placed at the surface are wet
     np.testing.assert_allclose(f[:, :3] / scale, fr / scale, atol=3e-5)
     np.testing.assert_allclose(f[:, 3:] / scale, tr / scale, atol=3e-5)  # arms <= 2 m
 
