@@ -94,12 +94,13 @@ def _bodies_case(count, per_axis):
 
 
 def cases(quick=False):
-    """(name, size, factory) of the rows; ``quick``: tiny sizes (for the tests)."""
+    """(name, size, factory) of the rows; ``quick``: small sizes, just large enough to split in
+    two (2 x ``MIN_BAND_ELEMENTS`` pixels / samples)."""
     if quick:
-        return [("raytrace", 64 * 36, lambda: _raytrace_case(64, 36, 17, False)),
-                ("render_ocean", 64 * 36, lambda: _raytrace_case(64, 36, 17, True)),
-                ("volume_traced", 64 * 36, lambda: _volume_case(64, 36)),
-                ("bodies", 256 * 8, lambda: _bodies_case(256, 2))]
+        return [("raytrace", 128 * 72, lambda: _raytrace_case(128, 72, 17, False)),
+                ("render_ocean", 128 * 72, lambda: _raytrace_case(128, 72, 17, True)),
+                ("volume_traced", 128 * 72, lambda: _volume_case(128, 72)),
+                ("bodies", 1024 * 8, lambda: _bodies_case(1024, 2))]
     return [("raytrace", 640 * 360, lambda: _raytrace_case(640, 360, 129, False)),
             ("render_ocean", 320 * 180, lambda: _raytrace_case(320, 180, 129, True)),
             ("volume_traced", 320 * 180, lambda: _volume_case(320, 180)),
