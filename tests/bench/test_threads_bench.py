@@ -16,6 +16,7 @@ def test_quick_rows(monkeypatch):
     for r in rows:
         assert r["area"] == "threads" and r["threads"] == 2 and r["ms"] > 0 and r["baseline_ms"] > 0
         assert r["scaling"] == pytest.approx(r["baseline_ms"] / r["ms"]) and r["best_scaling"] > 0
+        assert r["cpu_ms_1"] > 0 and r["cpu_ms_n"] > 0 and r["parallelism"] > 0
         assert r["error"] == 0.0, r
     short = threads_bench.scaling_rows(threads=2, repeats=1, rounds=1, quick=True, names={"bodies"})
     assert len(short) == 1 and short[0][0] == "bodies" and short[0][3] > 0

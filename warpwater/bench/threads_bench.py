@@ -14,18 +14,21 @@ Rows (``area`` "threads", CPU only):
 process may use, at least 2), ``speedup`` = ``scaling`` = baseline_ms / ms. The two are timed
 alternately, ``rounds`` times, each the median of ``repeats``; the row holds the medians over the
 rounds; ``best_scaling`` = min over the rounds at 1 thread / min at N (less hurt by other
-processes sharing the cores, which can only slow a round down). ``error`` = the largest |difference| between the 1-thread and the N-thread output (the
+processes sharing the cores, which can only slow a round down). ``cpu_ms_1`` / ``cpu_ms_n``: the
+process's CPU time per call (their ratio is what banding costs in work), ``parallelism`` =
+cpu_ms_n / ms: the cores the N-thread run really got (~1 when other processes hold the other
+cores: then no scaling can show). ``error`` = the largest |difference| between the 1-thread and the N-thread output (the
 colour buffer; the body poses and velocities): 0 when banding is exact, as it must be.
 """
 
 import statistics
+import time
 
 import numpy as np
 import warp as wp
 
 from .. import cpu_threads
 from ..core import WarpwaterError, resolve_device
-from .timing import time_ms
 
 
 def _raytrace_case(width, height, ocean_res, refit):
@@ -93,6 +96,18 @@ def _bodies_case(count, per_axis):
     return frame, output
 
 
+def _timed(fn, repeats):
+    """(median wall ms, median process CPU ms) of ``fn()`` over ``repeats`` calls after one warm-up."""
+    fn()
+    walls, cpus = [], []
+    for _ in range(max(1, repeats)):
+        t0, c0 = time.perf_counter(), time.process_time()
+        fn()
+        walls.append((time.perf_counter() - t0) * 1e3)
+        cpus.append((time.process_time() - c0) * 1e3)
+    return statistics.median(walls), statistics.median(cpus)
+
+
 def cases(quick=False):
     """(name, size, factory) of the rows; ``quick``: small sizes, just large enough to split in
     two (2 x ``MIN_BAND_ELEMENTS`` pixels / samples)."""
@@ -133,18 +148,20 @@ def run(device=None, repeats=5, quick=False, threads=None, rounds=3, names=None)
             ref = output()  # also compiles
             cpu_threads.set_cpu_threads(n)
             err = float(np.max(np.abs(output() - ref))) if ref.size else 0.0
-            t1, tn = [], []
+            t1, tn, c1, cn = [], [], [], []
             for _ in range(max(1, rounds)):
-                cpu_threads.set_cpu_threads(1)
-                t1.append(time_ms(frame, "cpu", repeats, warmup=1))
-                cpu_threads.set_cpu_threads(n)
-                tn.append(time_ms(frame, "cpu", repeats, warmup=1))
+                for k, t, c in ((1, t1, c1), (n, tn, cn)):
+                    cpu_threads.set_cpu_threads(k)
+                    wall, cpu = _timed(frame, repeats)
+                    t.append(wall)
+                    c.append(cpu)
             ms1, msn = statistics.median(t1), statistics.median(tn)
             rows.append({"area": "threads", "case": name, "quality": n, "quality_name": "threads", "size": size,
                          "device": "cpu", "ms": msn, "baseline": "the same work on one CPU thread",
                          "baseline_ms": ms1, "speedup": ms1 / msn, "scaling": ms1 / msn,
                          "best_scaling": min(t1) / min(tn), "threads": n,
-                         "rounds_ms_1": t1, "rounds_ms_n": tn, "error": err,
+                         "rounds_ms_1": t1, "rounds_ms_n": tn, "cpu_ms_1": statistics.median(c1),
+                         "cpu_ms_n": statistics.median(cn), "parallelism": statistics.median(cn) / msn, "error": err,
                          "error_metric": "max |out(N threads) - out(1 thread)| (0: bit for bit)"})
     finally:
         cpu_threads.set_cpu_threads(old)
