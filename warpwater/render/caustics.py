@@ -17,7 +17,9 @@ of the mean, tests/render/test_caustics_reference.py).
 **Transport**: at its water hit (interpolated vertex normal n) the ray keeps
 phi (1 - F(cos_i)) (exact dielectric Fresnel, n_air = 1, n_water = ior), is refracted by Snell's
 law and, after s metres to the first opaque hit, phi (1 - F) exp(-sigma_a s) (Beer-Lambert per
-channel) is added into the map cell (x, z) of that hit (``wp.atomic_add``). Radiance scaling by
+channel) is added into the map cell (x, z) of that hit (``wp.atomic_add`` on CUDA; on the CPU the
+rays run in bands (:mod:`~warpwater.render.bands`), each writing its flux to its own slot, and
+one thread adds them in ray order: the one-thread sums bit for bit). Radiance scaling by
 (n_t / n_i)^2 does not apply to flux. Rays that miss the water, or whose opaque hit lies outside
 the map, deposit nothing; :attr:`CausticsMap.flux_in` sums the transmitted flux of every ray
 that reached the floor, inside the map or not (the conservation check).
@@ -39,6 +41,7 @@ import warp as wp
 
 from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, check_range, resolve_device
 from ..waves.base import anchored_phase, split_time
+from . import bands
 from .camera import Camera
 from .optics import beer_lambert, fresnel_dielectric, hash01, refract
 from .scene_args import RenderOptions, SceneArgs
@@ -75,10 +78,16 @@ class CausticsArgs:
 
 
 @wp.kernel
-def splat_caustics(scene: SceneArgs, opts: RenderOptions, args: CausticsArgs, n_rays: wp.vec2i,
-                   flux_map: wp.array2d(dtype=wp.vec3), flux_in: wp.array(dtype=wp.vec3)):
-    """Trace one sun ray per emission cell (module docstring) and splat its flux."""
+def splat_caustics(scene: SceneArgs, opts: RenderOptions, args: CausticsArgs, n_rays: wp.vec2i, per_ray: int,
+                   flux_map: wp.array2d(dtype=wp.vec3), flux_in: wp.array(dtype=wp.vec3),
+                   ray_phi: wp.array2d(dtype=wp.vec3), ray_cell: wp.array2d(dtype=int), band_start: int):
+    """Trace one sun ray per emission cell (module docstring) and splat its flux: ``per_ray`` 0
+    adds it atomically; 1 writes it to ``ray_phi`` and its map cell (row res + column; -1 off the
+    map, -2 no flux) to ``ray_cell`` for :func:`add_ray_flux`. Rows of rays from ``band_start``."""
     a, b = wp.tid()
+    a += band_start
+    if per_ray != 0:
+        ray_cell[a, b] = -2
     l = scene.sun_direction
     ja = hash01(a, b, 2 * args.seed)
     jb = hash01(b, a, 2 * args.seed + 1)
@@ -106,21 +115,42 @@ def splat_caustics(scene: SceneArgs, opts: RenderOptions, args: CausticsArgs, n_
     if hs.mesh < 0:
         return
     phi = wp.cw_mul(args.ray_flux * (1.0 - f), beer_lambert(scene.water_absorption, hs.t))
-    wp.atomic_add(flux_in, 0, phi)
     hit = q + t * hs.t
     u = (hit[0] - args.origin[0]) / args.size[0]
     v = (hit[2] - args.origin[1]) / args.size[1]
-    if u < 0.0 or v < 0.0 or u >= 1.0 or v >= 1.0:
+    cell = int(-1)
+    if u >= 0.0 and v >= 0.0 and u < 1.0 and v < 1.0:
+        ci = wp.min(int(v * float(args.res)), args.res - 1)
+        cell = ci * args.res + wp.min(int(u * float(args.res)), args.res - 1)
+    if per_ray != 0:
+        ray_phi[a, b] = phi
+        ray_cell[a, b] = cell
         return
-    ci = wp.min(int(v * float(args.res)), args.res - 1)
-    cj = wp.min(int(u * float(args.res)), args.res - 1)
-    wp.atomic_add(flux_map, ci, cj, phi)
+    wp.atomic_add(flux_in, 0, phi)
+    if cell >= 0:
+        wp.atomic_add(flux_map, cell // args.res, cell % args.res, phi)
 
 
 @wp.kernel
-def blend_map(flux_map: wp.array2d(dtype=wp.vec3), cell_area: float, a: float, irr: wp.array2d(dtype=wp.vec3)):
-    """E <- (1 - a) E + a phi / A_cell."""
+def add_ray_flux(ray_phi: wp.array2d(dtype=wp.vec3), ray_cell: wp.array2d(dtype=int), res: int,
+                 flux_map: wp.array2d(dtype=wp.vec3), flux_in: wp.array(dtype=wp.vec3)):
+    """One thread: every ray's flux added in launch order (row by row), the sums of the atomic
+    splat on one CPU thread bit for bit (the CPU path: the rays themselves run in bands)."""
+    for a in range(ray_phi.shape[0]):
+        for b in range(ray_phi.shape[1]):
+            c = ray_cell[a, b]
+            if c >= -1:
+                flux_in[0] = flux_in[0] + ray_phi[a, b]
+            if c >= 0:
+                flux_map[c // res, c % res] = flux_map[c // res, c % res] + ray_phi[a, b]
+
+
+@wp.kernel
+def blend_map(flux_map: wp.array2d(dtype=wp.vec3), cell_area: float, a: float, irr: wp.array2d(dtype=wp.vec3),
+              band_start: int):
+    """E <- (1 - a) E + a phi / A_cell (rows from ``band_start``, :mod:`~warpwater.render.bands`)."""
     i, j = wp.tid()
+    i += band_start
     irr[i, j] = (1.0 - a) * irr[i, j] + (a / cell_area) * flux_map[i, j]
 
 
@@ -146,9 +176,11 @@ def caustics_shade(cam: Camera, scene: SceneArgs, opts: RenderOptions, args: Cau
                    irr: wp.array2d(dtype=wp.vec3), color: wp.array2d(dtype=wp.vec3),
                    position: wp.array2d(dtype=wp.vec3), normal: wp.array2d(dtype=wp.vec3),
                    mask: wp.array2d(dtype=wp.int32), fresnel: wp.array2d(dtype=float),
-                   dummy: wp.array(dtype=int), out: wp.array2d(dtype=wp.vec3)):
-    """Swap the flat-interface sun on the refracted floor point for the map (module docstring)."""
+                   dummy: wp.array(dtype=int), out: wp.array2d(dtype=wp.vec3), band_start: int):
+    """Swap the flat-interface sun on the refracted floor point for the map (module docstring;
+    rows from ``band_start``)."""
     i, j = wp.tid()
+    i += band_start
     c = color[i, j]
     out[i, j] = c
     if mask[i, j] == 0:
@@ -214,6 +246,7 @@ class CausticsMap:
         self._flux = wp.zeros((r, r), dtype=wp.vec3, device=self.device)
         self._flux_in = wp.zeros(1, dtype=wp.vec3, device=self.device)
         self._dummy = wp.zeros(1, dtype=int, device=self.device)
+        self._ray_phi = self._ray_cell = None  # per-ray flux and cell (the CPU path), on first use
         self.frame = 0
         self.emit_area: float | None = None
         """Area of the last frame's emission rectangle [m^2] (the map's grown by the margin)."""
@@ -255,12 +288,20 @@ class CausticsMap:
         args, area, n = self._args(scene, scene.water.ior)
         self._flux.zero_()
         self._flux_in.zero_()
-        wp.launch(splat_caustics, dim=(n[1], n[0]), device=dev,
-                  inputs=[scene.device_args(dev), renderer.options, args, wp.vec2i(*n)], outputs=[self._flux, self._flux_in])
+        per_ray = dev.is_cpu
+        shape = (n[1], n[0])  # rows of rays along z, columns along x
+        if per_ray and (self._ray_phi is None or self._ray_phi.shape != shape):
+            self._ray_phi = wp.empty(shape, dtype=wp.vec3, device=dev)
+            self._ray_cell = wp.empty(shape, dtype=int, device=dev)
+        bands.launch(splat_caustics, shape,
+                     [scene.device_args(dev), renderer.options, args, wp.vec2i(*n), int(per_ray)],
+                     [self._flux, self._flux_in, self._ray_phi, self._ray_cell], dev)
+        if per_ray:
+            wp.launch(add_ray_flux, dim=1, inputs=[self._ray_phi, self._ray_cell, self.resolution],
+                      outputs=[self._flux, self._flux_in], device=dev)
         a = 1.0 if self.frame == 0 else self.blend
         cell = area / self.resolution ** 2
-        wp.launch(blend_map, dim=(self.resolution, self.resolution), device=dev,
-                  inputs=[self._flux, cell, a], outputs=[self.irradiance])
+        bands.launch(blend_map, (self.resolution, self.resolution), [self._flux, cell, a], [self.irradiance], dev)
         self.frame += 1
         self._last_args = args
         return self.irradiance
@@ -281,10 +322,10 @@ class CausticsMap:
         dev = self.device
         shape = (camera.height, camera.width)
         out = wp.zeros(shape, dtype=wp.vec3, device=dev)
-        wp.launch(caustics_shade, dim=shape, device=dev,
-                  inputs=[camera, scene.device_args(dev), renderer.options, self._last_args, self.irradiance, color,
-                          buffers["water_position"], buffers["water_normal"], buffers["water_mask"],
-                          buffers["water_fresnel"], self._dummy], outputs=[out])
+        bands.launch(caustics_shade, shape,
+                     [camera, scene.device_args(dev), renderer.options, self._last_args, self.irradiance, color,
+                      buffers["water_position"], buffers["water_normal"], buffers["water_mask"],
+                      buffers["water_fresnel"], self._dummy], [out], dev)
         return out
 
 
@@ -321,10 +362,11 @@ def texture_caustics_shade(cam: Camera, scene: SceneArgs, opts: RenderOptions, w
                            phases: wp.array(dtype=float), tile: float, focus: float, strength: float, falloff: float, t_anim: float,
                            color: wp.array2d(dtype=wp.vec3), position: wp.array2d(dtype=wp.vec3),
                            normal: wp.array2d(dtype=wp.vec3), mask: wp.array2d(dtype=wp.int32),
-                           fresnel: wp.array2d(dtype=float), out: wp.array2d(dtype=wp.vec3)):
+                           fresnel: wp.array2d(dtype=float), out: wp.array2d(dtype=wp.vec3), band_start: int):
     """E_floor -> E_flat (1 + s exp(-h / falloff) (I(x_s) - 1)), x_s the floor point projected
-    along the refracted sun to the surface (depth h)."""
+    along the refracted sun to the surface (depth h); rows from ``band_start``."""
     i, j = wp.tid()
+    i += band_start
     c = color[i, j]
     out[i, j] = c
     if mask[i, j] == 0:
@@ -413,10 +455,10 @@ class CausticsTexture:
         shape = (camera.height, camera.width)
         out = wp.zeros(shape, dtype=wp.vec3, device=dev)
         t = float(getattr(scene.water, "time", 0.0) or 0.0) if self.time is None else self.time
-        wp.launch(texture_caustics_shade, dim=shape, device=dev,
-                  inputs=[camera, scene.device_args(dev), renderer.options, self.waves, self.phases, self.tile,
-                          self.focus, self.strength, self.falloff, self.kernel_time(t), color, buffers["water_position"],
-                          buffers["water_normal"], buffers["water_mask"], buffers["water_fresnel"]], outputs=[out])
+        bands.launch(texture_caustics_shade, shape,
+                     [camera, scene.device_args(dev), renderer.options, self.waves, self.phases, self.tile,
+                      self.focus, self.strength, self.falloff, self.kernel_time(t), color, buffers["water_position"],
+                      buffers["water_normal"], buffers["water_mask"], buffers["water_fresnel"]], [out], dev)
         return out
 
 
