@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .bodies.integrator import WATER_OUTPUTS as BODY_WATER_OUTPUTS
 from .bodies.spec import BodySolverSettings, BodySpec, build_bodies
 from .core import WarpwaterError, check_finite, check_int, check_positive, resolve_device
 from .waves import FlatWater, LayeredWaves, SineWaves, WaveModel
@@ -289,9 +290,10 @@ time-sampled ``points`` (and ``extent``; always), ``normals``, ``velocities`` (U
 stage units per second, for motion blur) and ``primvars:foam`` (where the model has foam)."""
 DEFAULT_WRITE = ("points", "normals", "foam")
 """``write=None``: points, normals and, where the model has foam, foam."""
-BODY_WAVE_OUTPUTS = ("displacement", "normal", "velocity")
+BODY_WAVE_OUTPUTS = BODY_WATER_OUTPUTS
 """What floating bodies read from their water's wave model (``water_query`` inverts the
-displacement with its derivatives; buoyancy uses the normal and the water velocity)."""
+displacement with its derivatives; buoyancy uses the normal and the water velocity):
+:data:`warpwater.bodies.integrator.WATER_OUTPUTS`."""
 
 
 def check_write(write, name: str = "write") -> tuple[str, ...]:

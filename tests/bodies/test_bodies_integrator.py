@@ -300,3 +300,25 @@ def test_step_graph_capture(device):
     for _ in range(15):
         wp.capture_launch(capture.graph)
     np.testing.assert_allclose(s0.body_q.numpy(), reference.body_q.numpy(), atol=1e-6)
+
+
+def test_step_requires_what_bodies_read_of_a_limited_model(rng):
+    """A water model that another consumer limited (a points-only surface: displacement only)
+    gets the normal and velocity the bodies read added by BodySolver.step, and the step's poses
+    equal those on a model that computes everything (bit for bit: the reduced channels are
+    exact). A model nothing was required of keeps computing everything."""
+    from warpwater.bodies.integrator import WATER_OUTPUTS
+    from warpwater.waves import SpectralOcean, Spectrum
+    from warpwater.waves.base import WAVE_OUTPUTS
+
+    poses = []
+    for limit in (None, ("displacement",)):
+        ocean = SpectralOcean(Spectrum(wind_speed=9.0), resolution=64, patch_sizes=(40.0,), device="cpu")
+        if limit is not None:
+            ocean.require(limit)
+        model = mixed_bodies(np.random.default_rng(5)).finalize("cpu")
+        state, _ = run(BodySolver(), model, ocean, model.state(), 1 / 60, 30)
+        want = frozenset(WAVE_OUTPUTS) if limit is None else frozenset(limit) | frozenset(WATER_OUTPUTS)
+        assert ocean.required_outputs == want
+        poses.append(state.body_q.numpy())
+    assert np.array_equal(poses[0], poses[1])

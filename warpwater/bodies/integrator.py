@@ -32,7 +32,7 @@ import math
 import warp as wp
 
 from ..core import GRAVITY, KERNEL_OPTIONS, WATER_DENSITY, WarpwaterError, check_finite, check_int, check_positive
-from ..waves.base import WaveModel
+from ..waves.base import WAVE_OUTPUTS, WaveModel
 from .buoyancy import eval_water_wrench
 from .model import BodyModel
 from .state import BodyState
@@ -76,6 +76,11 @@ def integrate_bodies(
 
     body_q[i] = wp.transform(x, q)
     body_qd[i] = wp.spatial_vector(v, w)
+
+
+WATER_OUTPUTS = ("displacement", "normal", "velocity")
+"""What a bodies step reads of its water model (``water_query`` inverts the displacement with its
+derivatives; buoyancy and drag use the normal and the water velocity)."""
 
 
 class BodySolver:
@@ -151,7 +156,8 @@ class BodySolver:
         ``state_out.body_submerged_volume`` hold the values of the last substep. The water model is
         brought to time ``t`` first (``water_model.update(t)``: a no-op for analytic waves; the
         FFT ocean transforms its spectrum once per step, unless it is already at ``t``) and its
-        maps are held over the substeps.
+        maps are held over the substeps. A water model whose outputs other consumers limited
+        (:meth:`~warpwater.waves.base.WaveModel.require`) is required :data:`WATER_OUTPUTS` too.
         """
         if not isinstance(model, BodyModel):
             raise WarpwaterError(f"model must be a BodyModel (from BodyBuilder.finalize()), got {type(model).__name__}")
@@ -167,6 +173,8 @@ class BodySolver:
             wp.copy(state_out.body_qd, state_in.body_qd)
         if model.body_count == 0:
             return
+        if water_model.required_outputs != frozenset(WAVE_OUTPUTS):  # limited by its other consumers
+            water_model.require(WATER_OUTPUTS)
         water_model.update(t, model.device)
         h = dt / n
         g = wp.vec3(0.0, -self.gravity, 0.0)

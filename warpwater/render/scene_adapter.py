@@ -185,7 +185,8 @@ class _Water:
             where = f"water prim {body.prim_path}"
             if body.model is None:
                 check_mesh(body.rest_points, body.faces, where, manifold=True)
-            surf = body.surface(device)
+            foam = body.model is not None and body.model.has_foam
+            surf = body.surface(device, outputs=("points", "normals") + (("foam",) if foam else ()))  # no velocities
             surf.update(0.0)  # a static mesh without authored normals has them from its winding
             self.surfaces.append(surf)
             offsets.append(n)
