@@ -18,6 +18,7 @@ AREAS = {
     "flow": "warpwater.bench.flow_bench",
     "render": "warpwater.bench.render_bench",
     "volume": "warpwater.bench.volume_bench",
+    "threads": "warpwater.bench.threads_bench",
 }
 """Area name -> module with ``run(device=None, repeats=10, quick=False)``."""
 
