@@ -96,3 +96,34 @@ def pytest_sessionfinish(session, exitstatus):
             reporter.write_line(f"SKIPPED {nodeid}: {reason}")
         if session.exitstatus in (0, pytest.ExitCode.NO_TESTS_COLLECTED):
             session.exitstatus = pytest.ExitCode.TESTS_FAILED
+
+
+@pytest.fixture
+def band_spy(request, monkeypatch):
+    """{kernel key: most bands one launch of it was split into} for launches through
+    ``warpwater.cpu_threads.launch`` (banded launches made with a name imported before the spy,
+    such as the ocean's, are not counted); launches of more than the test module's
+    ``BAND_SPY_MIN_ELEMENTS`` (default 16) elements split; the thread setting restored afterwards."""
+    from warpwater import cpu_threads
+
+    seen, current = {}, []
+    real_launch, real_bands = cpu_threads.launch, cpu_threads.bands
+
+    def launch(kernel, *args, **kwargs):
+        current.append(kernel.key)
+        try:
+            real_launch(kernel, *args, **kwargs)
+        finally:
+            current.pop()
+
+    def bands(*args, **kwargs):
+        parts = real_bands(*args, **kwargs)
+        if current:
+            seen[current[-1]] = max(seen.get(current[-1], 0), len(parts))
+        return parts
+
+    monkeypatch.setattr(cpu_threads, "launch", launch)
+    monkeypatch.setattr(cpu_threads, "bands", bands)
+    monkeypatch.setattr(cpu_threads, "MIN_BAND_ELEMENTS", getattr(request.module, "BAND_SPY_MIN_ELEMENTS", 16))
+    yield seen
+    cpu_threads.set_cpu_threads(None)

@@ -2,7 +2,6 @@
 per-sample wrench + ordered per-body sum equals the one-thread atomic sum it replaces."""
 
 import numpy as np
-import pytest
 import warp as wp
 
 from warpwater import cpu_threads
@@ -12,29 +11,8 @@ from warpwater.bodies.state import BodyState
 from warpwater.waves import GerstnerWaves
 
 
-@pytest.fixture
-def band_spy(monkeypatch):
-    """{kernel key: most bands one launch was split into}; small launches split; threads restored."""
-    seen, current = {}, []
-    real_launch, real_bands = cpu_threads.launch, cpu_threads.bands
-
-    def launch(kernel, *args, **kwargs):
-        current.append(kernel.key)
-        try:
-            real_launch(kernel, *args, **kwargs)
-        finally:
-            current.pop()
-
-    def bands(*args, **kwargs):
-        parts = real_bands(*args, **kwargs)
-        seen[current[-1]] = max(seen.get(current[-1], 0), len(parts))
-        return parts
-
-    monkeypatch.setattr(cpu_threads, "launch", launch)
-    monkeypatch.setattr(cpu_threads, "bands", bands)
-    monkeypatch.setattr(cpu_threads, "MIN_BAND_ELEMENTS", 8)
-    yield seen
-    cpu_threads.set_cpu_threads(None)
+BAND_SPY_MIN_ELEMENTS = 8
+"""Launches of more elements than this split (the band_spy fixture of tests/conftest.py)."""
 
 
 def _bodies(rng, count=24):

@@ -2,35 +2,13 @@
 detail in bands (warpwater.cpu_threads) equal the one-thread run bit for bit."""
 
 import numpy as np
-import pytest
 
 from warpwater import cpu_threads
 from warpwater.flow import FlowWater, generate_flow
 
 
-@pytest.fixture
-def band_spy(monkeypatch):
-    """{kernel key: most bands one launch was split into}; small launches split; threads restored."""
-    seen, current = {}, []
-    real_launch, real_bands = cpu_threads.launch, cpu_threads.bands
-
-    def launch(kernel, *args, **kwargs):
-        current.append(kernel.key)
-        try:
-            real_launch(kernel, *args, **kwargs)
-        finally:
-            current.pop()
-
-    def bands(*args, **kwargs):
-        parts = real_bands(*args, **kwargs)
-        seen[current[-1]] = max(seen.get(current[-1], 0), len(parts))
-        return parts
-
-    monkeypatch.setattr(cpu_threads, "launch", launch)
-    monkeypatch.setattr(cpu_threads, "bands", bands)
-    monkeypatch.setattr(cpu_threads, "MIN_BAND_ELEMENTS", 64)
-    yield seen
-    cpu_threads.set_cpu_threads(None)
+BAND_SPY_MIN_ELEMENTS = 64
+"""Launches of more elements than this split (the band_spy fixture of tests/conftest.py)."""
 
 
 def _flow(threads):

@@ -19,32 +19,8 @@ from render_helpers import horizontal_quad
 W, H = 40, 24
 
 
-@pytest.fixture
-def band_spy(monkeypatch):
-    """{kernel key: most bands one launch of it was split into}; small launches split; the thread
-    setting restored afterwards."""
-    seen = {}
-    current = []
-    real_launch, real_bands = cpu_threads.launch, cpu_threads.bands
-
-    def launch(kernel, *args, **kwargs):
-        current.append(kernel.key)
-        try:
-            real_launch(kernel, *args, **kwargs)
-        finally:
-            current.pop()
-
-    def bands(*args, **kwargs):
-        parts = real_bands(*args, **kwargs)
-        if current:  # banded launches from outside the renderer (the ocean's) are not counted
-            seen[current[-1]] = max(seen.get(current[-1], 0), len(parts))
-        return parts
-
-    monkeypatch.setattr(cpu_threads, "launch", launch)
-    monkeypatch.setattr(cpu_threads, "bands", bands)
-    monkeypatch.setattr(cpu_threads, "MIN_BAND_ELEMENTS", 16)
-    yield seen
-    cpu_threads.set_cpu_threads(None)
+BAND_SPY_MIN_ELEMENTS = 16
+"""Launches of more elements than this split (the band_spy fixture of tests/conftest.py)."""
 
 
 def _scene(volume_scattering=True):
