@@ -11,7 +11,10 @@ wp.config.log_level = logging.WARNING  # no per-module load lines
 
 SEED_ENV = "WARPWATER_TEST_SEED"
 ONLY_CUDA_SKIPS_ENV = "WARPWATER_ONLY_CUDA_SKIPS"  # set by .ci/run
-CUDA_REASON = re.compile(r"cuda|gpu", re.I)
+CUDA_REASON = re.compile(r"cuda|gpu|^optional baseline", re.I)
+"""Skip reasons CI accepts: a missing CUDA device, and a missing optional peer baseline (torch for
+the GPU ocean baseline, Blender's bpy, which needs its own interpreter); each such skip says
+"optional baseline: ..." and the tests run where those are installed."""
 
 
 def pytest_addoption(parser):

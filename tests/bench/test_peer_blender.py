@@ -99,7 +99,8 @@ def _blender_ocean():
 
 
 def test_blender_scene_and_timing_in_process(tmp_path):
-    pytest.importorskip("bpy")
+    if importlib.util.find_spec("bpy") is None:
+        pytest.skip("optional baseline: bpy is not importable here (Blender needs its own interpreter)")
     bo = _blender_ocean()
     ob, mod = bo.build_ocean(64, 256.0, "full")
     res = bo.time_frames(ob, mod, 2)
@@ -116,7 +117,7 @@ def test_blender_side_subprocess(tmp_path):
     """Through the interpreter the peer bench would use (skipped where none has bpy)."""
     exe, how = peer_blender.find_bpy_python()
     if exe is None:
-        pytest.skip(how)
+        pytest.skip(f"optional baseline: {how}")
     res = peer_blender.blender_side(exe, "frames", 64, "full", 2)
     assert res["vertices"] == 65 * 65 and len(res["ms"]) == 2 and "foam" in res["attributes"]
     assert res["wall_s"] > 0 and np.all(np.asarray(res["ms"]) > 0)

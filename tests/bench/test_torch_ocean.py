@@ -52,6 +52,15 @@ def test_coefficients_and_gather_give_the_ocean_maps():
         assert np.abs(got[i] - want[i]).max() <= 2e-5 * scale, (i, np.abs(got[i] - want[i]).max(), scale)
 
 
+def _torch():
+    """torch, or a skip: an optional baseline, not in the test extra (the GPU machine has it)."""
+    try:
+        import torch
+    except ImportError:
+        pytest.skip("optional baseline: torch is not installed (the GPU ocean bench's baseline)")
+    return torch
+
+
 def _torch_step(torch, ocean, device):
     h0 = ocean.h0.numpy()
     keep = float(np.exp(-(1.0 / 60.0) / ocean.foam_decay))
@@ -64,7 +73,7 @@ def _torch_step(torch, ocean, device):
 def test_torch_step_matches_the_ocean_cpu():
     """float32 phase omega t (t = 2 s) and float32 FFTs: 1e-4 of each plane's max |value|; foam
     from the first step is clamp((threshold - J) gain, 0, 1) of the step's own Jacobian."""
-    torch = pytest.importorskip("torch")
+    torch = _torch()
     ocean = _ocean()
     ocean.update(T)
     step = _torch_step(torch, ocean, "cpu")
@@ -81,7 +90,7 @@ def test_torch_step_matches_the_ocean_cpu():
 
 def test_torch_graph_replay_equals_eager():
     """On a GPU: a CUDA-graph replay of the step from the same state gives the eager step's maps."""
-    torch = pytest.importorskip("torch")
+    torch = _torch()
     if not torch.cuda.is_available():
         pytest.skip("needs CUDA")
     ocean = _ocean()
