@@ -37,7 +37,11 @@ def test_line_impulse_matches_float64_and_its_volume(rng):
     h, phi = m.state_numpy()
     gx, gz = m.grid_xz()
     x, z = np.meshgrid(gx, gz, indexing="ij")
-    ref = s * np.exp(-segment_distance2(x, z, a, b) / r**2)
+    # the kernel sees the float32 end points, radius and strength: the reference uses those, so
+    # what is left is the float32 arithmetic of q = d^2 / r^2 and exp (a few eps32 of s)
+    a32, b32 = a.astype(np.float32).astype(float), b.astype(np.float32).astype(float)
+    r32, s32 = float(np.float32(r)), float(np.float32(s))
+    ref = s32 * np.exp(-segment_distance2(x, z, a32, b32) / r32**2)
     assert np.abs(h - ref).max() <= 8 * EPS32 * abs(s)
     assert np.all(phi == 0)
     vol = h.sum() * m.cell**2
