@@ -37,12 +37,18 @@ def test_line_impulse_matches_float64_and_its_volume(rng):
     h, phi = m.state_numpy()
     gx, gz = m.grid_xz()
     x, z = np.meshgrid(gx, gz, indexing="ij")
-    # the kernel sees the float32 end points, radius and strength: the reference uses those, so
-    # what is left is the float32 arithmetic of q = d^2 / r^2 and exp (a few eps32 of s)
+    # the kernel sees the float32 end points, radius and strength: the reference uses those. What is
+    # left is float32 arithmetic. The offset d = p - (a + s ab) has ~6 roundings of coordinates up to
+    # L = 32 m (p = origin + i dx, ab, s ab, a + s ab, p - q), each <= ulp(L) / 2, so |dd| <= 3 sqrt(2)
+    # ulp(L); s itself is stationary (d is normal to the segment) or clamped exactly. Then
+    # dh = s exp(-q) 2 |d| |dd| / r^2 <= |s| (2 / r) max(sqrt(q) e^-q) |dd|, max = e^-1/2 / sqrt(2) at
+    # q = 1/2; plus q's own rounding and exp (8 eps32 of s).
     a32, b32 = a.astype(np.float32).astype(float), b.astype(np.float32).astype(float)
     r32, s32 = float(np.float32(r)), float(np.float32(s))
     ref = s32 * np.exp(-segment_distance2(x, z, a32, b32) / r32**2)
-    assert np.abs(h - ref).max() <= 8 * EPS32 * abs(s)
+    dd = 3.0 * math.sqrt(2.0) * float(np.spacing(np.float32(32.0)))
+    bound = abs(s) * (2.0 / r) * math.exp(-0.5) / math.sqrt(2.0) * dd + 8 * EPS32 * abs(s)
+    assert np.abs(h - ref).max() <= bound
     assert np.all(phi == 0)
     vol = h.sum() * m.cell**2
     # the grid sum of a Gaussian equals its integral to ~exp(-pi^2 r^2 / dx^2), but the tube's ends are not
