@@ -78,3 +78,18 @@ def test_every_cli_command_enables_the_note(monkeypatch, tmp_path):
     monkeypatch.setitem(cli.COMMANDS, "plan", lambda args: calls.append("plan") or 0)
     assert cli.main(["plan", os.path.join(ROOT, "usd_assets", "pond_sines.usda")]) == 0
     assert calls == ["enable", "plan"]
+
+
+def test_quiet_cli_commands_print_no_note(monkeypatch):
+    """--quiet keeps stderr to errors: the CLI turns the note off instead (a signal test reads the
+    whole of stderr of a cold first run)."""
+    from warpwater import compile_note
+    from warpwater.cli import main as cli
+
+    calls = []
+    monkeypatch.setattr(compile_note, "enable", lambda *a, **k: calls.append("enable") or True)
+    monkeypatch.setattr(compile_note, "disable", lambda *a, **k: calls.append("disable"))
+    monkeypatch.setitem(cli.COMMANDS, "simulate", lambda args: calls.append("simulate") or 0)
+    scene = os.path.join(ROOT, "usd_assets", "pond_sines.usda")
+    assert cli.main(["simulate", scene, "--out", "unused.usda", "--quiet"]) == 0
+    assert calls == ["disable", "simulate"]

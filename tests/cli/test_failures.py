@@ -305,6 +305,13 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
+def ctrl_c_as_in_a_terminal():
+    """The child's SIGINT as a terminal user's command has it (default). A command started in the
+    background of a non-interactive shell (``cmd &``, as a CI runner may start pytest) inherits
+    SIGINT ignored, and POSIX keeps it so: Ctrl-C cannot reach such a process, nor this test's."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("sig,code,word", [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted")])
 def test_signal_during_a_save_leaves_the_old_output(tmp_path, sig, code, word):
     out = tmp_path / "out.usda"
@@ -313,7 +320,7 @@ def test_signal_during_a_save_leaves_the_old_output(tmp_path, sig, code, word):
     env = dict(os.environ, PYTHONPATH=REPO)
     proc = subprocess.Popen([sys.executable, "-c", SLOW_SAVE, "simulate", LAKE, "--out", str(out), "--frames", "3",
                              "--resolution", "17", "--quiet"], cwd=REPO, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=ctrl_c_as_in_a_terminal)
     try:
         line = proc.stdout.readline()
         assert line.strip() == "SAVING", (line, proc.stderr.read() if proc.poll() is not None else "")
@@ -369,7 +376,8 @@ def test_ctrl_c_before_any_output(tmp_path):
     code = ("import os, signal, sys, warpwater.cli.main as m\n"
             "def cmd(args):\n    os.kill(os.getpid(), signal.SIGINT)\n    import time; time.sleep(30)\n"
             "m.COMMANDS['bench'] = cmd\nsys.exit(m.main(['bench', 'waves']))\n")
-    res = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True, text=True, timeout=120)
+    res = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True, text=True, timeout=120,
+                         preexec_fn=ctrl_c_as_in_a_terminal)
     assert res.returncode == 130, res.stderr
     assert [ln for ln in res.stderr.splitlines() if "Warp CUDA" not in ln and ln.strip()] == ["warpwater bench: interrupted"]
 

@@ -35,7 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-image", action="store_true", help="do not ray-trace DIR/demo.png of the first frame")
     p.add_argument("--image-size", type=int, nargs=2, default=(480, 270), metavar=("W", "H"),
                    help="size of demo.png (default: 480 270)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no first-run compile note")
     _add_device(p)
 
     p = sub.add_parser("simulate", help="run the waves of a USD scene and write an animated stage",
@@ -55,7 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="what each water mesh gets per frame, comma-separated from points, normals, velocities, "
                         "foam (points always; default: points,normals,foam, foam where the model has it); only "
                         "that is computed")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no first-run compile note")
     _add_device(p)
 
     add_render_parser(sub)
@@ -203,7 +203,10 @@ def _run(command: str, args) -> int:
         wp.config.log_level = logging.WARNING  # keep the output to what the command says
         from warpwater import compile_note
 
-        compile_note.enable()  # one line before the first kernel compile of a cold cache
+        if getattr(args, "quiet", False):
+            compile_note.disable()  # --quiet: errors only
+        else:
+            compile_note.enable()  # one line before the first kernel compile of a cold cache
         warpwater.load_all()  # every public name, as the commands expect
     except KeyboardInterrupt:
         return fail("interrupted", 130)
