@@ -19,6 +19,7 @@ AREAS = {
     "render": "warpwater.bench.render_bench",
     "volume": "warpwater.bench.volume_bench",
     "threads": "warpwater.bench.threads_bench",
+    "dynamic": "warpwater.bench.dynamic_bench",
 }
 """Area name -> module with ``run(device=None, repeats=10, quick=False)``."""
 
