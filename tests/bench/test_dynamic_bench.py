@@ -35,6 +35,8 @@ def test_rows_exist_with_finite_times_and_errors_within_the_bound(rows):
         assert REQUIRED <= set(r), (REQUIRED - set(r), r)
         assert r["area"] == "dynamic" and r["device"] == "cpu" and "failure" not in r, r
         assert math.isfinite(r["ms"]) and r["ms"] > 0 and math.isfinite(r["baseline_ms"]) and r["baseline_ms"] > 0
+        if r["case"].startswith("step_"):
+            assert 0 < r["sources_ms"] < r["ms"] * 2, r  # the sources alone: part of the step (noisy timer)
         assert r["speedup"] == pytest.approx(r["baseline_ms"] / r["ms"])
         assert "goal" not in r  # the goals are for 512^2 and 1024^2 (full run)
     for r in steps:

@@ -19,8 +19,9 @@ numpy.fft, the sources as one batched (S, W, W) spread and ``np.add.at``) likewi
 warpwater step recorded in a CUDA graph (``wp.ScopedCapture``) and replayed, CUDA events,
 against the torch step (static tensors, ``torch.fft``, ``index_add_`` for the sources) recorded
 in a ``torch.cuda.CUDAGraph``, CUDA events; ``ms_eager`` / ``baseline_ms_eager`` are the
-launches from Python (wall, synchronised). Where a capture fails the row falls back to the eager
-time and says so in ``timing`` and ``failure``. No torch on CUDA: baseline NaN with a note.
+launches from Python (wall, synchronised); ``sources_ms``: the sources alone, timed like ``ms``.
+Where a capture fails the row falls back to the eager time and says so in ``timing`` and
+``failure``. No torch on CUDA: baseline NaN with a note.
 
 Error: the layer's h after K = ``ERROR_STEPS`` steps of sources moving in a straight line, against
 the float64 numpy run of the same solver (:class:`NumpyDynamicStep`), relative L2
@@ -279,6 +280,17 @@ def _capture_ms(step, device, repeats):
     return time_warp_ms(lambda: wp.capture_launch(capture.graph), device, repeats)
 
 
+def _sources_ms(layer, a, b, vol, rad, device, repeats) -> float:
+    """The sources' share of the step: ``move_volume_sources`` A -> B alone (CUDA graph and
+    events on CUDA, wall elsewhere; NaN if that fails)."""
+    def sources():
+        layer.move_volume_sources(b, vol, rad, a, vol)
+    try:
+        return _capture_ms(sources, device, repeats) if device.is_cuda else time_ms(sources, device, repeats)
+    except Exception:
+        return float("nan")
+
+
 def _torch_ms(torch, layer, a, b, radius, repeats, device):
     """(graph ms, eager ms, note) of the torch step: graph replay (CUDA events) and eager (wall,
     synchronised); note says why the graph failed (graph ms NaN then)."""
@@ -341,6 +353,7 @@ def step_rows(n, count, device, repeats, torch=None, torch_note=None) -> list[di
     layer.update(0.0)
     extra = {}
     eager = time_ms(step, device, repeats)
+    extra["sources_ms"] = _sources_ms(layer, a, b, vol, rad, device, repeats)
     if not device.is_cuda:
         base = NumpyDynamicStep(layer, np.complex64)
 
@@ -352,7 +365,7 @@ def step_rows(n, count, device, repeats, torch=None, torch_note=None) -> list[di
         acc = accuracy(n, count, device, baseline=NumpyDynamicStep(layer, np.complex64))
         return [_row(n, count, device, eager, "numpy.fft complex64, same solver and sources (wall)", base_ms, acc,
                      timing="wall, device synchronised", baseline_error=acc["baseline_error"],
-                     baseline_error_metric="largest relative L2 of the 4 maps, baseline vs warpwater")]
+                     baseline_error_metric="largest relative L2 of the 4 maps, baseline vs warpwater", **extra)]
     ms, timing = eager, "eager launches, wall, device synchronised"
     try:
         ms = _capture_ms(step, device, repeats)
