@@ -72,3 +72,37 @@ def test_float64_reference_is_the_layers_solver():
     wrong.keep2[:] = 1.0
     acc = db.accuracy(64, 16, "cpu", steps=K, baseline=wrong)
     assert acc["baseline_error"] > 1e-3, acc["baseline_error"]
+
+
+def test_torch_step_is_the_numpy_step():
+    """With torch installed: the torch baseline's step (CPU tensors here, the same code the CUDA
+    rows time and graph-capture) gives the complex64 numpy step's maps after K steps of the same
+    sources A -> B (two float32 runs: 8 K x 5e-7)."""
+    torch = pytest.importorskip("torch")
+    layer = db.make_layer(64, "cpu")
+    a = db.source_positions(64, 16)
+    b = a + np.array(db.VELOCITY) * db.DT
+    radius = db.RADIUS_CELLS * layer.cell
+    ref = db.NumpyDynamicStep(layer, np.complex64)
+    step = db.TorchDynamicStep(torch, db.NumpyDynamicStep(layer, np.complex64), b, a, db.VOLUME, radius, "cpu")
+    for _ in range(K):
+        ref.move_sources(b, db.VOLUME, radius, a)
+        ref.step()
+        step.step()
+    assert db._maps_rel(step.maps.double().numpy(), ref.maps.astype(np.float64)) < 8 * K * PER_STEP
+
+
+def test_torch_pieces_of_the_cuda_rows_on_the_cpu():
+    """With torch installed: the CUDA rows' torch pieces run on CPU tensors: the check against
+    the layer (20 steps of the same move A -> B, two float32 runs plus the move's cancellation,
+    new - old spread: 8 K x 5e-7) and the timing, whose graph capture fails off CUDA and is
+    reported as a note with the eager time kept, not raised."""
+    torch = pytest.importorskip("torch")
+    import warp as wp
+
+    cpu = wp.get_device("cpu")
+    assert db._torch_check(torch, 64, 16, cpu) < 8 * K * PER_STEP
+    layer = db.make_layer(64, cpu)
+    a = db.source_positions(64, 16)
+    graph_ms, eager_ms, note = db._torch_ms(torch, layer, a, a + 0.01, db.RADIUS_CELLS * layer.cell, 1, cpu)
+    assert math.isnan(graph_ms) and eager_ms > 0 and note.startswith("torch capture:"), (graph_ms, eager_ms, note)

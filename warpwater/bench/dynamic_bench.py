@@ -291,15 +291,26 @@ def _sources_ms(layer, a, b, vol, rad, device, repeats) -> float:
         return float("nan")
 
 
+def _torch_device(torch, device):
+    """The torch device of a Warp device (CUDA ordinal kept; the CPU for the CPU)."""
+    return torch.device(f"cuda:{device.ordinal}") if device.is_cuda else torch.device("cpu")
+
+
 def _torch_ms(torch, layer, a, b, radius, repeats, device):
     """(graph ms, eager ms, note) of the torch step: graph replay (CUDA events) and eager (wall,
     synchronised); note says why the graph failed (graph ms NaN then)."""
     from .torch_ocean import capture_graph, events_ms
 
-    tdev = torch.device(f"cuda:{device.ordinal}")
+    tdev = _torch_device(torch, device)
     ref = NumpyDynamicStep(layer, np.complex64)
     step = TorchDynamicStep(torch, ref, b, a, VOLUME, radius, tdev)
-    eager = time_host_ms(lambda: (step.step(), torch.cuda.synchronize(tdev)), repeats)
+
+    def eager_step():
+        step.step()
+        if tdev.type == "cuda":
+            torch.cuda.synchronize(tdev)
+
+    eager = time_host_ms(eager_step, repeats)
     try:
         with torch.cuda.device(tdev):
             graph = capture_graph(torch, step.step)
@@ -311,7 +322,7 @@ def _torch_ms(torch, layer, a, b, radius, repeats, device):
 def _torch_check(torch, n, count, device):
     """Largest relative L2 of the torch step's maps against the layer's after ERROR_STEPS steps of
     the same sources A -> B from still water (one torch instance, eager)."""
-    tdev = torch.device(f"cuda:{device.ordinal}")
+    tdev = _torch_device(torch, device)
     layer = make_layer(n, device)
     a = source_positions(n, count)
     b = (a + np.array(VELOCITY) * DT).astype(np.float32).astype(np.float64)
