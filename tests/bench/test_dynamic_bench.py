@@ -106,3 +106,19 @@ def test_torch_pieces_of_the_cuda_rows_on_the_cpu():
     a = db.source_positions(64, 16)
     graph_ms, eager_ms, note = db._torch_ms(torch, layer, a, a + 0.01, db.RADIUS_CELLS * layer.cell, 1, cpu)
     assert math.isnan(graph_ms) and eager_ms > 0 and note.startswith("torch capture:"), (graph_ms, eager_ms, note)
+
+
+def test_a_failing_piece_is_a_nan_row_with_its_failure(monkeypatch):
+    """A piece that raises leaves NaN and ``failure`` in its rows; the other rows still run."""
+    def broken(self):
+        raise RuntimeError("baseline broke")
+
+    monkeypatch.setattr(db, "SOURCE_COUNTS", (1,))
+    monkeypatch.setattr(db.NumpyDynamicStep, "step", broken)
+    rows = db.run(device="cpu", repeats=1, quick=True)
+    steps = [r for r in rows if r["case"].startswith("step_")]
+    assert len(steps) == 2 and all(math.isnan(r["ms"]) and "baseline broke" in r["failure"] for r in steps)
+    frame = next(r for r in rows if r["case"] == "frame_layered")
+    assert "failure" not in frame and frame["ms"] > 0
+    assert "failure step_1_sources N=64: RuntimeError: baseline broke" in db.format_goals(rows)
+    runner.format_table(rows)
