@@ -1,0 +1,182 @@
+"""Moving sources for the dynamic wave layer: a smooth volume source on a straight path (issue 17, point 4).
+
+A :class:`MovingSource` is one volume source (``sources.move_volume_sources``) of volume V [m^3]
+spread by a Gaussian of radius a [m], carried at constant velocity U [m/s]. Each layer step at the
+state time t_n it moves the spread from p_n to p_n+1 = p_n + U dt and then steps the layer:
+
+    h += S_a(p_n+1) V - S_a(p_n) V,        then        (h, phi) -> one exact step.
+
+The difference of the two spreads is -dt U . grad(S_a V): Michell's thin-ship source/sink pair,
+water raised ahead of the source and lowered behind it, so the source pushes a displaced volume V
+through the water like a submerged body. The water it adds is exactly V (at its first step, or
+ramped in over ``ramp_steps``); every later step adds exactly 0 (``sources.py``: float32 rounding).
+
+Kelvin wake. On deep water a source moving at U radiates the stationary waves of phase speed
+U cos(theta) (theta from the course), k = g / (U^2 cos^2 theta); they fill a wedge behind the source
+whose outermost cusp lines make the half-angle asin(1/3) = 19.47 deg with the course, whatever U.
+The classic angle needs a source that radiates the cusp waves (k_c = 3 g / (2 U^2), theta = 35.26
+deg) at least as strongly as the short diverging waves: a moderate source-size Froude number
+Fr_a = U / sqrt(g a). Measured (tests/waves/test_dynamic_wake.py, docs/dynamic_waves.md): Fr_a = 0.8
+gives 19.8 deg at two speeds; at Fr_a <= 0.6 the cusp waves (k_c a = 1.5 / Fr_a^2 >= 4) are so weak
+beside the transverse waves and the start-up transient that the envelope peak moves inwards. A source
+small beside U^2 / g (large Fr_a) radiates mostly short diverging waves and the visible wake
+narrows as ~ 1 / Fr_a (Rabaud & Moisy 2013), although the geometric wedge is still 19.47 deg.
+
+Following the source: with ``follow=(dx, dz)`` the grid is recentred after each step on the
+source position + (dx, dz) [m] (``DynamicWaves.recenter``: whole cells, the waves stay put in the
+world; the water that leaves the grid is lost with it).
+"""
+
+import math
+
+import numpy as np
+
+from ...core import WarpwaterError, check_finite, check_int, check_positive, check_range
+from .sources import max_source_radius
+
+
+def kelvin_half_angle() -> float:
+    """The Kelvin wedge half-angle asin(1/3) [deg] (19.47)."""
+    return math.degrees(math.asin(1.0 / 3.0))
+
+
+def source_froude(speed: float, radius: float, gravity: float) -> float:
+    """Fr_a = U / sqrt(g a), the source-size Froude number (module docstring)."""
+    return speed / math.sqrt(gravity * radius)
+
+
+class MovingSource:
+    """A volume source of ``volume`` [m^3] and Gaussian ``radius`` [m] moving from ``start`` (x, z)
+    [m] at constant ``velocity`` (Ux, Uz) [m/s] over a :class:`DynamicWaves` layer.
+
+    Args:
+        layer: the :class:`~warpwater.waves.dynamic.DynamicWaves` it disturbs.
+        start: world (x, z) [m] at the layer's current state time.
+        velocity: (Ux, Uz) [m/s], finite.
+        volume: V [m^3], finite (negative: a trough-making sink).
+        radius: a [m] in (0, ``sources.max_source_radius(layer)``].
+        ramp_steps: the volume grows linearly to V over this many steps (>= 1; 1 = at once),
+            which keeps the starting transient small.
+        follow: None, or the offset (dx, dz) [m] of the grid centre from the source: the grid is
+            recentred on source + offset after every step.
+
+    :meth:`step` moves the source and steps the layer; ``position`` is p_n, ``steps`` the count.
+    """
+
+    def __init__(self, layer, start, velocity, volume: float, radius: float, ramp_steps: int = 1, follow=None):
+        self.layer = layer
+        self.position = self._pair("start", start)
+        self.velocity = self._pair("velocity", velocity)
+        self.volume = float(check_finite("volume", volume))
+        self.radius = float(check_positive("radius", radius))
+        hi = max_source_radius(layer)
+        if self.radius > hi:
+            raise WarpwaterError(f"radius must be in (0, {hi:.4g}] m on this layer's grid, got {self.radius:g}")
+        self.ramp_steps = check_int("ramp_steps", ramp_steps, 1)
+        self.follow = None if follow is None else self._pair("follow", follow)
+        self.steps = 0
+        self._current = 0.0  # volume on the layer now
+
+    @staticmethod
+    def _pair(name: str, value) -> np.ndarray:
+        a = check_finite(name, value).astype(np.float64).reshape(-1)
+        if a.shape != (2,):
+            raise WarpwaterError(f"{name} must be (x, z), got {a.shape[0]} numbers")
+        return a
+
+    @property
+    def speed(self) -> float:
+        """|U| [m/s]."""
+        return float(np.hypot(*self.velocity))
+
+    def froude(self) -> float:
+        """Fr_a = |U| / sqrt(g a) on this layer (module docstring)."""
+        return source_froude(self.speed, self.radius, self.layer.gravity)
+
+    def step(self, count: int = 1) -> None:
+        """``count`` layer steps, each: move the source by U dt (adding the change of its spread to h
+        at the state time), step the layer once, recentre the grid if following."""
+        count = check_int("count", count, 0)
+        layer, radius = self.layer, np.array([self.radius])
+        for _ in range(count):
+            new = self.position + self.velocity * layer.dt
+            vol = self.volume * min(1.0, (self.steps + 1) / self.ramp_steps)
+            old = None if self._current == 0.0 else (self.position[None, :], np.array([self._current]))
+            layer.move_volume_sources(new[None, :], np.array([vol]), radius,
+                                      None if old is None else old[0], None if old is None else old[1])
+            self.position, self._current = new, vol
+            layer.step(1)
+            self.steps += 1
+            if self.follow is not None:
+                c = self.position + self.follow
+                layer.recenter(c[0], c[1])
+
+
+# ------------------------------------------------------------------------------------------------
+# measurement (host side, float64: tests and docs)
+
+
+def cusp_line_angle(layer, source_xz, direction, distances, threshold: float = 0.3, smooth: float | None = None,
+                    through_source: bool = True):
+    """Half-angle [deg] of the outermost cusp lines of the wake behind ``source_xz`` (x, z) [m]
+    moving along the unit ``direction``, from the layer's state height h (reads back).
+
+    For each distance s in ``distances`` [m] behind the source, the cross-section of h at that s is
+    made an envelope: |h| maximised over a window of +-``smooth`` [m] along the course (default 2
+    cells; half a transverse wavelength pi U^2 / g works well). On each side the lateral offset
+    y(s) of the outermost local maximum of the envelope above ``threshold`` times the
+    cross-section's largest value is taken, and fitted by least squares over both sides:
+    y = tan(alpha) s (``through_source``: apex at the source) or y = tan(alpha) s + c (one slope, one
+    intercept per side: the cusp lines' direction only). Returns (alpha [deg], s, y_left, y_right)."""
+    h, _ = layer.state_numpy()
+    n, dx = layer.resolution, layer.cell
+    ox, oz = layer.origin
+    d = np.asarray(direction, dtype=np.float64)
+    d = d / np.hypot(*d)
+    side = np.array([-d[1], d[0]])
+    check_range("threshold", threshold, 0.0, 1.0, lo_open=True)
+    smooth = 2.0 * dx if smooth is None else float(smooth)
+    lat = np.arange(-n, n + 1) * dx * 0.5  # lateral samples, half a cell apart
+    along = np.arange(-smooth, smooth + 1e-9, 0.5 * dx)
+
+    def sample(px, pz):
+        u = (px - ox) / dx
+        v = (pz - oz) / dx
+        ok = (u >= 0) & (u < n - 1) & (v >= 0) & (v < n - 1)
+        i = np.clip(np.floor(u).astype(int), 0, n - 2)
+        j = np.clip(np.floor(v).astype(int), 0, n - 2)
+        wu, wv = u - i, v - j
+        val = (h[i, j] * (1 - wu) * (1 - wv) + h[i + 1, j] * wu * (1 - wv) + h[i, j + 1] * (1 - wu) * wv
+               + h[i + 1, j + 1] * wu * wv)
+        return np.where(ok, val, 0.0)
+
+    s_ok, y_l, y_r = [], [], []
+    for s in distances:
+        base = np.asarray(source_xz, dtype=np.float64) - d * s
+        pts = base[None, None, :] + along[:, None, None] * d + lat[None, :, None] * side
+        env = np.abs(sample(pts[..., 0], pts[..., 1])).max(axis=0)
+        top = env.max()
+        if top <= 0.0:
+            continue
+        peaks = (env[1:-1] >= env[:-2]) & (env[1:-1] >= env[2:]) & (env[1:-1] >= threshold * top)
+        y = lat[1:-1][peaks]
+        ys = [y.max() if (y > 0).any() else np.nan, -y.min() if (y < 0).any() else np.nan]
+        if np.isfinite(ys).all():
+            s_ok.append(s)
+            y_l.append(ys[0])
+            y_r.append(ys[1])
+    s_ok, y_l, y_r = map(np.asarray, (s_ok, y_l, y_r))
+    if len(s_ok) < 3:
+        raise WarpwaterError(f"cusp_line_angle: found cusp peaks at only {len(s_ok)} distances; need 3")
+    if through_source:  # y = tan(alpha) s on both sides: the wedge's apex at the source
+        tan = float(np.sum(s_ok * (y_l + y_r)) / (2.0 * np.sum(s_ok * s_ok)))
+        return math.degrees(math.atan(tan)), s_ok, y_l, y_r
+    # one slope, two intercepts: [s 1 0; s 0 1] [t, c_l, c_r] = [y_l; y_r]
+    m = len(s_ok)
+    a = np.zeros((2 * m, 3))
+    a[:m, 0] = s_ok
+    a[m:, 0] = s_ok
+    a[:m, 1] = 1.0
+    a[m:, 2] = 1.0
+    sol = np.linalg.lstsq(a, np.concatenate([y_l, y_r]), rcond=None)[0]
+    return math.degrees(math.atan(sol[0])), s_ok, y_l, y_r
