@@ -58,3 +58,89 @@ def test_moving_source_bad_input(kw):
     args.update(kw)
     with pytest.raises(WarpwaterError, match=list(kw)[0]):
         MovingSource(layer, **args)
+
+
+# ------------------------------------------------------------------------------------------------
+# foam
+
+
+def test_foam_decays_exactly_by_half_life(rng):
+    """No injection (still water): each sample is multiplied by q = fl32(2^(-dt / T_half)) per step,
+    bit for bit, and the total halves every T_half / dt steps."""
+    layer = DynamicWaves(size=64.0, resolution=64, dt=0.05, device="cpu")
+    foam = layer.enable_foam(threshold=0.2, gain=5.0, half_life=1.0)
+    f0 = rng.random((64, 64)).astype(np.float32)
+    foam.map.assign(wp.array(f0, dtype=float, device="cpu"))
+    total0 = foam.total()
+    ref = f0.copy()
+    keep = np.float32(foam.keep)
+    for half in range(1, 4):
+        layer.step(20)  # T_half / dt
+        for _ in range(20):
+            ref = ref * keep
+        total = foam.total()
+        print(f"after {half} half-lives: total / total0 = {total / total0:.8f} (2^-{half} = {2.0**-half:.8f})")
+        assert np.array_equal(foam.map.numpy(), ref)
+        assert total / total0 == pytest.approx(2.0**-half, rel=2e-5)
+
+
+def test_no_foam_on_still_water():
+    layer = DynamicWaves(size=64.0, resolution=64, dt=0.05, device="cpu")
+    foam = layer.enable_foam(threshold=0.0, gain=100.0, half_life=1.0)
+    layer.step(100)
+    layer.update(5.0)
+    assert not foam.numpy().any()
+    xz = np.stack(np.meshgrid(np.linspace(-40, 40, 17), np.linspace(-40, 40, 17)), -1).reshape(-1, 2)
+    assert not layer.foam_at(xz).numpy().any()
+
+
+def test_foam_behind_moving_source():
+    """A source steep enough to break makes foam behind it (not ahead of it); the surface's foam
+    output and foam_at read the same map."""
+    from warpwater.surface.surface import WaterSurface
+
+    layer = DynamicWaves(size=128.0, resolution=128, dt=0.2, device="cpu")
+    foam = layer.enable_foam(threshold=0.05, gain=5.0, half_life=2.0)
+    u, a = 5.0, 3.0
+    src = MovingSource(layer, (-40.0, 0.0), (u, 0.0), 8.0, a, ramp_steps=10)
+    src.step(60)
+    f = foam.numpy()
+    x, z = layer.grid_xz()
+    xs = src.position[0]
+    behind = f[x < xs - a].sum() * layer.cell**2
+    ahead = f[x > xs + 3 * a].sum() * layer.cell**2
+    print(f"source at x = {xs:.1f} m: foam behind {behind:.3f} m^2, ahead {ahead:.3g} m^2, max {f.max():.3f}")
+    assert behind > 1.0 and ahead < 1e-3 * behind
+    assert 0.0 <= f.min() and f.max() <= 1.0
+    layer.update(layer.state_time)
+    surface = WaterSurface(layer, size=(100.0, 100.0), resolution=(101, 101), device="cpu",
+                           outputs=("points", "foam"))
+    surface.update(layer.state_time)
+    vf = surface.foam.numpy()
+    rest = surface.points.numpy()  # flat rest grid: the layer only moves points vertically
+    ref = layer.foam_at(rest[:, [0, 2]]).numpy()
+    assert vf.max() > 0.05
+    assert np.array_equal(vf, ref)
+
+
+def test_foam_follows_recenter_and_reset():
+    layer = DynamicWaves(size=64.0, resolution=64, dt=0.05, device="cpu")
+    foam = layer.enable_foam()
+    f0 = np.zeros((64, 64), np.float32)
+    f0[30, 30] = 0.5
+    foam.map.assign(wp.array(f0, dtype=float, device="cpu"))
+    assert layer.foam_at([[-2.0, -2.0]]).numpy()[0] == pytest.approx(0.5)
+    layer.recenter(3.0, -2.0)
+    assert layer.foam_at([[-2.0, -2.0]]).numpy()[0] == pytest.approx(0.5)
+    layer.reset()
+    assert not foam.numpy().any()
+
+
+@pytest.mark.parametrize("kw,name", [(dict(half_life=-1.0), "foam_half_life"), (dict(half_life=0.0), "foam_half_life"),
+                                     (dict(threshold=float("nan")), "foam_threshold"), (dict(gain=0.0), "foam_gain"),
+                                     (dict(gain=float("inf")), "foam_gain")])
+def test_foam_bad_input(kw, name):
+    layer = DynamicWaves(size=64.0, resolution=64, device="cpu")
+    with pytest.raises(WarpwaterError, match=name):
+        layer.enable_foam(**kw)
+    assert not layer.has_foam

@@ -37,6 +37,7 @@ from ...core import (GRAVITY, WarpwaterError, check_finite, check_int, check_mem
 from ..base import WaveModel, register_model, reject_unknown
 from ..fft import MAX_RESOLUTION, MIN_RESOLUTION, FFT2D
 from . import kernels as K
+from .foam import DynamicFoam
 from . import sources as S
 
 BORDER_DEFAULT = 0.125
@@ -129,6 +130,7 @@ class DynamicWaves(WaveModel):
         self.start_time = None if start_time is None else _scalar("start_time", check_finite("start_time", start_time))
         self.max_steps_per_update = check_int("max_steps_per_update", max_steps_per_update, 1)
         self.device = None
+        self._foam = None
         self._allocate(resolve_device(device))
         self.reset()
 
@@ -192,6 +194,8 @@ class DynamicWaves(WaveModel):
         if carried is not None:
             self._field.assign(wp.array(carried[0], dtype=wp.vec2, device=d))
             self._maps.assign(wp.array(carried[1], dtype=wp.vec4, device=d))
+        if self._foam is not None:
+            self._foam.allocate(d)
         self._spectrum_valid = False
 
     def _make_params(self, device):
@@ -203,6 +207,8 @@ class DynamicWaves(WaveModel):
         """Still water again (h = phi = 0) at step 0; t_start as given (or the next update's t)."""
         self._field.zero_()
         self._maps.zero_()
+        if self._foam is not None:
+            self._foam.map.zero_()
         self._spectrum_valid = False
         self.steps = 0
         self._t_start = self.start_time
@@ -231,6 +237,8 @@ class DynamicWaves(WaveModel):
             fft.forward(self._field, self._spec)
             wp.launch(K.evolve_step, (n, n), device=d, inputs=[self._spec, self._coef, n], outputs=[self._spec_out])
             fft.inverse(self._spec_out, self._field)
+            if self._foam is not None:
+                self._foam.advance()
         if count:
             self.steps += count
             self._spectrum_valid = True
@@ -296,10 +304,41 @@ class DynamicWaves(WaveModel):
             self._maps_scratch = wp.empty_like(self._maps)
         wp.launch(K.shift_maps, (n, n), device=d, inputs=[self._maps, di, dj], outputs=[self._maps_scratch])
         wp.copy(self._maps, self._maps_scratch)
+        if self._foam is not None:
+            self._foam.shift(di, dj)
         self.center = (self.center[0] + di * self.cell, self.center[1] + dj * self.cell)
         self._params.origin.fill_(wp.vec2(*self.origin))
         self._spectrum_valid = False
         return di, dj
+
+    # -- foam (foam.py) -----------------------------------------------------------------------------
+    def enable_foam(self, threshold: float = 0.2, gain: float = 5.0, half_life: float = 2.0) -> DynamicFoam:
+        """Give the layer a foam map (``foam.py``): after each step f <- min(1, f 2^(-dt / half_life)
+        + dt gain max(0, |grad h| - threshold)). From then on ``has_foam`` is True and surfaces
+        can write ``foam``. Returns the :class:`~.foam.DynamicFoam` (also ``self.foam``)."""
+        self._foam = DynamicFoam(self, threshold, gain, half_life)
+        return self._foam
+
+    @property
+    def foam(self) -> DynamicFoam | None:
+        """The foam map (None until ``enable_foam``)."""
+        return self._foam
+
+    @property
+    def has_foam(self) -> bool:
+        return self._foam is not None
+
+    def foam_at(self, rest_xz, out=None) -> wp.array:
+        """Foam coverage in [0, 1] at world rest points, at the state time t_n (device array)."""
+        if self._foam is None:
+            raise WarpwaterError("this dynamic wave layer has no foam: call enable_foam() first")
+        if isinstance(rest_xz, wp.array) and rest_xz.device != self.device:
+            self._allocate(rest_xz.device)
+        return self._foam.sample(rest_xz, out)
+
+    def foam_on_grid(self, grid, rest_xz, out) -> wp.array:
+        """:meth:`foam_at` (the grid struct is not needed: the foam map is sampled bilinearly)."""
+        return self.foam_at(rest_xz, out)
 
     # -- sources and state ------------------------------------------------------------------------
     def add_impulse(self, x: float, z: float, radius: float, strength: float, kind: str = "height") -> None:
