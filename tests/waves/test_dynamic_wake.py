@@ -144,3 +144,22 @@ def test_foam_bad_input(kw, name):
     with pytest.raises(WarpwaterError, match=name):
         layer.enable_foam(**kw)
     assert not layer.has_foam
+
+
+def test_hull_foam_trail():
+    """hull_foam puts foam under the source each step; with a threshold no slope reaches, the trail
+    is that foam alone, decayed by the half-life: older (further back) is thinner."""
+    layer = DynamicWaves(size=128.0, resolution=128, dt=0.2, device="cpu")
+    foam = layer.enable_foam(threshold=10.0, gain=1.0, half_life=1.0)
+    src = MovingSource(layer, (-40.0, 0.0), (5.0, 0.0), 1.0, 2.0, hull_foam=2.0)
+    src.step(40)
+    xs = src.position[0]
+    f = layer.foam_at([[xs - 5.0, 0.0], [xs - 10.0, 0.0], [xs - 20.0, 0.0], [xs + 10.0, 0.0], [xs - 10.0, 20.0]]).numpy()
+    print(f"hull foam at 5 / 10 / 20 m behind: {f[:3]}, ahead {f[3]:.3g}, aside {f[4]:.3g}")
+    assert f[0] > f[1] > f[2] > 0.0
+    # 5 m further back = 1 s older = one half-life
+    assert f[2] / f[1] == pytest.approx(0.25, rel=0.05)
+    assert f[3] < 1e-6 and f[4] < 1e-6
+    bare = DynamicWaves(size=64.0, resolution=64, device="cpu")
+    with pytest.raises(WarpwaterError, match="hull_foam"):
+        MovingSource(bare, (0.0, 0.0), (1.0, 0.0), 1.0, 1.0, hull_foam=1.0)

@@ -9,6 +9,8 @@ s_0 the slope threshold, G the injection rate [1/s per unit slope above s_0] and
 half-life [s]. q is computed in float64 and rounded once, so without injection the foam total
 decays by exactly q per step: by 1/2 every T_half / dt steps (float32 rounding of each sample).
 Still water (h = 0) never makes foam; a wave steeper than s_0 does while it is that steep.
+``DynamicFoam.add`` puts foam down directly (a Gaussian, clamped at 1): a ``MovingSource`` with
+``hull_foam`` does it under its footprint every step, before the layer's step.
 
 The map follows the layer: it moves with ``recenter`` (whole cells), is cleared by ``reset`` and
 advances only with the state (never with how often ``update`` is called). ``foam_at`` samples it
@@ -41,6 +43,17 @@ def foam_step(field: wp.array2d(dtype=wp.vec2), inv_2dx: float, threshold: float
     if s > threshold:
         f = wp.min(f + inject * (s - threshold), 1.0)
     foam[i, j] = f
+
+
+@wp.kernel
+def foam_gaussian(foam: wp.array2d(dtype=float), origin: wp.array(dtype=wp.vec2), cell: float, center: wp.vec2,
+                  inv_r2: float, amount: float):
+    """f = min(1, f + amount exp(-|x_ij - center|^2 / r^2)) (``DynamicFoam.add``)."""
+    i, j = wp.tid()
+    d = origin[0] + wp.vec2(float(i), float(j)) * cell - center
+    g = amount * wp.exp(-wp.dot(d, d) * inv_r2)
+    if g > 0.0:
+        foam[i, j] = wp.min(foam[i, j] + g, 1.0)
 
 
 @wp.kernel
@@ -121,6 +134,18 @@ class DynamicFoam:
         wp.launch(foam_step, (n, n), device=layer.device,
                   inputs=[layer._field, 0.5 / layer.cell, self.threshold, self.gain * layer.dt, self.keep],
                   outputs=[self.map])
+
+    def add(self, x: float, z: float, radius: float, amount: float) -> None:
+        """f <- min(1, f + amount exp(-|x_ij - (x, z)|^2 / radius^2)): foam put down directly, e.g.
+        at a hull (``MovingSource(hull_foam=...)``); amount in [0, 1]."""
+        x = float(check_finite("x", x))
+        z = float(check_finite("z", z))
+        radius = _number("radius", radius, 0.0, True)
+        amount = float(check_range("amount", amount, 0.0, 1.0))
+        layer = self.layer
+        n = layer.resolution
+        wp.launch(foam_gaussian, (n, n), device=layer.device,
+                  inputs=[self.map, layer._params.origin, layer.cell, wp.vec2(x, z), 1.0 / (radius * radius), amount])
 
     def shift(self, di: int, dj: int) -> None:
         """Move with the grid (``DynamicWaves.recenter``)."""

@@ -59,11 +59,14 @@ class MovingSource:
             which keeps the starting transient small.
         follow: None, or the offset (dx, dz) [m] of the grid centre from the source: the grid is
             recentred on source + offset after every step.
+        hull_foam: foam rate [1/s] >= 0 put down under the source each step (dt hull_foam
+            exp(-r^2 / a^2), ``DynamicFoam.add``; the layer needs ``enable_foam``); 0 = none.
 
     :meth:`step` moves the source and steps the layer; ``position`` is p_n, ``steps`` the count.
     """
 
-    def __init__(self, layer, start, velocity, volume: float, radius: float, ramp_steps: int = 1, follow=None):
+    def __init__(self, layer, start, velocity, volume: float, radius: float, ramp_steps: int = 1, follow=None,
+                 hull_foam: float = 0.0):
         self.layer = layer
         self.position = self._pair("start", start)
         self.velocity = self._pair("velocity", velocity)
@@ -74,6 +77,9 @@ class MovingSource:
             raise WarpwaterError(f"radius must be in (0, {hi:.4g}] m on this layer's grid, got {self.radius:g}")
         self.ramp_steps = check_int("ramp_steps", ramp_steps, 1)
         self.follow = None if follow is None else self._pair("follow", follow)
+        self.hull_foam = float(check_range("hull_foam", hull_foam, 0.0))
+        if self.hull_foam > 0.0 and layer.foam is None:
+            raise WarpwaterError("hull_foam > 0 needs a layer with foam: call layer.enable_foam() first")
         self.steps = 0
         self._current = 0.0  # volume on the layer now
 
@@ -105,6 +111,8 @@ class MovingSource:
             layer.move_volume_sources(new[None, :], np.array([vol]), radius,
                                       None if old is None else old[0], None if old is None else old[1])
             self.position, self._current = new, vol
+            if self.hull_foam > 0.0:
+                layer.foam.add(new[0], new[1], self.radius, min(1.0, self.hull_foam * layer.dt))
             layer.step(1)
             self.steps += 1
             if self.follow is not None:
