@@ -15,27 +15,35 @@ N = 256
 FRONT = 0.3  # the source sits FRONT * L ahead of the grid centre (the grid follows it)
 
 
-def wake_layer(lam_t: float, froude: float, steps: int = 550):
-    """A 256 m, 256^2 deep-water layer following a source at U = sqrt(g lam_t / 2 pi), a = U^2 / (Fr^2 g)."""
+def wake_layer(lam_t: float, froude: float, size: float = 256.0, steps: int = 550):
+    """A deep-water layer of side ``size`` on 256^2 samples following a source at U = sqrt(g lam_t / 2 pi)
+    (transverse wavelength lam_t [m]) of radius a = U^2 / (Fr_a^2 g), moving one cell per step."""
     u = math.sqrt(G * lam_t / (2.0 * math.pi))
     a = u * u / (froude * froude * G)
-    layer = DynamicWaves(size=float(N), resolution=N, dt=1.0 / u, device="cpu")  # the source moves 1 cell a step
-    src = MovingSource(layer, (0.0, 0.0), (u, 0.0), 1.0, a, ramp_steps=100, follow=(-FRONT * N, 0.0))
+    dx = size / N
+    layer = DynamicWaves(size=size, resolution=N, dt=dx / u, device="cpu")
+    src = MovingSource(layer, (0.0, 0.0), (u, 0.0), 1.0, a, ramp_steps=100, follow=(-FRONT * size, 0.0))
     src.step(steps)
     return layer, src, u, a
 
 
-@pytest.mark.parametrize("lam_t", [12.0, 20.0])
-def test_kelvin_cusp_half_angle(lam_t):
-    """Outermost cusp lines at asin(1/3) = 19.47 deg +- 1 deg at two speeds, source-size Froude number
-    Fr_a = U / sqrt(g a) = 0.8 (classic regime; Rabaud-Moisy narrowing only above ~1)."""
-    layer, src, u, a = wake_layer(lam_t, 0.8)
-    dist = np.arange(80.0, (FRONT + 0.375) * N - 10.0, 2.0)  # behind the source, inside the absorbing band
-    alpha, s, yl, yr = cusp_line_angle(layer, src.position, (1.0, 0.0), dist, smooth=lam_t / 2, through_source=False)
-    print(f"U = {u:.3f} m/s, a = {a:.2f} m, Fr_a = {src.froude():.2f}, lambda_t = {lam_t} m: cusp half-angle "
-          f"{alpha:.2f} deg (Kelvin {kelvin_half_angle():.2f}) from {len(s)} distances")
+@pytest.mark.parametrize("lam_t,size", [(12.0, 256.0), (40.0, 512.0)])
+def test_kelvin_cusp_half_angle(lam_t, size):
+    """Outermost cusp lines at asin(1/3) = 19.47 deg +- 1 deg at two speeds (U = 4.33 and 7.90 m/s;
+    12 and 20 cells per transverse wavelength), source-size Froude number Fr_a = U / sqrt(g a) = 0.8:
+    the classic regime (at Fr_a <= 0.6 the cusp waves are too weak, docs/dynamic_waves.md). Both fits of
+    ``cusp_line_angle``: the cusp lines' slope alone, and lines through the source."""
+    layer, src, u, a = wake_layer(lam_t, 0.8, size)
+    dx = layer.cell
+    dist = np.arange(80.0, (FRONT + 0.375) * N - 10.0, 2.0) * dx  # behind the source, before the absorbing band
+    slope, s, yl, yr = cusp_line_angle(layer, src.position, (1.0, 0.0), dist, smooth=lam_t / 2, through_source=False)
+    apex, *_ = cusp_line_angle(layer, src.position, (1.0, 0.0), dist, smooth=lam_t / 2, through_source=True)
+    print(f"U = {u:.3f} m/s, a = {a:.2f} m, Fr_a = {src.froude():.2f}, lambda_t = {lam_t} m, dx = {dx} m: cusp "
+          f"half-angle {slope:.2f} deg (slope fit), {apex:.2f} deg (through the source); Kelvin "
+          f"{kelvin_half_angle():.2f} deg; {len(s)} distances {s[0]:.0f}..{s[-1]:.0f} m")
     assert len(s) > 20
-    assert abs(alpha - kelvin_half_angle()) < 1.0
+    assert abs(slope - kelvin_half_angle()) < 1.0
+    assert abs(apex - kelvin_half_angle()) < 1.0
 
 
 def test_moving_source_volume():

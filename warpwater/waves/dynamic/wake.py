@@ -133,7 +133,7 @@ def cusp_line_angle(layer, source_xz, direction, distances, threshold: float = 0
     made an envelope: |h| maximised over a window of +-``smooth`` [m] along the course (default 2
     cells; half a transverse wavelength pi U^2 / g works well). On each side the lateral offset
     y(s) of the outermost local maximum of the envelope above ``threshold`` times the
-    cross-section's largest value is taken, and fitted by least squares over both sides:
+    cross-section's largest value is taken (refined by a parabola through its neighbours), and fitted by least squares over both sides:
     y = tan(alpha) s (``through_source``: apex at the source) or y = tan(alpha) s + c (one slope, one
     intercept per side: the cusp lines' direction only). Returns (alpha [deg], s, y_left, y_right)."""
     h, _ = layer.state_numpy()
@@ -166,8 +166,12 @@ def cusp_line_angle(layer, source_xz, direction, distances, threshold: float = 0
         top = env.max()
         if top <= 0.0:
             continue
-        peaks = (env[1:-1] >= env[:-2]) & (env[1:-1] >= env[2:]) & (env[1:-1] >= threshold * top)
-        y = lat[1:-1][peaks]
+        k = 1 + np.nonzero((env[1:-1] >= env[:-2]) & (env[1:-1] >= env[2:]) & (env[1:-1] >= threshold * top))[0]
+        # parabola through the peak and its neighbours: the peak to a fraction of a sample
+        em, e0, ep = env[k - 1], env[k], env[k + 1]
+        curv = em - 2.0 * e0 + ep
+        frac = np.where(curv < 0.0, 0.5 * (em - ep) / np.where(curv < 0.0, curv, -1.0), 0.0)
+        y = lat[k] + np.clip(frac, -0.5, 0.5) * (lat[1] - lat[0])
         ys = [y.max() if (y > 0).any() else np.nan, -y.min() if (y < 0).any() else np.nan]
         if np.isfinite(ys).all():
             s_ok.append(s)
