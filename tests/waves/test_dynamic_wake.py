@@ -158,7 +158,7 @@ def test_hull_foam_trail():
     """hull_foam puts foam under the source each step; with a threshold no slope reaches, the trail
     is that foam alone, decayed by the half-life: older (further back) is thinner."""
     layer = DynamicWaves(size=128.0, resolution=128, dt=0.2, device="cpu")
-    foam = layer.enable_foam(threshold=10.0, gain=1.0, half_life=1.0)
+    layer.enable_foam(threshold=10.0, gain=1.0, half_life=1.0)
     src = MovingSource(layer, (-40.0, 0.0), (5.0, 0.0), 1.0, 2.0, hull_foam=2.0)
     src.step(40)
     xs = src.position[0]
