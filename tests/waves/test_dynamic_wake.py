@@ -7,6 +7,7 @@ import pytest
 import warp as wp
 
 from warpwater.core import WarpwaterError
+from warpwater.waves import LayeredWaves, SineWaves
 from warpwater.waves.dynamic import DynamicWaves
 from warpwater.waves.dynamic.wake import MovingSource, cusp_line_angle, kelvin_half_angle
 
@@ -129,6 +130,12 @@ def test_foam_behind_moving_source():
     ref = layer.foam_at(rest[:, [0, 2]]).numpy()
     assert vf.max() > 0.05
     assert np.array_equal(vf, ref)
+    # over a base sea: LayeredWaves takes the (first) layer with foam
+    layered = LayeredWaves([SineWaves.fbm(octaves=2, wavelength=15.0, amplitude=0.05, seed=3), layer])
+    assert layered.has_foam
+    surface = WaterSurface(layered, size=(100.0, 100.0), resolution=(101, 101), device="cpu", outputs=("points", "foam"))
+    surface.update(layer.state_time)
+    assert np.array_equal(surface.foam.numpy(), ref)
 
 
 def test_foam_follows_recenter_and_reset():
