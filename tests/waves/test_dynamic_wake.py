@@ -9,7 +9,7 @@ import warp as wp
 from warpwater.core import WarpwaterError
 from warpwater.waves import LayeredWaves, SineWaves
 from warpwater.waves.dynamic import DynamicWaves
-from warpwater.waves.dynamic.wake import MovingSource, cusp_line_angle, kelvin_half_angle
+from warpwater.waves.dynamic.wake import MovingSource, cusp_line_angle, kelvin_half_angle, step_sources
 
 G = 9.81
 N = 256
@@ -178,3 +178,27 @@ def test_hull_foam_trail():
     bare = DynamicWaves(size=64.0, resolution=64, device="cpu")
     with pytest.raises(WarpwaterError, match="hull_foam"):
         MovingSource(bare, (0.0, 0.0), (1.0, 0.0), 1.0, 1.0, hull_foam=1.0)
+
+
+def test_step_sources_and_advance_to():
+    """Two sources moved together by step_sources equal the same moves done one by one; advance_to
+    steps to layer.steps_at(t)."""
+    def make():
+        layer = DynamicWaves(size=64.0, resolution=64, dt=0.1, border=0.0, device="cpu")  # periodic: no water lost
+        return layer, [MovingSource(layer, (-10.0, 5.0), (3.0, 0.0), 0.5, 1.5),
+                       MovingSource(layer, (10.0, -5.0), (-2.0, 1.0), -0.3, 2.0)]
+    a, sa = make()
+    step_sources(a, sa, 10)
+    b, sb = make()
+    for _ in range(10):
+        sb[0].move()
+        sb[1].move()
+        b.step(1)
+    assert np.array_equal(a.state_numpy()[0], b.state_numpy()[0])
+    assert a.state_numpy()[0].sum() * a.cell**2 == pytest.approx(0.2, rel=1e-4)
+    c = DynamicWaves(size=64.0, resolution=64, dt=0.1, device="cpu")
+    src = MovingSource(c, (0.0, 0.0), (1.0, 0.0), 0.5, 1.5)
+    src.advance_to(2.05)
+    assert c.steps == 20 == src.steps
+    c.update(2.05)
+    assert c.steps == 20

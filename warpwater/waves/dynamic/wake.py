@@ -63,6 +63,9 @@ class MovingSource:
             exp(-r^2 / a^2), ``DynamicFoam.add``; the layer needs ``enable_foam``); 0 = none.
 
     :meth:`step` moves the source and steps the layer; ``position`` is p_n, ``steps`` the count.
+    The source moves only in its own steps: drive the layer with :meth:`step` / :meth:`advance_to`
+    (or :func:`step_sources` for several), not by ``layer.update(t)`` alone, which would step the
+    layer with the source standing still.
     """
 
     def __init__(self, layer, start, velocity, volume: float, radius: float, ramp_steps: int = 1, follow=None,
@@ -99,25 +102,53 @@ class MovingSource:
         """Fr_a = |U| / sqrt(g a) on this layer (module docstring)."""
         return source_froude(self.speed, self.radius, self.layer.gravity)
 
+    def move(self) -> None:
+        """One step's move, without stepping the layer: add S_a(p + U dt) V' - S_a(p) V to h at the
+        state time (V' the ramped volume), put down hull foam. Use it (with :func:`step_sources`)
+        when several sources share a layer; :meth:`step` does move + layer step."""
+        layer = self.layer
+        new = self.position + self.velocity * layer.dt
+        vol = self.volume * min(1.0, (self.steps + 1) / self.ramp_steps)
+        if self._current == 0.0:
+            layer.move_volume_sources(new[None, :], np.array([vol]), np.array([self.radius]))
+        else:
+            layer.move_volume_sources(new[None, :], np.array([vol]), np.array([self.radius]),
+                                      self.position[None, :], np.array([self._current]))
+        self.position, self._current = new, vol
+        if self.hull_foam > 0.0:
+            layer.foam.add(new[0], new[1], self.radius, min(1.0, self.hull_foam * layer.dt))
+        self.steps += 1
+
     def step(self, count: int = 1) -> None:
-        """``count`` layer steps, each: move the source by U dt (adding the change of its spread to h
-        at the state time), step the layer once, recentre the grid if following."""
-        count = check_int("count", count, 0)
-        layer, radius = self.layer, np.array([self.radius])
-        for _ in range(count):
-            new = self.position + self.velocity * layer.dt
-            vol = self.volume * min(1.0, (self.steps + 1) / self.ramp_steps)
-            old = None if self._current == 0.0 else (self.position[None, :], np.array([self._current]))
-            layer.move_volume_sources(new[None, :], np.array([vol]), radius,
-                                      None if old is None else old[0], None if old is None else old[1])
-            self.position, self._current = new, vol
-            if self.hull_foam > 0.0:
-                layer.foam.add(new[0], new[1], self.radius, min(1.0, self.hull_foam * layer.dt))
-            layer.step(1)
-            self.steps += 1
-            if self.follow is not None:
-                c = self.position + self.follow
-                layer.recenter(c[0], c[1])
+        """``count`` layer steps, each: :meth:`move`, step the layer once, recentre the grid if following."""
+        step_sources(self.layer, [self], count)
+
+    def advance_to(self, t: float) -> None:
+        """Step until the layer's state is at ``layer.steps_at(t)`` (then ``layer.update(t)`` steps
+        no further, so the source moved on every step). A layer with no state time yet starts at
+        t_start = its ``start_time``, else 0 (as its sources do)."""
+        t = float(check_finite("t", t))
+        layer = self.layer
+        if layer.state_time is None:
+            layer._touch_state()
+        self.step(max(0, layer.steps_at(t) - layer.steps))
+
+
+def step_sources(layer, sources, count: int = 1) -> None:
+    """``count`` steps of ``layer`` with every source in ``sources`` moved before each step (in list
+    order); the grid is recentred after each step on the first source that has ``follow``."""
+    count = check_int("count", count, 0)
+    for s in sources:
+        if s.layer is not layer:
+            raise WarpwaterError("sources: every MovingSource must belong to this layer")
+    lead = next((s for s in sources if s.follow is not None), None)
+    for _ in range(count):
+        for s in sources:
+            s.move()
+        layer.step(1)
+        if lead is not None:
+            c = lead.position + lead.follow
+            layer.recenter(c[0], c[1])
 
 
 # ------------------------------------------------------------------------------------------------
