@@ -78,7 +78,7 @@ def test_torch_step_is_the_numpy_step():
     """With torch installed: the torch baseline's step (CPU tensors here, the same code the CUDA
     rows time and graph-capture) gives the complex64 numpy step's maps after K steps of the same
     sources A -> B (two float32 runs: 8 K x 5e-7)."""
-    torch = pytest.importorskip("torch")
+    torch = pytest.importorskip("torch", reason="optional baseline: torch is not installed (the GPU bench baseline)")
     layer = db.make_layer(64, "cpu")
     a = db.source_positions(64, 16)
     b = a + np.array(db.VELOCITY) * db.DT
@@ -97,7 +97,7 @@ def test_torch_pieces_of_the_cuda_rows_on_the_cpu():
     the layer (20 steps of the same move A -> B, two float32 runs plus the move's cancellation,
     new - old spread: 8 K x 5e-7) and the timing, whose graph capture fails off CUDA and is
     reported as a note with the eager time kept, not raised."""
-    torch = pytest.importorskip("torch")
+    torch = pytest.importorskip("torch", reason="optional baseline: torch is not installed (the GPU bench baseline)")
     import warp as wp
 
     cpu = wp.get_device("cpu")

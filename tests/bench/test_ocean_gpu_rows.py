@@ -44,7 +44,7 @@ def test_format_goals():
 def test_cuda_rows_on_gpu():
     """On a GPU with torch: graph rows for both sides, the cuFFT floor, and the torch step's height
     equal to the ocean's (float32 phase and FFT round-off: 1e-4 of max |h|)."""
-    torch = pytest.importorskip("torch")
+    torch = pytest.importorskip("torch", reason="optional baseline: torch is not installed (the GPU bench baseline)")
     import warp as wp
 
     if not torch.cuda.is_available() or not wp.is_cuda_available():

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+import warp as wp
 
 from warpwater import WarpwaterError
 from warpwater.waves.dynamic import DynamicWaves
@@ -60,8 +61,8 @@ def test_line_impulse_matches_float64_and_its_volume(rng):
     np.testing.assert_array_equal(m.state_numpy()[1], m2.state_numpy()[1])
 
 
-def test_volume_sources_add_exactly_their_volume(rng):
-    m = DynamicWaves(size=32.0, resolution=64, device="cpu")
+def test_volume_sources_add_exactly_their_volume(rng, device):
+    m = DynamicWaves(size=32.0, resolution=64, device=device)
     k = 40
     xz = rng.uniform(-17.0, 17.0, (k, 2))  # some sources partly or wholly off the grid (|x| > 16)
     vol = rng.uniform(-0.05, 0.05, k)
@@ -80,6 +81,29 @@ def test_volume_sources_add_exactly_their_volume(rng):
     before = m.state_numpy()[0].copy()
     m.move_volume_sources(xz, vol, rad, old_xz=xz, old_volume=vol)
     np.testing.assert_array_equal(m.state_numpy()[0], before)
+
+
+def test_cuda_spread_matches_the_cpu_walk(rng):
+    """CUDA shares each source's window among a block's threads (block sums for the normalisation);
+    the CPU walks it in order. Per cell the two differ by the sums' order: the normalisation S over
+    at most W^2 window cells (relative <= W^2 u) and the atomic adds of the k sources covering a cell
+    (<= k u max|h|), u = 2^-24: bound (W^2 + k) u max|h|."""
+    if not wp.is_cuda_available():
+        pytest.skip("needs a CUDA device")
+    k = 64
+    xz = rng.uniform(-15.0, 15.0, (k, 2))
+    vol = rng.uniform(-0.05, 0.05, k)
+    rad = rng.uniform(0.3, 2.0, k)
+    fields = []
+    for device in ("cpu", "cuda:0"):
+        m = DynamicWaves(size=32.0, resolution=64, device=device)
+        m.move_volume_sources(xz, vol, rad)
+        m.move_volume_sources(xz + 0.4, vol, rad, old_xz=xz, old_volume=vol)
+        fields.append(m.state_numpy()[0])
+    half = math.ceil(3.0 * rad.max() / m.cell) + 1
+    bound = ((2 * half + 1) ** 2 + k) * EPS32 / 2 * np.abs(fields[0]).max()
+    print("max diff", np.abs(fields[0] - fields[1]).max(), "bound", bound)
+    assert np.abs(fields[0] - fields[1]).max() <= bound
 
 
 def test_moved_source_is_a_dipole_with_zero_net_volume():

@@ -202,3 +202,25 @@ def test_step_sources_and_advance_to():
     assert c.steps == 20 == src.steps
     c.update(2.05)
     assert c.steps == 20
+
+
+def test_wake_and_foam_agree_on_cpu_and_cuda():
+    """The same moving source with hull foam, on a layer with foam and a following grid, on both
+    devices: h and the foam map agree to float32 FFT rounding (the spectral step's round trip and the
+    two devices' FFT orders: 1e-4 of each field's peak, as test_dynamic.test_cpu_and_cuda_agree), and
+    the grids moved alike (recenter is whole cells: equal origins)."""
+    if not wp.is_cuda_available():
+        pytest.skip("needs a CUDA device")
+    runs = []
+    for device in ("cpu", "cuda:0"):
+        layer = DynamicWaves(size=64.0, resolution=128, dt=0.1, device=device)
+        layer.enable_foam(threshold=0.05, gain=5.0, half_life=1.0)
+        src = MovingSource(layer, (0.0, 0.0), (2.5, 0.5), 0.5, 1.2, ramp_steps=10, follow=(-10.0, 0.0), hull_foam=0.5)
+        src.step(60)
+        h = layer.state_numpy()[0]
+        runs.append((h, layer.foam.numpy(), np.array(layer.origin, float)))
+    (h0, f0, o0), (h1, f1, o1) = runs
+    np.testing.assert_array_equal(o0, o1)
+    assert np.abs(f0).max() > 0.01 and np.abs(h0).max() > 0
+    assert np.abs(h0 - h1).max() <= 1e-4 * np.abs(h0).max()
+    assert np.abs(f0 - f1).max() <= 1e-4 * max(np.abs(f0).max(), 1e-6) + 1e-5

@@ -12,8 +12,10 @@ spread over the grid by the truncated Gaussian w_s(x_ij) = exp(-|x_ij - p_s|^2 /
     dh_ij = V_s w_s(x_ij) / (dx^2 sum_kl w_s(x_kl)).
 
 A source that moves from (p_old, V_old) to (p_new, V_new) adds the difference of its two spreads,
-computed per cell in one thread before one atomic add, so a source that did not change adds
-exactly 0. Cells outside the grid are left out of both the spread and its normalisation (a source
+computed per cell before one atomic add; a source that did not change is skipped (adds exactly
+0). On CUDA one block of SPREAD_THREADS threads serves a source (its window's cells shared, the
+normalisations block sums): with one thread a source, walking 2 x 225 cells alone, the sources
+took 0.064 of a 512^2 step's 0.136 ms on an H100, 0.007 of 0.080 ms now (docs/dynamic_waves.md). Cells outside the grid are left out of both the spread and its normalisation (a source
 partly outside the grid puts its whole volume inside; one wholly outside adds nothing).
 """
 
@@ -70,28 +72,67 @@ def spread_weight(p: wp.vec2, center: wp.vec2, inv_a2: float) -> float:
     return wp.exp(-q)
 
 
+SPREAD_THREADS = 256
+"""Threads per source (one block) of ``spread_volume_change`` on CUDA; on the CPU a block is one
+thread, which walks the window alone."""
+
+
 @wp.func
-def spread_sum(origin: wp.vec2, cell: float, n: int, center: wp.vec2, inv_a2: float, ci: int, cj: int,
-               half: int) -> float:
-    """sum of ``spread_weight`` over the grid cells of the window (ci +- half, cj +- half)."""
+def window_part_sum(origin: wp.vec2, cell: float, n: int, center: wp.vec2, inv_a2: float, ci: int, cj: int,
+                    half: int, lane: int, threads: int) -> float:
+    """This thread's share of sum ``spread_weight`` over the window (ci +- half, cj +- half) clipped to
+    the grid: cells k = lane, lane + threads, ... of the clipped window, row by row, found by stepping
+    (i, j) by (threads / w, threads % w) (no division per cell); one thread (the CPU) walks them all
+    in order."""
+    i0 = wp.max(ci - half, 0)
+    i1 = wp.min(ci + half, n - 1)
+    j0 = wp.max(cj - half, 0)
+    j1 = wp.min(cj + half, n - 1)
     s = float(0.0)
-    for di in range(-half, half + 1):
-        i = ci + di
-        if i >= 0 and i < n:
-            for dj in range(-half, half + 1):
-                j = cj + dj
-                if j >= 0 and j < n:
-                    s += spread_weight(origin + wp.vec2(float(i), float(j)) * cell, center, inv_a2)
+    if i1 < i0 or j1 < j0:
+        return s
+    if threads == 1:  # the CPU: plain row loops (the stepped walk below costs 30 % more there)
+        for i in range(i0, i1 + 1):
+            for j in range(j0, j1 + 1):
+                s += spread_weight(origin + wp.vec2(float(i), float(j)) * cell, center, inv_a2)
+        return s
+    w = j1 - j0 + 1
+    step_i = threads / w
+    step_j = threads % w
+    i = i0 + lane / w
+    j = j0 + lane % w
+    for _k in range(lane, (i1 - i0 + 1) * w, threads):
+        s += spread_weight(origin + wp.vec2(float(i), float(j)) * cell, center, inv_a2)
+        i += step_i
+        j += step_j
+        if j > j1:
+            j -= w
+            i += 1
     return s
 
 
-@wp.kernel
+@wp.func
+def add_spread_difference(field: wp.array2d(dtype=wp.vec2), p: wp.vec2, i: int, j: int, cn: float, pn: wp.vec2,
+                          co: float, po: wp.vec2, inv_a2: float):
+    """h[i, j] += cn w(p - pn) - co w(p - po) (one atomic add; none when 0)."""
+    dh = cn * spread_weight(p, pn, inv_a2) - co * spread_weight(p, po, inv_a2)
+    if dh != 0.0:
+        wp.atomic_add(field, i, j, wp.vec2(dh, 0.0))
+
+
+@wp.kernel(module="unique", module_options=KERNEL_OPTIONS)
 def spread_volume_change(field: wp.array2d(dtype=wp.vec2), origin: wp.array(dtype=wp.vec2), cell: float,
                          old_xz: wp.array(dtype=wp.vec2), old_volume: wp.array(dtype=float),
                          new_xz: wp.array(dtype=wp.vec2), new_volume: wp.array(dtype=float),
                          radius: wp.array(dtype=float), use_old: int):
-    """h += (new spread - old spread) / dx^2 for one source per thread (module docstring)."""
-    s = wp.tid()
+    """h += (new spread - old spread) / dx^2 for one source per block (module docstring): the block's
+    threads share the window's cells, the two normalisations are block sums (``wp.tile_sum``), each
+    cell's difference is one atomic add. On the CPU (one thread a block) the cells are walked in order."""
+    s, lane = wp.tid()
+    if use_old != 0:
+        if old_xz[s] == new_xz[s] and old_volume[s] == new_volume[s]:
+            return  # unchanged: exactly 0 (cn w - co w may be contracted to an FMA, which is not)
+    threads = wp.block_dim()
     n = field.shape[0]
     o = origin[0]
     a = radius[s]
@@ -99,24 +140,27 @@ def spread_volume_change(field: wp.array2d(dtype=wp.vec2), origin: wp.array(dtyp
     inv_cell = 1.0 / cell
     half = wp.min(int(wp.ceil(SPREAD_CUTOFF * a * inv_cell)) + 1, MAX_WINDOW)
     pn = new_xz[s]
-    vn = new_volume[s]
     ni = int(wp.round((pn[0] - o[0]) * inv_cell))
     nj = int(wp.round((pn[1] - o[1]) * inv_cell))
-    sn = spread_sum(o, cell, n, pn, inv_a2, ni, nj, half)
-    cn = float(0.0)
-    if sn > 0.0:
-        cn = vn / (sn * cell * cell)
     po = pn
-    co = float(0.0)
     oi = ni
     oj = nj
     if use_old != 0:
         po = old_xz[s]
         oi = int(wp.round((po[0] - o[0]) * inv_cell))
         oj = int(wp.round((po[1] - o[1]) * inv_cell))
-        so = spread_sum(o, cell, n, po, inv_a2, oi, oj, half)
-        if so > 0.0:
-            co = old_volume[s] / (so * cell * cell)
+    part_n = window_part_sum(o, cell, n, pn, inv_a2, ni, nj, half, lane, threads)
+    part_o = float(0.0)
+    if use_old != 0:
+        part_o = window_part_sum(o, cell, n, po, inv_a2, oi, oj, half, lane, threads)
+    sn = wp.tile_extract(wp.tile_sum(wp.tile(part_n)), 0)
+    so = wp.tile_extract(wp.tile_sum(wp.tile(part_o)), 0)
+    cn = float(0.0)
+    if sn > 0.0:
+        cn = new_volume[s] / (sn * cell * cell)
+    co = float(0.0)
+    if use_old != 0 and so > 0.0:
+        co = old_volume[s] / (so * cell * cell)
     if cn == 0.0 and co == 0.0:
         return
     # one window covering both spreads
@@ -124,12 +168,23 @@ def spread_volume_change(field: wp.array2d(dtype=wp.vec2), origin: wp.array(dtyp
     i1 = wp.min(wp.max(ni, oi) + half, n - 1)
     j0 = wp.max(wp.min(nj, oj) - half, 0)
     j1 = wp.min(wp.max(nj, oj) + half, n - 1)
-    for i in range(i0, i1 + 1):
-        for j in range(j0, j1 + 1):
-            p = o + wp.vec2(float(i), float(j)) * cell
-            dh = cn * spread_weight(p, pn, inv_a2) - co * spread_weight(p, po, inv_a2)
-            if dh != 0.0:
-                wp.atomic_add(field, i, j, wp.vec2(dh, 0.0))
+    if threads == 1:
+        for i in range(i0, i1 + 1):
+            for j in range(j0, j1 + 1):
+                add_spread_difference(field, o + wp.vec2(float(i), float(j)) * cell, i, j, cn, pn, co, po, inv_a2)
+        return
+    wj = j1 - j0 + 1
+    step_i = threads / wj
+    step_j = threads % wj
+    i = i0 + lane / wj
+    j = j0 + lane % wj
+    for _k in range(lane, (i1 - i0 + 1) * wj, threads):
+        add_spread_difference(field, o + wp.vec2(float(i), float(j)) * cell, i, j, cn, pn, co, po, inv_a2)
+        i += step_i
+        j += step_j
+        if j > j1:
+            j -= wj
+            i += 1
 
 
 def line_impulse(layer, x0, z0, x1, z1, radius, strength, kind: str, kinds) -> None:
@@ -195,9 +250,9 @@ def move_volume_sources(layer, new_xz, new_volume, radius, old_xz=None, old_volu
             raise WarpwaterError(f"{name} must have {count} entries (one per source), got {a.shape[0]}")
     if count == 0:
         return
-    wp.launch(spread_volume_change, count, device=d,
-              inputs=[layer._field, layer._params.origin, layer.cell, old_xz, old_volume, new_xz, new_volume, radius,
-                      int(use_old)])
+    wp.launch_tiled(spread_volume_change, dim=[count], block_dim=SPREAD_THREADS if wp.get_device(d).is_cuda else 1, device=d,
+                    inputs=[layer._field, layer._params.origin, layer.cell, old_xz, old_volume, new_xz, new_volume,
+                            radius, int(use_old)])
 
 
 def line_volume(length: float, radius: float, strength: float) -> float:
