@@ -49,6 +49,9 @@ class WaterBody:
     optics: object | None = None
     """A :class:`warpwater.io.water_optics.WaterOptics` (the authored ``warpwater:`` optics), or
     None: the renderer's default (pure water)."""
+    inputs: object | None = None
+    """A :class:`warpwater.io.usd_sources.WaterInputs` (impulses, follow target, moving sources of
+    a dynamic layer; ``warpwater.scene_dynamic``), or None."""
 
     def surface(self, device=None, outputs=None):
         """The :class:`~warpwater.surface.WaterSurface` of this body (``outputs``: what it computes
@@ -220,6 +223,13 @@ def water_body_from_data(data, stage_dir: str | None = None) -> WaterBody:
     attrs = _anchor_paths(dict(data.attributes), stage_dir)
     surface = {k: attrs.pop(k) for k in SURFACE_ATTRIBUTES if k in attrs}
     where = f"water prim {data.path}"
+    from .io.usd_units import has_dynamic_layer
+
+    inputs = None
+    if has_dynamic_layer(data.model_name, attrs):
+        from .io.usd_sources import pop_water_inputs
+
+        attrs, inputs = pop_water_inputs(attrs, where)
     if data.model_name == "static":
         if data.points is None or data.face_indices is None:
             raise WarpwaterError(f"{where}: warpwater:model = 'static' needs a UsdGeom.Mesh with points and faces")
@@ -234,7 +244,7 @@ def water_body_from_data(data, stage_dir: str | None = None) -> WaterBody:
         attrs = with_obstacle_waterlines(attrs, data, where)
     model = model_from_attributes(data.model_name, attrs, where)
     body = WaterBody(model, prim_path=data.path, local_to_world=data.local_to_world, material=data.material,
-                     optics=getattr(data, "optics", None))
+                     optics=getattr(data, "optics", None), inputs=inputs)
     if surface:
         size = check_positive(f"{where}: warpwater:size", surface.get("size", body.size))
         res = surface.get("resolution", body.resolution)
@@ -262,6 +272,10 @@ def load_scene(path: str | os.PathLike, water_prim: str | None = None, body_prim
     data = read_scene(path, water_prim=water_prim, stage=stage)
     stage_dir = os.path.dirname(os.path.abspath(os.fspath(path)))
     water = [water_body_from_data(w, stage_dir) for w in data.water]
+    from .io.usd_stage import stage_units
+    from .scene_dynamic import attach_inputs
+
+    attach_inputs(stage, stage_units(stage, os.fspath(path)), water)
     bodies = read_bodies(stage, body_prims=body_prims)
     solver = read_body_solver(stage) or BodySolverSettings()
     body_paths = [b.prim_path for b in bodies if b.prim_path]
@@ -341,8 +355,12 @@ class _BodyGroup:
         self.model = build_bodies([scene.bodies[i] for i in indices], scene.body_solver, device)
         self.solver = solver
         self.s0, self.s1 = self.model.state(), self.model.state()
+        self.water_index = None
+        self.coupled = False  # True: stepped with its dynamic layer (scene_dynamic.DynamicDriver)
 
     def step(self, dt: float, t: float) -> None:
+        if self.coupled:
+            return
         if self.water is None:
             self._free_flight(dt)
             return
@@ -388,6 +406,7 @@ def _body_groups(scene: Scene, fps: float, device) -> list[_BodyGroup]:
         try:
             water = None if w < 0 else scene.water[w].body_water_model()
             group = _BodyGroup(scene, water, indices, solver, device)
+            group.water_index = None if w < 0 else w
         except WarpwaterError as exc:
             names = ", ".join(_body_label(scene, i) for i in indices)
             raise WarpwaterError(f"bodies ({names}): {exc}") from None
@@ -525,6 +544,9 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
         raise WarpwaterError("scene has no water body to simulate")
     _check_not_source(scene, out_path, overwrite)
     _check_stage_memory(scene, frames, write)
+    from .scene_dynamic import check_frame_steps, dynamic_drivers
+
+    check_frame_steps(scene, fps)
     device = resolve_device(device)
     writer = StageWriter(out_path, fps=fps, start_time_code=0.0)
     surfaces = []
@@ -546,6 +568,7 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
         writer.add_dome(scene.dome, prim_path=scene.dome.path if scene.dome.path.startswith("/World/")
                         else "/World/DomeLight")
     groups = _body_groups(scene, fps, device)
+    drivers = dynamic_drivers(scene, groups, start_time)
     for note in body_notes(scene, groups):
         warnings.warn(note, stacklevel=2)
     body_writer = BodyPrimWriter(writer.stage, scene.bodies, scene.body_solver) if scene.bodies else None
@@ -556,6 +579,8 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
     bar = _progress(frames, progress, desc=f"simulate {os.path.basename(os.fspath(out_path))}")
     for f in range(frames):
         t = start_time + f / fps
+        for d in drivers:
+            d.advance_to(t)  # sources, impulses, coupled bodies: once per layer step
         for body, surf in zip(scene.water, surfaces):
             surf.update(t)
             extra = None if surf.foam is None else {"foam": surf.foam.numpy()}
@@ -571,6 +596,8 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
                     g.step(1.0 / fps, t)
         bar.update(1)
     bar.close()
+    for d in drivers:
+        d.finish()
     writer.set_time_range(0.0, float(frames - 1))
     return writer.save()
 

@@ -8,7 +8,7 @@ R: (x, y, z)_zup -> (x, z, -y)_yup): every prim's world matrix W becomes C^-1 W 
 follow the stage: local +Z is up), cameras and lights W C (they look down local -Z in any stage);
 mesh points p C, normals n R^T; Cube size, Sphere radius, Capsule radius and height times 1 /
 metersPerUnit, a capsule's axis Y <-> Z; lengths and speeds of warpwater: attributes times
-1 / metersPerUnit; masses / kilogramsPerUnit; densities times metersPerUnit^3 / kilogramsPerUnit.
+1 / metersPerUnit, volumes times 1 / metersPerUnit^3; masses / kilogramsPerUnit; densities times metersPerUnit^3 / kilogramsPerUnit.
 """
 
 import numpy as np
@@ -19,7 +19,10 @@ R = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 # warpwater: attributes of the shipped assets that carry a length or a speed (per unit of length)
 LENGTHS = {"size", "center", "wavelength", "wavelengths", "amplitude", "amplitudes", "warp", "fetch", "hs",
            "swell_hs", "depth", "cascades", "flow_size", "flow_center", "centerline", "width", "detail_amplitude",
-           "detail_wavelength", "noise_scale", "level", "cutoff", "obstacle_circles", "obstacle_polygon_points"}
+           "detail_wavelength", "noise_scale", "level", "cutoff", "obstacle_circles", "obstacle_polygon_points",
+           "grid_size", "grid_center", "follow_offset", "impulse_points", "impulse_radii", "impulse_strengths",
+           "source_radius"}
+VOLUMES = {"source_volume"}
 SPEEDS = {"wind_speed", "speed", "speeds", "current", "flow_max_speed", "flow_values"}
 INVERSE_LENGTHS = {"quadratic_drag"}
 DENSITIES = {"water_density"}
@@ -118,7 +121,7 @@ def convert(src: str, dst: str, meters_per_unit: float = 0.01, kilograms_per_uni
             if not name.startswith("warpwater:") or not attr.HasAuthoredValue():
                 continue
             key = name.rsplit(":", 1)[-1]
-            factor = (c if key in LENGTHS | SPEEDS else 1.0 / c if key in INVERSE_LENGTHS
+            factor = (c if key in LENGTHS | SPEEDS else c**3 if key in VOLUMES else 1.0 / c if key in INVERSE_LENGTHS
                       else dens_f if key in DENSITIES else None)
             if factor is not None:
                 attr.Set(_scale_value(attr.Get(), factor))

@@ -3,7 +3,7 @@ close to a misspelt one.
 
 Every attribute a water prim, a body or the physics scene may carry has a dimension here:
 ``L`` a length (x metersPerUnit), ``V`` a speed (x metersPerUnit, per second), ``1/L`` an
-inverse length (/ metersPerUnit), ``L^2`` an area rate such as a viscosity (x metersPerUnit^2), ``rho`` a density (x kilogramsPerUnit / metersPerUnit^3) or
+inverse length (/ metersPerUnit), ``L^2`` an area rate such as a viscosity (x metersPerUnit^2), ``L^3`` a volume (x metersPerUnit^3), ``rho`` a density (x kilogramsPerUnit / metersPerUnit^3) or
 ``-`` none (counts, ratios, angles in degrees, times in seconds, tokens, files). Horizontal
 pairs (x, z) and directions stay in warpwater's frame (the stage's frame turned Y-up); only
 their lengths scale. On a stage in metres the values pass unchanged, and a name the table does
@@ -20,7 +20,7 @@ import numpy as np
 from ..core import WarpwaterError
 from .usd_conventions import NAMESPACE, SURFACE_ATTRIBUTES
 
-L, V, INV_L, L2, RHO, NONE = "L", "V", "1/L", "L^2", "rho", "-"
+L, V, INV_L, L2, L3, RHO, NONE = "L", "V", "1/L", "L^2", "L^3", "rho", "-"
 
 SURFACE_UNITS = {"size": L, "resolution": NONE, "center": L}
 
@@ -61,6 +61,14 @@ MODEL_UNITS: dict[str, dict[str, str]] = {
 """Attribute name -> dimension, per wave model (``layered`` takes ``layers`` and each layer's
 names under ``<layer>:``)."""
 
+DYNAMIC_INPUT_UNITS = {"impulse_times": NONE, "impulse_points": L, "impulse_radii": L, "impulse_strengths": L,
+                       "follow_offset": L}
+"""Water-prim attributes that feed a dynamic layer (``io/usd_sources.py``) rather than the model: on a
+prim whose model is ``dynamic`` or ``layered`` with a ``dynamic`` layer."""
+
+SOURCE_UNITS = {"source_volume": L3, "source_radius": L, "source_foam": NONE, "source_ramp": NONE}
+"""A moving source's attributes (any Xformable prim, ``io/usd_sources.py``)."""
+
 BODY_UNITS = {"linear_drag": NONE, "quadratic_drag": INV_L, "angular_drag": NONE, "samples_per_axis": NONE,
               "sample_count": NONE}
 SOLVER_UNITS = {"substeps": NONE, "max_substeps": NONE, "max_rate_dt": NONE, "water_density": RHO,
@@ -77,7 +85,14 @@ def water_attribute_names(model_name: str, attrs=()) -> list[str]:
             names += [f"{layer}:{k}" for k in MODEL_UNITS.get(layer, {})]
     else:
         names += list(MODEL_UNITS.get(model_name, {}))
+    if has_dynamic_layer(model_name, attrs):
+        names += list(DYNAMIC_INPUT_UNITS)
     return names
+
+
+def has_dynamic_layer(model_name: str, attrs=()) -> bool:
+    """True for model ``dynamic`` or ``layered`` listing a ``dynamic`` layer."""
+    return model_name == "dynamic" or (model_name == "layered" and "dynamic" in _layers(attrs))
 
 
 def _layers(attrs) -> list[str]:
@@ -88,6 +103,8 @@ def _layers(attrs) -> list[str]:
 def _dimension(model_name: str, key: str, attrs) -> str | None:
     if key in SURFACE_UNITS:
         return SURFACE_UNITS[key]
+    if key in DYNAMIC_INPUT_UNITS and has_dynamic_layer(model_name, attrs):
+        return DYNAMIC_INPUT_UNITS[key]
     if model_name == "layered":
         if key == "layers":
             return NONE
@@ -98,7 +115,7 @@ def _dimension(model_name: str, key: str, attrs) -> str | None:
 
 def _scale(dimension: str, units) -> float:
     m, kg = units.meters_per_unit, units.kilograms_per_unit
-    return {L: m, V: m, INV_L: 1.0 / m, L2: m * m, RHO: kg / m**3, NONE: 1.0}[dimension]
+    return {L: m, V: m, INV_L: 1.0 / m, L2: m * m, L3: m**3, RHO: kg / m**3, NONE: 1.0}[dimension]
 
 
 def _scaled(value, factor: float):
