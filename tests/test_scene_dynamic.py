@@ -287,3 +287,17 @@ def test_cli_simulates_the_bay(tmp_path):
     assert main(["simulate", BAY, "--out", str(out), "--frames", "4", "--quiet"]) == 0
     frames = read_water_frames(str(out))
     assert frames.points.shape[0] == 4 and np.abs(frames.points[-1][:, 1]).max() > 0.0
+
+
+def test_the_boat_hull_moves_in_the_written_stage(tmp_path):
+    from pxr import Usd, UsdGeom
+
+    out = ww.simulate(ww.load_scene(BAY), str(tmp_path / "a.usda"), frames=5, progress=False)
+    stage = Usd.Stage.Open(out)
+    hull = stage.GetPrimAtPath("/World/Boat/Hull")
+    assert hull
+    for f in range(5):
+        m = np.array(UsdGeom.Xformable(hull).ComputeLocalToWorldTransform(Usd.TimeCode(f)))
+        np.testing.assert_allclose(m[3, :3], [X0 + SPEED * f / 24.0, 0.0, 0.0], atol=1e-12)
+    scene = ww.load_scene(out)  # the output is a scene again: the hull at its first pose
+    assert any(m.path == "/World/Boat/Hull" for m in scene.meshes)

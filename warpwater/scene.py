@@ -544,7 +544,7 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
         raise WarpwaterError("scene has no water body to simulate")
     _check_not_source(scene, out_path, overwrite)
     _check_stage_memory(scene, frames, write)
-    from .scene_dynamic import check_frame_steps, dynamic_drivers
+    from .scene_dynamic import check_frame_steps, dynamic_drivers, moving_meshes, write_mesh_frame
 
     check_frame_steps(scene, fps)
     device = resolve_device(device)
@@ -568,7 +568,7 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
         writer.add_dome(scene.dome, prim_path=scene.dome.path if scene.dome.path.startswith("/World/")
                         else "/World/DomeLight")
     groups = _body_groups(scene, fps, device)
-    drivers = dynamic_drivers(scene, groups, start_time)
+    drivers, moving = dynamic_drivers(scene, groups, start_time), moving_meshes(scene)
     for note in body_notes(scene, groups):
         warnings.warn(note, stacklevel=2)
     body_writer = BodyPrimWriter(writer.stage, scene.bodies, scene.body_solver) if scene.bodies else None
@@ -581,6 +581,7 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
         t = start_time + f / fps
         for d in drivers:
             d.advance_to(t)  # sources, impulses, coupled bodies: once per layer step
+        write_mesh_frame(writer.stage, moving, float(f), t)  # a source's (boat's) hull moves with it
         for body, surf in zip(scene.water, surfaces):
             surf.update(t)
             extra = None if surf.foam is None else {"foam": surf.foam.numpy()}

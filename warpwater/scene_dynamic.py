@@ -207,6 +207,45 @@ class DynamicDriver:
             self.step()
 
 
+def moving_meshes(scene) -> list:
+    """(mesh path, PrimTrack) of the scenery meshes at or below a moving source's prim or a follow
+    target (the boat's hull): :func:`write_mesh_frame` writes their animated frame to the output."""
+    from .io.usd_sources import PrimTrack
+
+    roots = {}
+    for body in scene.water:
+        inputs = body.inputs
+        if inputs is None:
+            continue
+        for s in inputs.sources:
+            roots[s.prim_path] = s.track
+        if inputs.follow is not None:
+            roots[inputs.follow.path] = inputs.follow
+    out = []
+    for mesh in scene.meshes:
+        for root, track in roots.items():
+            if mesh.path == root or mesh.path.startswith(root + "/"):
+                out.append((mesh.path, PrimTrack(track.stage, mesh.path, track.units)))
+                break
+    return out
+
+
+def write_mesh_frame(stage, meshes, code: float, t: float) -> None:
+    """Time-sample each moving mesh's ``xformOp:transform`` in the output ``stage`` at ``code``
+    with its frame at t [s] in the source stage (USD's interpolation there)."""
+    from pxr import Gf, UsdGeom
+
+    for path, track in meshes:
+        prim = stage.GetPrimAtPath(path)
+        if not prim:
+            continue
+        xf = UsdGeom.Xformable(prim)
+        op = next((o for o in xf.GetOrderedXformOps() if o.GetOpType() == UsdGeom.XformOp.TypeTransform), None)
+        if op is None:
+            op = xf.AddTransformOp()
+        op.Set(Gf.Matrix4d(track.frame_matrix(t).tolist()), float(code))
+
+
 def dynamic_drivers(scene, groups, t0: float) -> list[DynamicDriver]:
     """A started :class:`DynamicDriver` for every water body whose dynamic layer is acted on; the
     body group floating on it (if any) is coupled (its ``step`` then does nothing)."""

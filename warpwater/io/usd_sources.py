@@ -61,6 +61,15 @@ class PrimTrack:
         m = np.array(UsdGeom.XformCache(code).GetLocalToWorldTransform(prim), dtype=np.float64)
         return self.units.world(m)
 
+    def frame_matrix(self, t: float) -> np.ndarray:
+        """The prim's frame at t for points in warpwater axes and metres (``StageUnits.frame``),
+        as a scenery mesh's ``local_to_world``."""
+        from pxr import Usd, UsdGeom
+
+        code = Usd.TimeCode(float(t) * self.units.time_codes_per_second)
+        prim = self.stage.GetPrimAtPath(self.path)
+        return self.units.frame(np.array(UsdGeom.XformCache(code).GetLocalToWorldTransform(prim), dtype=np.float64))
+
     def __call__(self, t: float) -> np.ndarray:
         m = self.world_matrix(t)
         p = np.array([m[3, 0], m[3, 2]], dtype=np.float64)
