@@ -20,7 +20,7 @@ CRATES = ["/World/Crates/CrateA", "/World/Crates/CrateB", "/World/Crates/CrateC"
 F32 = 2.0**-24
 POS_TOL = 16 * F32 * 32.0
 """Float tolerance of a crate position [m]: 16 float32 ulps at |x| ~ 25 m (32 m binade)."""
-FRAMES = 96
+FRAMES = 192
 SPEED, X0 = 4.0, -40.0  # the boat: translate (-40, 0, 0) at code 0 -> (0, 0, 0) at code 240 (24 codes/s)
 
 
@@ -73,16 +73,19 @@ def test_crates_rest_until_the_wake_reaches_them(bay_runs):
     _, moved = bay_runs["src"]
     for p in CRATES:
         drift = np.abs(still[p] - still[p][0]).max()
-        assert drift < POS_TOL, (p, drift)  # no source: at rest (equilibrium) to float tolerance
+        assert drift < POS_TOL, (p, drift)  # no source: at rest (equilibrium) to float tolerance, 8 s
     # CrateC (x = -16) is outside the layer's grid [boat - 32, boat + 16] m until the boat passes
     # x = -32 (t = 2 s, frame 48): until then it is exactly where the source-free run has it
     c = CRATES[2]
     before = np.abs(moved[c][:48] - still[c][:48]).max()
     assert before < POS_TOL, before
-    for p in CRATES:
+    # each crate moves (position, any axis) mostly once the boat has passed it: the wake, not the
+    # bow's near field, rocks it; the boat passes x at t = (x + 40) / 4 s
+    for p, x in zip(CRATES, (-22.0, -25.0, -16.0)):
         d = np.abs(moved[p] - still[p]).max(axis=1)
-        assert d.max() > 50 * POS_TOL, (p, d.max())  # the boat's waves move every crate well beyond the tolerance
-        assert d[-12:].max() > 10 * d[:12].max() + POS_TOL, p  # ... and more as the boat comes closer
+        passed = int((x - X0) / SPEED * 24.0)
+        assert d[passed:].max() > 0.05, (p, d[passed:].max())  # 5 cm and more
+        assert d[:passed].max() < 0.1 * d[passed:].max(), (p, d[:passed].max(), d[passed:].max())
 
 
 def test_written_surface_has_the_wake_behind_the_boat(bay_runs):
