@@ -304,3 +304,27 @@ def test_the_boat_hull_moves_in_the_written_stage(tmp_path):
         np.testing.assert_allclose(m[3, :3], [X0 + SPEED * f / 24.0, 0.0, 0.0], atol=1e-12)
     scene = ww.load_scene(out)  # the output is a scene again: the hull at its first pose
     assert any(m.path == "/World/Boat/Hull" for m in scene.meshes)
+
+
+def test_python_scene_bodies_on_a_dynamic_layer_are_coupled(tmp_path):
+    """A Scene built in Python (no USD inputs): a box released 5 cm above equilibrium radiates
+    rings into the layer; without bodies the surface stays flat."""
+    from warpwater.bodies import BodySpec
+    from warpwater.waves.dynamic import DynamicWaves
+
+    def scene(with_box):
+        layer = DynamicWaves(size=16.0, resolution=64, dt=1 / 48)
+        water = ww.WaterBody(layer, size=(16.0, 16.0), resolution=(33, 33))
+        boxes = [BodySpec("box", density=500.0, half_extents=(0.5, 0.25, 0.5), position=(0.0, 0.05, 0.0),
+                          name="Box")] if with_box else []
+        return ww.Scene(water=[water], bodies=boxes, fps=24.0)
+
+    out = ww.simulate(scene(True), str(tmp_path / "a.usda"), frames=12, progress=False)
+    y = read_water_frames(out).points[:, :, 1]
+    assert np.abs(y[0]).max() == 0.0 and np.abs(y[-1]).max() > 1e-3  # the heaving box made waves
+    _, pos, _ = read_body_frames(out, "/World/Bodies/Box")
+    assert pos[-1, 1] < 0.05 - 1e-3  # it fell towards equilibrium
+    flat = ww.simulate(scene(False), str(tmp_path / "b.usda"), frames=4, progress=False)
+    assert np.abs(read_water_frames(flat).points[:, :, 1]).max() == 0.0
+    with pytest.raises(WarpwaterError, match=r"warpwater:dt = 0\.0208333 s .*fps = 20"):
+        ww.simulate(scene(True), str(tmp_path / "c.usda"), frames=2, fps=20.0, progress=False)

@@ -518,7 +518,9 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
     their shape-frame poses are written every frame
     as time-sampled ``xformOp:translate``/``xformOp:orient`` on UsdPhysics rigid-body prims.
     Bodies that fall (over no water) or sink (denser than the water) get a one-line
-    ``warnings.warn`` note naming them.
+    ``warnings.warn`` note naming them. Over water with a dynamic layer the bodies are instead
+    two-way coupled to it (``CoupledStep``, once per layer step, with the stage's moving sources,
+    impulses and follow target: :mod:`warpwater.scene_dynamic`; 1/fps must be whole layer steps).
 
     ``frames`` in [1, MAX_FRAMES] and bounded by memory (the stage is held until it is saved:
     about ``usd_write.frame_bytes`` per frame); ``fps`` in FPS_RANGE. ``out_path`` may not be
