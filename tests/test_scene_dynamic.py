@@ -213,6 +213,9 @@ def test_impulse_attributes_on_a_model_without_a_dynamic_layer_are_unknown(tmp_p
             '    }\n}\n')
     with pytest.raises(WarpwaterError, match=r"impulse_times"):
         ww.load_scene(_write(tmp_path, "flat.usda", text))
+    text = text.replace("custom double[] warpwater:impulse_times = [0.1]", "rel warpwater:follow = </World>")
+    with pytest.raises(WarpwaterError, match=r"/World/W: warpwater:follow moves a dynamic layer's grid.*not 'flat'"):
+        ww.load_scene(_write(tmp_path, "flat2.usda", text))
 
 
 def _pond(tmp_path, mpu: float, extra: str = "") -> str:

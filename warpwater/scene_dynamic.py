@@ -55,10 +55,17 @@ def attach_inputs(stage, units, water_bodies) -> None:
     foam gives its layer a foam map (``enable_foam`` defaults) if it has none."""
     from .io.usd_sources import WaterInputs, read_follow, read_sources
 
+    from .io.usd_sources import FOLLOW_RELATIONSHIP
+
     dynamic = []
     for body in water_bodies:
         layer, _ = dynamic_layer(body.model)
         if layer is None:
+            prim = stage.GetPrimAtPath(body.prim_path)
+            if prim and (prim.GetRelationship(FOLLOW_RELATIONSHIP) or prim.HasAttribute(FOLLOW_RELATIONSHIP)):
+                raise WarpwaterError(f"water prim {body.prim_path}: {FOLLOW_RELATIONSHIP} moves a dynamic layer's grid; "
+                                     f"it needs warpwater:model = 'dynamic' (or 'layered' with a 'dynamic' layer), "
+                                     f"not {body.model_name!r}")
             continue
         if body.inputs is None:
             body.inputs = WaterInputs()

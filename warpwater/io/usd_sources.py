@@ -181,8 +181,8 @@ def read_follow(stage, water_path: str, units) -> PrimTrack | None:
         raise WarpwaterError(f"{where} names {targets[0]}, a {target.GetTypeName() or 'typeless prim'}, "
                              "which is not Xformable (it has no position to follow)")
     track = PrimTrack(stage, str(targets[0]), units)
-    for code in track.time_codes()[:1] or [None]:
-        track(0.0 if code is None else code / units.time_codes_per_second)
+    for code in track.time_codes() or [0.0]:
+        track(code / units.time_codes_per_second)  # every authored sample gives a finite position
     return track
 
 
