@@ -570,7 +570,7 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
         writer.add_dome(scene.dome, prim_path=scene.dome.path if scene.dome.path.startswith("/World/")
                         else "/World/DomeLight")
     groups = _body_groups(scene, fps, device)
-    drivers, moving = dynamic_drivers(scene, groups, start_time), moving_meshes(scene)
+    drivers, moving = dynamic_drivers(scene, groups, start_time, device), moving_meshes(scene)
     for note in body_notes(scene, groups):
         warnings.warn(note, stacklevel=2)
     body_writer = BodyPrimWriter(writer.stage, scene.bodies, scene.body_solver) if scene.bodies else None

@@ -125,7 +125,7 @@ class DynamicDriver:
     """Steps one water body's dynamic layer with its sources, impulses, follow target and coupled
     bodies (module docstring)."""
 
-    def __init__(self, body, group=None):
+    def __init__(self, body, group=None, t0: float = 0.0, device=None):
         from .bodies.wave_sources import CoupledStep
         from .waves.base import LayeredWaves
         from .waves.dynamic.path_source import PathSource
@@ -134,6 +134,9 @@ class DynamicDriver:
         self.layer, self.dt_name = dynamic_layer(body.model)
         inputs = body.inputs
         layer = self.layer
+        self._center0 = layer.center
+        # the layer's first time (t0, or its start_time), on the simulation's device
+        layer.update(t0 if layer.state_time is None else layer.state_time, device)
         self.sources = []
         for s in (inputs.sources if inputs is not None else []):
             ramp = max(1, int(round(s.ramp / layer.dt)))
@@ -159,13 +162,9 @@ class DynamicDriver:
                                      f"{exc}") from None
             group.coupled = True
 
-    def start(self, t0: float) -> None:
-        """Give the layer its first time (t0, or its start_time) and centre it on the follow target."""
-        layer = self.layer
-        self._center0 = layer.center
-        if layer.state_time is None:
-            layer.update(t0)
-        self._recenter(layer.state_time)
+    def start(self) -> None:
+        """Centre the grid on the follow target and add the impulses already due."""
+        self._recenter(self.layer.state_time)
         self._apply_due()
 
     def _recenter(self, t: float) -> None:
@@ -253,7 +252,7 @@ def write_mesh_frame(stage, meshes, code: float, t: float) -> None:
         op.Set(Gf.Matrix4d(track.frame_matrix(t).tolist()), float(code))
 
 
-def dynamic_drivers(scene, groups, t0: float) -> list[DynamicDriver]:
+def dynamic_drivers(scene, groups, t0: float, device=None) -> list[DynamicDriver]:
     """A started :class:`DynamicDriver` for every water body whose dynamic layer is acted on; the
     body group floating on it (if any) is coupled (its ``step`` then does nothing)."""
     by_water = {}
@@ -266,7 +265,7 @@ def dynamic_drivers(scene, groups, t0: float) -> list[DynamicDriver]:
         group = by_water.get(i)
         if layer is None or not _needs_driver(body, group is not None):
             continue
-        d = DynamicDriver(body, group)
-        d.start(t0)
+        d = DynamicDriver(body, group, t0, device)
+        d.start()
         drivers.append(d)
     return drivers
