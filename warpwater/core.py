@@ -153,6 +153,22 @@ def check_choice(name: str, value, choices: Iterable[str]) -> str:
     return value
 
 
+def check_names(name: str, values, allowed, what: str) -> frozenset:
+    """``values`` (a name or an iterable of names from ``allowed``) as a frozenset, or one clear
+    error naming ``name`` and the allowed names (``what``: e.g. "wave output")."""
+    allowed = list(allowed)
+    if isinstance(values, str):
+        values = (values,)
+    try:
+        items = list(values)
+    except TypeError:
+        raise WarpwaterError(f"{name} must be names from {', '.join(allowed)}, got {values!r}") from None
+    bad = [o for o in items if not isinstance(o, str) or o not in allowed]
+    if bad:
+        raise WarpwaterError(f"{name}: unknown {what}(s) {bad}; allowed: {', '.join(allowed)}")
+    return frozenset(items)
+
+
 def unit_directions(name: str, value) -> np.ndarray:
     """Return (N, 2) unit vectors from angles [deg] (shape (N,)) or vectors (shape (N, 2))."""
     arr = check_finite(name, value)

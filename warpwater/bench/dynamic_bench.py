@@ -41,7 +41,7 @@ import warp as wp
 
 from ..core import resolve_device
 from ..waves.dynamic import DynamicWaves
-from .timing import time_host_ms, time_ms
+from .timing import goal_lines, time_host_ms, time_ms
 
 CELL = 0.25
 """Grid spacing dx [m] of every benchmarked layer (an N-sample grid is N dx wide)."""
@@ -491,12 +491,4 @@ def run(device=None, repeats=10, quick=False):
 
 def format_goals(rows) -> str:
     """The rows with a goal (pass / fail / n/a off CUDA) and every failure, one line each ('' when none)."""
-    lines = []
-    for r in rows:
-        if r.get("goal"):
-            ok = {True: "pass", False: "FAIL", None: "n/a"}[r.get("pass")]
-            lines.append(f"goal {r['case']} N={r['quality']}: {r['ms']:.4f} ms ({r['goal']}; {r.get('timing', '')}): "
-                         f"{ok}")
-        if r.get("failure"):
-            lines.append(f"failure {r['case']} N={r['quality']}: {r['failure']}")
-    return "\n".join(lines)
+    return goal_lines(rows, lambda r: f"{r['ms']:.4f} ms ({r['goal']}; {r.get('timing', '')})")

@@ -34,7 +34,7 @@ from ..core import resolve_device
 from ..waves.ocean import SpectralOcean
 from ..waves.spectrum import Spectrum
 from . import reference as ref
-from .timing import time_host_ms, time_ms
+from .timing import goal_lines, time_host_ms, time_ms
 
 PATCHES = (1000.0, 230.0, 53.0, 12.0)
 
@@ -247,12 +247,4 @@ def run(device=None, repeats=10, quick=False):
 
 def format_goals(rows) -> str:
     """The rows with a goal (pass / fail) and every failure, one line each ('' when none)."""
-    lines = []
-    for r in rows:
-        if r.get("goal"):
-            ok = {True: "pass", False: "FAIL", None: "n/a"}[r.get("pass")]
-            lines.append(f"goal {r['case']} N={r['quality']}: {r['ms']:.4f} ms vs {r['baseline_ms']:.4f} ms "
-                         f"({r['goal']}): {ok}")
-        if r.get("failure"):
-            lines.append(f"failure {r['case']} N={r['quality']}: {r['failure']}")
-    return "\n".join(lines)
+    return goal_lines(rows, lambda r: f"{r['ms']:.4f} ms vs {r['baseline_ms']:.4f} ms ({r['goal']})")

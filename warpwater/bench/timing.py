@@ -31,3 +31,17 @@ def time_host_ms(fn, repeats: int = 10, warmup: int = 1) -> float:
         fn()
         samples.append((time.perf_counter() - t0) * 1e3)
     return statistics.median(samples)
+
+
+def goal_lines(rows, measured) -> str:
+    """One line per row with a goal, ``goal CASE N=Q: <measured(row)>: pass|FAIL|n/a`` (n/a: the
+    goal's device is not this one), and one per failed piece, ``failure CASE N=Q: reason``;
+    '' when there are none. ``measured(row)`` says what was measured against what."""
+    lines = []
+    for r in rows:
+        if r.get("goal"):
+            ok = {True: "pass", False: "FAIL", None: "n/a"}[r.get("pass")]
+            lines.append(f"goal {r['case']} N={r['quality']}: {measured(r)}: {ok}")
+        if r.get("failure"):
+            lines.append(f"failure {r['case']} N={r['quality']}: {r['failure']}")
+    return "\n".join(lines)

@@ -10,8 +10,8 @@ import functools
 import numpy as np
 import warp as wp
 
-from ..core import (KERNEL_OPTIONS, RAY_BVH, WarpwaterError, check_finite, check_int, check_memory, check_positive,
-                    resolve_device)
+from ..core import (KERNEL_OPTIONS, RAY_BVH, WarpwaterError, check_finite, check_int, check_memory, check_names,
+                    check_positive, resolve_device)
 from ..cpu_threads import launch
 from ..waves.base import WaveModel, wave_normal
 from .grid import build_grid_indices, build_grid_points
@@ -32,16 +32,7 @@ WAVE_OUTPUT_OF = {"points": "displacement", "normals": "normal", "velocities": "
 
 def check_surface_outputs(name: str, outputs) -> frozenset:
     """``outputs`` (names of SURFACE_OUTPUTS) as a frozenset, or one clear error naming ``name``."""
-    if isinstance(outputs, str):
-        outputs = (outputs,)
-    try:
-        items = list(outputs)
-    except TypeError:
-        raise WarpwaterError(f"{name} must be names from {', '.join(SURFACE_OUTPUTS)}, got {outputs!r}") from None
-    bad = [o for o in items if not isinstance(o, str) or o not in SURFACE_OUTPUTS]
-    if bad:
-        raise WarpwaterError(f"{name}: unknown surface output(s) {bad}; allowed: {', '.join(SURFACE_OUTPUTS)}")
-    return frozenset(items)
+    return check_names(name, outputs, SURFACE_OUTPUTS, "surface output")
 
 
 @functools.cache

@@ -33,7 +33,7 @@ from typing import ClassVar
 import numpy as np
 import warp as wp
 
-from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, check_positive, resolve_device
+from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, check_names, check_positive, resolve_device
 
 wp.set_module_options(KERNEL_OPTIONS)
 
@@ -197,16 +197,7 @@ derivatives dd/dx, dd/dz of ``WaveSample``), the velocity dd/dt and the foam map
 
 def check_wave_outputs(name: str, outputs) -> frozenset:
     """``outputs`` (a name or an iterable of names of WAVE_OUTPUTS) as a frozenset, or a clear error."""
-    if isinstance(outputs, str):
-        outputs = (outputs,)
-    try:
-        items = list(outputs)
-    except TypeError:
-        raise WarpwaterError(f"{name} must be names from {', '.join(WAVE_OUTPUTS)}, got {outputs!r}") from None
-    bad = [o for o in items if not isinstance(o, str) or o not in WAVE_OUTPUTS]
-    if bad:
-        raise WarpwaterError(f"{name}: unknown wave output(s) {bad}; allowed: {', '.join(WAVE_OUTPUTS)}")
-    return frozenset(items)
+    return check_names(name, outputs, WAVE_OUTPUTS, "wave output")
 
 
 MODEL_REGISTRY: "dict[str, type[WaveModel]]" = {}

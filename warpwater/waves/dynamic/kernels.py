@@ -16,6 +16,8 @@ The coefficients depend on |k| only, so H', Phi' stay Hermitian and IFFT(H' + i 
 h' + i phi'. The absorbing band multiplies c by exp(-sigma(x) dt) in real space.
 """
 
+from typing import Any
+
 import warp as wp
 
 from ...core import KERNEL_OPTIONS
@@ -247,41 +249,14 @@ def mode_energy(spec: wp.array2d(dtype=wp.vec2), n: int, dk: wp.float64, depth: 
 
 
 @wp.kernel
-def add_gaussian(field: wp.array2d(dtype=wp.vec2), origin: wp.vec2, cell: float, center: wp.vec2, inv_r2: float,
-                 strength: float, component: int):
-    """field[i, j][component] += strength exp(-|x_ij - center|^2 / radius^2)."""
-    i, j = wp.tid()
-    d = origin + wp.vec2(float(i), float(j)) * cell - center
-    g = strength * wp.exp(-wp.dot(d, d) * inv_r2)
-    v = field[i, j]
-    if component == 0:
-        v = wp.vec2(v[0] + g, v[1])
-    else:
-        v = wp.vec2(v[0], v[1] + g)
-    field[i, j] = v
-
-
-@wp.kernel
-def shift_field(src: wp.array2d(dtype=wp.vec2), di: int, dj: int, dst: wp.array2d(dtype=wp.vec2)):
-    """dst[i, j] = src[i + di, j + dj], still water (0) where that falls off the grid."""
+def shift_grid(src: wp.array2d(dtype=Any), di: int, dj: int, fill: Any, dst: wp.array2d(dtype=Any)):
+    """dst[i, j] = src[i + di, j + dj], ``fill`` (still water: 0) where that falls off the grid; one
+    kernel for the state (vec2), the sampler's maps (vec4) and the foam map (float)."""
     i, j = wp.tid()
     n = src.shape[0]
     a = i + di
     b = j + dj
-    v = wp.vec2(0.0)
-    if a >= 0 and a < n and b >= 0 and b < n:
-        v = src[a, b]
-    dst[i, j] = v
-
-
-@wp.kernel
-def shift_maps(src: wp.array2d(dtype=wp.vec4), di: int, dj: int, dst: wp.array2d(dtype=wp.vec4)):
-    """As ``shift_field`` for the sampler's maps."""
-    i, j = wp.tid()
-    n = src.shape[0]
-    a = i + di
-    b = j + dj
-    v = wp.vec4(0.0)
+    v = fill
     if a >= 0 and a < n and b >= 0 and b < n:
         v = src[a, b]
     dst[i, j] = v

@@ -298,11 +298,12 @@ class DynamicWaves(WaveModel):
         if di == 0 and dj == 0:
             return 0, 0
         n, d = self.resolution, self.device
-        wp.launch(K.shift_field, (n, n), device=d, inputs=[self._field, di, dj], outputs=[self._spec])
+        wp.launch(K.shift_grid, (n, n), device=d, inputs=[self._field, di, dj, wp.vec2(0.0)], outputs=[self._spec])
         wp.copy(self._field, self._spec)
         if self._maps_scratch is None:
             self._maps_scratch = wp.empty_like(self._maps)
-        wp.launch(K.shift_maps, (n, n), device=d, inputs=[self._maps, di, dj], outputs=[self._maps_scratch])
+        wp.launch(K.shift_grid, (n, n), device=d, inputs=[self._maps, di, dj, wp.vec4(0.0)],
+                  outputs=[self._maps_scratch])
         wp.copy(self._maps, self._maps_scratch)
         if self._foam is not None:
             self._foam.shift(di, dj)
@@ -358,9 +359,10 @@ class DynamicWaves(WaveModel):
         if self._t_start is None:
             self._t_start = 0.0 if self.start_time is None else self.start_time
         n = self.resolution
-        wp.launch(K.add_gaussian, (n, n), device=self.device,
-                  inputs=[self._field, wp.vec2(*self.origin), self.cell, wp.vec2(x, z), 1.0 / (radius * radius),
-                          strength, IMPULSE_KINDS.index(kind)])
+        p = wp.vec2(x, z)  # a line impulse with coinciding ends: the point's Gaussian, bit for bit
+        wp.launch(S.add_line_gaussian, (n, n), device=self.device,
+                  inputs=[self._field, wp.vec2(*self.origin), self.cell, p, p, 1.0 / (radius * radius), strength,
+                          IMPULSE_KINDS.index(kind)])
         self._spectrum_valid = False
         self._dirty = True
 

@@ -78,6 +78,18 @@ thread, which walks the window alone."""
 
 
 @wp.func
+def next_cell(i: int, j: int, step_i: int, step_j: int, j0: int, j1: int) -> wp.vec2i:
+    """The cell ``threads`` cells after (i, j) in row-major order over columns j0..j1, given
+    threads = step_i w + step_j (w = j1 - j0 + 1, step_j < w)."""
+    i += step_i
+    j += step_j
+    if j > j1:
+        j -= j1 - j0 + 1
+        i += 1
+    return wp.vec2i(i, j)
+
+
+@wp.func
 def window_part_sum(origin: wp.vec2, cell: float, n: int, center: wp.vec2, inv_a2: float, ci: int, cj: int,
                     half: int, lane: int, threads: int) -> float:
     """This thread's share of sum ``spread_weight`` over the window (ci +- half, cj +- half) clipped to
@@ -103,11 +115,9 @@ def window_part_sum(origin: wp.vec2, cell: float, n: int, center: wp.vec2, inv_a
     j = j0 + lane % w
     for _k in range(lane, (i1 - i0 + 1) * w, threads):
         s += spread_weight(origin + wp.vec2(float(i), float(j)) * cell, center, inv_a2)
-        i += step_i
-        j += step_j
-        if j > j1:
-            j -= w
-            i += 1
+        c = next_cell(i, j, step_i, step_j, j0, j1)
+        i = c[0]
+        j = c[1]
     return s
 
 
@@ -180,11 +190,9 @@ def spread_volume_change(field: wp.array2d(dtype=wp.vec2), origin: wp.array(dtyp
     j = j0 + lane % wj
     for _k in range(lane, (i1 - i0 + 1) * wj, threads):
         add_spread_difference(field, o + wp.vec2(float(i), float(j)) * cell, i, j, cn, pn, co, po, inv_a2)
-        i += step_i
-        j += step_j
-        if j > j1:
-            j -= wj
-            i += 1
+        c = next_cell(i, j, step_i, step_j, j0, j1)
+        i = c[0]
+        j = c[1]
 
 
 def line_impulse(layer, x0, z0, x1, z1, radius, strength, kind: str, kinds) -> None:
