@@ -130,7 +130,7 @@ def test_foam_behind_moving_source():
     ref = layer.foam_at(rest[:, [0, 2]]).numpy()
     assert vf.max() > 0.05
     assert np.array_equal(vf, ref)
-    # over a base sea: LayeredWaves takes the (first) layer with foam
+    # over a base sea without foam: the layered foam is the layer's, bit for bit
     layered = LayeredWaves([SineWaves.fbm(octaves=2, wavelength=15.0, amplitude=0.05, seed=3), layer])
     assert layered.has_foam
     surface = WaterSurface(layered, size=(100.0, 100.0), resolution=(101, 101), device="cpu", outputs=("points", "foam"))

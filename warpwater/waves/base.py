@@ -504,8 +504,11 @@ class LayeredWaves(WaveModel):
         return any(layer.has_foam for layer in self.layers)
 
     def foam_at(self, rest_xz, out=None):
-        """Foam of the first layer that has foam."""
-        return next(layer for layer in self.layers if layer.has_foam).foam_at(rest_xz, out)
+        """Foam coverage of the layers with foam as independent coverages, f = 1 - prod_i (1 - f_i)
+        (each f_i its layer's ``foam_at``; :mod:`.layered_foam`); one foam layer's foam as it is."""
+        from .layered_foam import combined_foam
+
+        return combined_foam(self, self.layers, lambda k, xz, o: self.layers[k].foam_at(xz, o), rest_xz, out)
 
     def texel_grid(self, origin, spacing, nx: int, device=None):
         """The layered grid struct for ``sample_grid`` (:mod:`.layered_grid`) when some layer's
@@ -515,14 +518,14 @@ class LayeredWaves(WaveModel):
         return layered_texel_grid(self.layers, origin, spacing, nx, resolve_device(device))
 
     def foam_on_grid(self, grid, rest_xz, out):
-        """:meth:`foam_at` of the first foam layer on its part of a :meth:`texel_grid` struct."""
-        k = next(i for i, layer in enumerate(self.layers) if layer.has_foam)
-        g = grid
-        for _ in range(k):
-            g = g.tail
-        if k < len(self.layers) - 1:
-            g = g.head
-        return self.layers[k].foam_on_grid(g, rest_xz, out)
+        """:meth:`foam_at` for the vertices of a :meth:`texel_grid` grid: f = 1 - prod_i (1 - f_i),
+        each f_i its layer's ``foam_on_grid`` on its part of the grid struct."""
+        from .layered_foam import combined_foam, layer_grid_part
+
+        n = len(self.layers)
+        return combined_foam(self, self.layers,
+                             lambda k, xz, o: self.layers[k].foam_on_grid(layer_grid_part(grid, k, n), xz, o),
+                             rest_xz, out)
 
     def _make_params(self, device):
         def build(layers):
