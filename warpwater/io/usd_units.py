@@ -54,6 +54,7 @@ MODEL_UNITS: dict[str, dict[str, str]] = {
         "detail_wavelength": L, "phase_noise": NONE, "noise_scale": L, "level": L,
     },
     "dynamic": {
+        "foam_threshold": NONE, "foam_gain": NONE, "foam_half_life": NONE,  # a slope, 1/s, s: no length
         "grid_size": L, "grid_resolution": NONE, "grid_center": L, "depth": L, "dt": NONE, "damping": NONE,
         "viscosity": L2, "gravity": L, "border": NONE, "absorption": NONE, "start_time": NONE,
     },

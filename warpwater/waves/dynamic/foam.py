@@ -109,14 +109,19 @@ class DynamicFoam:
     """
 
     def __init__(self, layer, threshold: float = 0.2, gain: float = 5.0, half_life: float = 2.0):
-        self.threshold = _number("foam_threshold", threshold, 0.0, False)
-        self.gain = _number("foam_gain", gain, 0.0, True)
-        self.half_life = _number("foam_half_life", half_life, 0.0, True)
+        self.threshold, self.gain, self.half_life = self.check(threshold, gain, half_life)
         self.layer = layer
         self.keep = float(np.float32(2.0 ** (-layer.dt / self.half_life)))
         """q = 2^(-dt / T_half), rounded once to float32."""
         self.map = None
         self.allocate(layer.device)
+
+    @staticmethod
+    def check(threshold: float = 0.2, gain: float = 5.0, half_life: float = 2.0) -> tuple[float, float, float]:
+        """(s_0, G, T_half) as floats, or an error naming the ``warpwater:`` attribute
+        (foam_threshold >= 0, foam_gain > 0, foam_half_life > 0, each finite)."""
+        return (_number("foam_threshold", threshold, 0.0, False), _number("foam_gain", gain, 0.0, True),
+                _number("foam_half_life", half_life, 0.0, True))
 
     def allocate(self, device) -> None:
         """(Re)build the map on ``device``, carrying its values."""

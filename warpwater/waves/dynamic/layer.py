@@ -76,6 +76,10 @@ ATTRIBUTE_NAMES = {"size": "grid_size", "resolution": "grid_resolution", "center
 """Constructor argument -> ``warpwater:`` attribute name where they differ: a water prim's own
 ``size``, ``resolution`` and ``center`` shape its surface mesh (``SURFACE_ATTRIBUTES``)."""
 
+FOAM_ATTRIBUTES = {"threshold": "foam_threshold", "gain": "foam_gain", "half_life": "foam_half_life"}
+"""``enable_foam`` argument -> ``warpwater:`` attribute: s_0 (a slope, dimensionless), G [1/s],
+T_half [s]. A layer authored with any of them has foam (the others at their defaults)."""
+
 
 @register_model("dynamic")
 class DynamicWaves(WaveModel):
@@ -432,7 +436,7 @@ class DynamicWaves(WaveModel):
     # -- attributes -------------------------------------------------------------------------------
     def to_attributes(self):
         """The ``warpwater:`` attributes (``size``, ``resolution``, ``center`` as ``grid_*``, see
-        ``ATTRIBUTE_NAMES``)."""
+        ``ATTRIBUTE_NAMES``; with foam, ``FOAM_ATTRIBUTES``)."""
         attrs = {"grid_size": self.size, "grid_resolution": self.resolution, "grid_center": self.center, "dt": self.dt,
                  "damping": self.damping, "viscosity": self.viscosity, "gravity": self.gravity,
                  "border": self.border}
@@ -442,6 +446,9 @@ class DynamicWaves(WaveModel):
             attrs["absorption"] = self.absorption
         if self.start_time is not None:
             attrs["start_time"] = self.start_time
+        if self._foam is not None:
+            for arg, name in FOAM_ATTRIBUTES.items():
+                attrs[name] = getattr(self._foam, arg)
         return attrs
 
     @classmethod
@@ -451,9 +458,15 @@ class DynamicWaves(WaveModel):
                 "absorption", "start_time")
         names = [ATTRIBUTE_NAMES.get(k, k) for k in keys]
         kw = {k: attrs.pop(name) for k, name in zip(keys, names) if name in attrs}
-        reject_unknown("dynamic", attrs, names)
+        foam = {k: attrs.pop(name) for k, name in FOAM_ATTRIBUTES.items() if name in attrs}
+        reject_unknown("dynamic", attrs, names + list(FOAM_ATTRIBUTES.values()))
         if "resolution" in kw:
             kw["resolution"] = check_int("grid_resolution", kw["resolution"])
         if "center" in kw:
             kw["center"] = tuple(check_finite("grid_center", kw["center"]).reshape(-1))
-        return cls(**kw)
+        if foam:  # checked before the grid is allocated (names the attribute: foam.DynamicFoam)
+            DynamicFoam.check(**foam)
+        layer = cls(**kw)
+        if foam:
+            layer.enable_foam(**foam)
+        return layer
