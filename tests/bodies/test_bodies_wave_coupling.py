@@ -219,7 +219,9 @@ def test_bad_coupling_input_is_named():
                          ({"strength": 1.5}, "strength"), ({"spread": 0.1}, "spread"),
                          ({"spread": float("inf")}, "spread"), ({"spread": 40.0}, "spread"),
                          ({"base": layer}, "base"), ({"base": LayeredWaves([FlatWater(), layer])}, "base"),
-                         ({"layer": FlatWater()}, "layer")]:
+                         ({"layer": FlatWater()}, "layer"), ({"hull_foam": -1.0}, "hull_foam"),
+                         ({"hull_foam": float("nan")}, "hull_foam"),
+                         ({"hull_foam": 1.0}, r"hull_foam > 0 needs a layer with foam")]:
         args = {"solver": solver, "model": model, "layer": layer, **kwargs}
         with pytest.raises(WarpwaterError, match=name):
             CoupledStep(**args)
@@ -237,3 +239,108 @@ def test_bad_coupling_input_is_named():
         cs.step(s1, s0, DT, 5.0)
     with pytest.raises(WarpwaterError, match="t must be finite"):
         cs.step(s1, s0, DT, float("nan"))
+
+
+# --------------------------------------------------------------------------------------------
+# hull foam (eq. 2 of wave_sources.py): F dt |u| hat(d / e) V / e per sample, normalised spread
+
+F32 = 2.0**-24
+
+
+def foam_layer(half_life=1.0):
+    layer = DynamicWaves(size=32.0, resolution=128, dt=DT, device="cpu")
+    layer.enable_foam(half_life=half_life)
+    return layer
+
+
+def test_resting_body_makes_no_foam():
+    layer = foam_layer()
+    cs = CoupledStep(wb.BodySolver(), box_model(), layer, hull_foam=5.0)
+    s0, s1 = cs.model.state(), cs.model.state()
+    for k in range(240):
+        cs.step(s0, s1, DT, k * DT)
+        s0, s1 = s1, s0
+    assert not layer.foam.numpy().any()  # u = 0 exactly: nothing put down, not even round-off
+
+
+@pytest.mark.parametrize("y0", [0.0, 0.03])
+def test_hull_foam_area_is_the_waterplane_times_the_distance(y0):
+    """One coupled step of a 1 x 1 m waterplane moving at |u|: foam area q F dt |u| A_wp (the hats
+    of each 4-sample column sum to 1 wherever the waterline cuts it: on a cell boundary at y0 = 0,
+    through cells at y0 = 3 cm). Tolerance 1e-3: the Gaussian's grid sum at r = dx (1e-4) and its
+    3 r cut-off (e^-9 = 1.2e-4)."""
+    f = 0.5
+    layer = foam_layer()
+    model = box_model(y0=y0, vx=1.0)
+    cs = CoupledStep(wb.BodySolver(), model, layer, strength=0.0, hull_foam=f)
+    s0, s1 = model.state(), model.state()
+    cs.step(s0, s1, DT, 0.0)
+    qd = s1.body_qd.numpy()[0].astype(np.float64)
+    assert np.abs(qd[3:]).max() < 1e-6  # no rotation beyond round-off: |u| = the centre's speed to 1e-6
+    expected = layer.foam.keep * f * DT * np.linalg.norm(qd[:3]) * AREA
+    total = layer.foam.total()
+    print(f"y0 = {y0}: foam area {total:.6g} m^2, expected {expected:.6g} (rel {total / expected - 1:.2g})")
+    assert total == pytest.approx(expected, rel=1e-3)
+
+
+def test_dragged_body_leaves_a_trail_that_halves_every_half_life():
+    """A box coasting at U = 1 m/s over still water (one-way: it rides at its equilibrium, so the
+    foam is put down at a steady rate): one half-life (T = 1 s = 60 steps) back along the track,
+    U T = 1 m = 4 cells, the foam is half as dense, and ahead of the bow there is none.
+
+    Exactly: f(y - U T) = q^K (f(y) + the deposits ahead of the body - the first K deposits) at y
+    (K = T / dt), and both extra terms vanish at grid points y more than 0.5 m (half the box) + 3 r
+    (the spread's cut-off, r = 0.25 m) behind the body and ahead of its first K positions. So the
+    ratio is 1/2 to float32 rounding: q^K = 1/2 (1 + 30 u) (q rounded once); each map value
+    carries at most 2 u per step of relative rounding (one multiply by q, one add) over M steps;
+    the body's float32 x rounds by <= u x_max a step, so the K-step shift is off by <= K u x_max,
+    which moves f by ln 2 / (U T) per metre. Tolerance 1/2 (4 M + 30 + K x_max ln 2 / (U T)) u."""
+    layer = foam_layer(half_life=1.0)
+    model = box_model(vx=1.0)
+    cs = CoupledStep(wb.BodySolver(), model, layer, strength=0.0, hull_foam=0.5)
+    s0, s1 = model.state(), model.state()
+    steps = 360
+    for k in range(steps):
+        cs.step(s0, s1, DT, k * DT)
+        s0, s1 = s1, s0
+    x = float(s0.body_q.numpy()[0][0])
+    assert x == pytest.approx(6.0, abs=1e-4)
+    assert not layer.state_numpy()[0].any()  # one-way: no waves, so no slope-made foam
+    ys = np.array([2.5, 2.75, 3.0, 3.5, 4.0, 4.5])  # in (2.25, 4.75) m: both extra terms 0
+    front = layer.foam_at(np.stack([ys, np.zeros_like(ys)], -1)).numpy().astype(np.float64)
+    back = layer.foam_at(np.stack([ys - 1.0, np.zeros_like(ys)], -1)).numpy().astype(np.float64)
+    ratio = back / front
+    tol = 0.5 * (4 * steps + 30 + 60 * 6.0 * math.log(2.0) / 1.0) * F32
+    print(f"body at x = {x:.5f} m; foam at {ys} m: {front}; ratio one half-life back {ratio} "
+          f"(max |ratio - 1/2| = {np.abs(ratio - 0.5).max():.3g}, bound {tol:.3g})")
+    assert front.min() > 0.01 and front.max() < 1.0  # a real trail, below the clamp
+    assert np.all(np.abs(ratio - 0.5) <= tol)
+    ahead = layer.foam_at([[x + 1.5, 0.0], [x + 3.0, 0.0]]).numpy()
+    aside = layer.foam_at([[3.0, 2.0]]).numpy()
+    assert not ahead.any() and not aside.any()
+
+
+def test_hull_foam_cpu_and_cuda_agree():
+    """The coupled box heaving and coasting with hull foam, on both devices: the foam maps agree to
+    1e-4 of their peak (the coupled state's float32 FFT rounding, as test_dynamic's CPU/CUDA test,
+    and the order of the atomic adds)."""
+    import warp as wp
+
+    if not wp.is_cuda_available():
+        pytest.skip("needs a CUDA device")
+    maps = []
+    for device in ("cpu", "cuda:0"):
+        b = wb.BodyBuilder()
+        b.add_box((0.5, 0.25, 0.5), density=500.0, position=(0.0, 0.05, 0.0), samples_per_axis=4,
+                  linear_velocity=(1.0, 0.0, 0.0))
+        model = b.finalize(device)
+        layer = DynamicWaves(size=32.0, resolution=128, dt=DT, device=device)
+        layer.enable_foam(threshold=0.05, half_life=1.0)
+        cs = CoupledStep(wb.BodySolver(), model, layer, hull_foam=0.5)
+        s0, s1 = model.state(), model.state()
+        for k in range(60):
+            cs.step(s0, s1, DT, k * DT)
+            s0, s1 = s1, s0
+        maps.append(layer.foam.numpy())
+    assert maps[0].max() > 0.01
+    assert np.abs(maps[0] - maps[1]).max() <= 1e-4 * maps[0].max()

@@ -180,6 +180,30 @@ def test_hull_foam_trail():
         MovingSource(bare, (0.0, 0.0), (1.0, 0.0), 1.0, 1.0, hull_foam=1.0)
 
 
+def test_foam_deposit_areas_and_clamp(rng):
+    """deposit puts down the foam areas A_i (grid sum of the normalised Gaussian: to 1e-4 at r = dx,
+    + the 3 r cut-off's e^-9 = 1.2e-4; tolerance 5e-4), A_i = 0 adds exactly nothing, the sum is
+    clamped at 1."""
+    layer = DynamicWaves(size=64.0, resolution=64, dt=0.05, device="cpu")
+    foam = layer.enable_foam()
+    xz = rng.uniform(-20.0, 20.0, (50, 2)).astype(np.float32)
+    area = rng.uniform(0.0, 0.05, 50).astype(np.float32)
+    area[::5] = 0.0
+    radius = rng.uniform(1.0, 3.0, 50).astype(np.float32)
+    arrays = [wp.array(a, dtype=t, device="cpu") for a, t in ((xz, wp.vec2), (area, float), (radius, float))]
+    foam.deposit(*arrays)
+    total = foam.total()
+    print(f"deposited {total:.6f} m^2 of {area.astype(np.float64).sum():.6f}, max f {foam.numpy().max():.3f}")
+    assert foam.numpy().max() < 1.0 and total == pytest.approx(area.astype(np.float64).sum(), rel=5e-4)
+    foam.map.zero_()
+    foam.deposit(arrays[0], wp.zeros(50, dtype=float, device="cpu"), arrays[2])
+    assert not foam.numpy().any()
+    foam.deposit(arrays[0], wp.full(50, 1e3, dtype=float, device="cpu"), arrays[2])
+    assert foam.numpy().max() == 1.0
+    with pytest.raises(WarpwaterError, match="one entry per point"):
+        foam.deposit(arrays[0], wp.zeros(3, dtype=float, device="cpu"), arrays[2])
+
+
 def test_step_sources_and_advance_to():
     """Two sources moved together by step_sources equal the same moves done one by one; advance_to
     steps to layer.steps_at(t)."""

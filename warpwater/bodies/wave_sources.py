@@ -35,6 +35,22 @@ time:
 
 A step of dt = k dt_l runs this k times (dt must be a whole number of layer steps).
 
+Hull foam (issue 17, point 4; ``hull_foam`` = F [1/m], the layer needs ``enable_foam``). Where the
+hull pierces the surface and moves through the water it churns up foam: in step 3, every sample i
+of s_n+1 near the base surface puts down the foam area
+
+    A_i = F dt_l |u_i| max(0, 1 - |d_i| / e_i) V_i / e_i                                      (2)
+
+(u_i = v + omega x r_i - u_water: the hull point's velocity relative to the base water there;
+d_i the depth of the sample centre below the base surface's tangent plane, e_i the sample cell's
+extent along its normal, V_i the sample's volume), spread by a normalised Gaussian of the source
+radius a_i (``DynamicFoam.deposit``). For an upright hull the hats max(0, 1 - |d| / e) of a
+sample column e apart sum to 1 wherever the column crosses the waterline, so the foam area put
+down per step is F dt_l int_wp |u| dA over the waterplane (tilted hulls: on average over the
+lattice): coverage grows by F |u| dt_l per step under the waterline footprint, the layer's step
+then decays it (half-life), so a hull at speed U leaves a trail halving every U T_half behind it.
+A body at rest on still water has u = 0 and puts down nothing (exactly).
+
 Stability. The layer step is unconditionally stable; the explicit coupling is not: within step 1
 the body feels the layer's height frozen at t_n, so the hump it raised acts as an extra, lagged
 spring (up to rho g A while the displaced water is still under the footprint) on top of the
@@ -81,14 +97,17 @@ STEP_TOLERANCE = 1e-6
 
 @functools.cache
 def displacement_kernel(params_type, sample_func):
-    """Kernel writing each sample's world (x, z) and displaced volume V_i below the base surface."""
+    """Kernel writing each sample's world (x, z), displaced volume V_i below the base surface and
+    hull-foam area A_i (eq. 2)."""
     query = height_at(params_type, sample_func)
 
     def sample_displacement(
         params: params_type,
         t: float,
         strength: float,
+        foam_scale: float,
         body_q: wp.array(dtype=wp.transform),
+        body_qd: wp.array(dtype=wp.spatial_vector),
         sample_body: wp.array(dtype=wp.int32),
         sample_point: wp.array(dtype=wp.vec3),
         sample_volume: wp.array(dtype=float),
@@ -96,23 +115,37 @@ def displacement_kernel(params_type, sample_func):
         out_xz: wp.array(dtype=wp.vec2),
         out_volume: wp.array(dtype=float),
         out_source: wp.array(dtype=float),
+        out_foam: wp.array(dtype=float),
     ):
         i = wp.tid()
         b = sample_body[i]
         pose = body_q[b]
         rot = wp.quat_to_matrix(wp.transform_get_rotation(pose))
-        p = wp.transform_get_translation(pose) + rot * sample_point[i]
+        com = wp.transform_get_translation(pose)
+        r = rot * sample_point[i]
+        p = com + r
         water = query(params, wp.vec2(p[0], p[2]), t)
         c = body_cell_size[b]
         n = water.normal
         w = wp.vec3(wp.dot(n, wp.vec3(rot[0, 0], rot[1, 0], rot[2, 0])) * c[0],
                     wp.dot(n, wp.vec3(rot[0, 1], rot[1, 1], rot[2, 1])) * c[1],
                     wp.dot(n, wp.vec3(rot[0, 2], rot[1, 2], rot[2, 2])) * c[2])
-        frac = cuboid_cut(w, n[1] * (water.height - p[1]))[3]
+        depth = n[1] * (water.height - p[1])
+        frac = cuboid_cut(w, depth)[3]
         v = wp.max(frac, 0.0) * sample_volume[i]
         out_xz[i] = wp.vec2(p[0], p[2])
         out_volume[i] = v
         out_source[i] = strength * v
+        # hull foam (eq. 2): A_i = foam_scale |u_body - u_water| max(0, 1 - |depth| / e) V_i / e
+        a = float(0.0)
+        if foam_scale > 0.0:
+            e = wp.abs(w[0]) + wp.abs(w[1]) + wp.abs(w[2])
+            hat = wp.max(1.0 - wp.abs(depth) / e, 0.0)
+            if hat > 0.0:
+                qd = body_qd[b]
+                u = wp.spatial_top(qd) + wp.cross(wp.spatial_bottom(qd), r) - water.velocity
+                a = foam_scale * wp.length(u) * hat * sample_volume[i] / e
+        out_foam[i] = a
 
     return wp.kernel(sample_displacement, module="unique", module_options=KERNEL_OPTIONS)
 
@@ -145,6 +178,9 @@ class CoupledStep:
             energy than the bodies lose (the energy argument of the module docstring), so it is refused.
         spread: smallest source radius in layer cells (>= 0.5); a body's samples spread over
             max(spread dx, its cell size).
+        hull_foam: F [1/m] >= 0, foam coverage put down under the waterline per metre the hull
+            moves through the water (eq. 2; F |u| is the rate [1/s] at speed |u|); 0 = none, > 0
+            needs a layer with foam (``layer.enable_foam``).
 
     ``step(state_in, state_out, dt, t)`` follows the order of the module docstring. The stepper
     remembers the displacement of the last ``state_out``; a ``state_in`` that is another object
@@ -152,7 +188,7 @@ class CoupledStep:
     """
 
     def __init__(self, solver: BodySolver, model: BodyModel, layer: DynamicWaves, base: WaveModel | None = None,
-                 strength: float = 1.0, spread: float = 1.0):
+                 strength: float = 1.0, spread: float = 1.0, hull_foam: float = 0.0):
         if not isinstance(solver, BodySolver):
             raise WarpwaterError(f"solver must be a BodySolver, got {type(solver).__name__}")
         if not isinstance(model, BodyModel):
@@ -161,6 +197,9 @@ class CoupledStep:
             raise WarpwaterError(f"layer must be a DynamicWaves layer, got {type(layer).__name__}")
         self.strength = float(check_range("strength", strength, 0.0, 1.0))
         self.spread = float(check_range("spread", spread, 0.5))
+        self.hull_foam = float(check_range("hull_foam", hull_foam, 0.0))
+        if self.hull_foam > 0.0 and layer.foam is None:
+            raise WarpwaterError("hull_foam > 0 needs a layer with foam: call layer.enable_foam() first")
         self.solver, self.model, self.layer = solver, model, layer
         self.base_layers = _base_layers(base)
         self.base = self.base_layers[0] if len(self.base_layers) == 1 else LayeredWaves(self.base_layers)
@@ -180,6 +219,7 @@ class CoupledStep:
         self._vol = [wp.zeros(ns, dtype=float, device=d) for _ in range(2)]
         self._src = [wp.zeros(ns, dtype=float, device=d) for _ in range(2)]
         self._radius = wp.array(self._sample_radii(), dtype=float, device=d)
+        self._foam_area = wp.zeros(ns, dtype=float, device=d)
         self._cur = 0
         self._last_state = None
         self._last_time = None
@@ -226,12 +266,15 @@ class CoupledStep:
 
     def radiate(self, state: BodyState, t: float) -> None:
         """Steps 2-3: sample ``state`` at ``t`` and add strength S_a (D_new - D_old) to the layer
-        (D_old: the last sample); ``state`` becomes the reference."""
+        (D_old: the last sample), and with ``hull_foam`` the foam of eq. 2; ``state`` becomes the
+        reference."""
         new = 1 - self._cur
         self._measure(state, t, new)
         if self.strength > 0.0 and self.model.sample_count:
             self.layer.move_volume_sources(self._xz[new], self._src[new], self._radius,
                                            old_xz=self._xz[self._cur], old_volume=self._src[self._cur])
+        if self.hull_foam > 0.0 and self.model.sample_count:
+            self.layer.foam.deposit(self._xz[new], self._foam_area, self._radius)
         self._cur = new
         self._last_state = state
         self._last_time = float(t)
@@ -243,9 +286,10 @@ class CoupledStep:
         kernel = displacement_kernel(self.base.Params, self.base.sample)
         m = self.model
         wp.launch(kernel, dim=m.sample_count, device=m.device,
-                  inputs=[self.base.params(m.device), self.base.kernel_time(t, m.device), self.strength, state.body_q,
-                          m.sample_body, m.sample_point, m.sample_volume, m.body_cell_size],
-                  outputs=[self._xz[slot], self._vol[slot], self._src[slot]])
+                  inputs=[self.base.params(m.device), self.base.kernel_time(t, m.device), self.strength,
+                          self.hull_foam * self.layer.dt, state.body_q, state.body_qd, m.sample_body, m.sample_point,
+                          m.sample_volume, m.body_cell_size],
+                  outputs=[self._xz[slot], self._vol[slot], self._src[slot], self._foam_area])
 
     def steps_for(self, dt: float) -> int:
         """Layer steps in a coupled step of ``dt`` [s] (dt must be a positive whole number of them)."""

@@ -10,7 +10,14 @@ half-life [s]. q is computed in float64 and rounded once, so without injection t
 decays by exactly q per step: by 1/2 every T_half / dt steps (float32 rounding of each sample).
 Still water (h = 0) never makes foam; a wave steeper than s_0 does while it is that steep.
 ``DynamicFoam.add`` puts foam down directly (a Gaussian, clamped at 1): a ``MovingSource`` with
-``hull_foam`` does it under its footprint every step, before the layer's step.
+``hull_foam`` does it under its footprint every step, before the layer's step. ``DynamicFoam.deposit``
+puts down foam *areas* A_i [m^2] at many points at once from device arrays (one thread per point,
+a window of +-3 r_i), each spread by a normalised Gaussian and the sum clamped at 1:
+
+    f <- min(1, f + sum_i A_i / (pi r_i^2) exp(-|x - x_i|^2 / r_i^2))
+
+(the covered area sum_ij f dx^2 grows by sum_i A_i, to 1e-4 for r_i >= dx, e^-9 cut off by the
+window, while nothing reaches 1): how ``CoupledStep(hull_foam=...)`` marks the bodies' waterlines.
 
 The map follows the layer: it moves with ``recenter`` (whole cells), is cleared by ``reset`` and
 advances only with the state (never with how often ``update`` is called). ``foam_at`` samples it
@@ -54,6 +61,41 @@ def foam_gaussian(foam: wp.array2d(dtype=float), origin: wp.array(dtype=wp.vec2)
     g = amount * wp.exp(-wp.dot(d, d) * inv_r2)
     if g > 0.0:
         foam[i, j] = wp.min(foam[i, j] + g, 1.0)
+
+
+@wp.kernel
+def foam_deposit(foam: wp.array2d(dtype=float), origin: wp.array(dtype=wp.vec2), cell: float,
+                 xz: wp.array(dtype=wp.vec2), area: wp.array(dtype=float), radius: wp.array(dtype=float)):
+    """foam += A_i / (pi r_i^2) exp(-|x - x_i|^2 / r_i^2) over |x - x_i| <= 3 r_i, one thread per
+    point i (atomic adds; ``foam_clamp`` then caps at 1). A_i = 0 adds nothing (exactly)."""
+    t = wp.tid()
+    a = area[t]
+    if a == 0.0:
+        return
+    r = radius[t]
+    n = foam.shape[0]
+    inv_r2 = 1.0 / (r * r)
+    peak = a * inv_r2 / wp.pi
+    u = (xz[t] - origin[0]) / cell
+    w = 3.0 * r / cell
+    i0 = wp.max(int(wp.floor(u[0] - w)), 0)
+    i1 = wp.min(int(wp.ceil(u[0] + w)), n - 1)
+    j0 = wp.max(int(wp.floor(u[1] - w)), 0)
+    j1 = wp.min(int(wp.ceil(u[1] + w)), n - 1)
+    r9 = 9.0 * r * r
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            d = origin[0] + wp.vec2(float(i), float(j)) * cell - xz[t]
+            d2 = wp.dot(d, d)
+            if d2 <= r9:
+                wp.atomic_add(foam, i, j, peak * wp.exp(-d2 * inv_r2))
+
+
+@wp.kernel
+def foam_clamp(foam: wp.array2d(dtype=float)):
+    """f = min(f, 1)."""
+    i, j = wp.tid()
+    foam[i, j] = wp.min(foam[i, j], 1.0)
 
 
 @wp.kernel
@@ -151,6 +193,22 @@ class DynamicFoam:
         n = layer.resolution
         wp.launch(foam_gaussian, (n, n), device=layer.device,
                   inputs=[self.map, layer._params.origin, layer.cell, wp.vec2(x, z), 1.0 / (radius * radius), amount])
+
+    def deposit(self, xz: wp.array, area: wp.array, radius: wp.array) -> None:
+        """f <- min(1, f + sum_i A_i / (pi r_i^2) exp(-|x - x_i|^2 / r_i^2)) (module docstring):
+        foam areas A_i [m^2] >= 0 at world points x_i [m], radius r_i [m] > 0, as device arrays
+        on the layer's device (vec2, float, float; used as they are, unchecked: device data)."""
+        layer = self.layer
+        count = xz.shape[0]
+        if area.shape[0] != count or radius.shape[0] != count:
+            raise WarpwaterError(f"deposit: xz, area and radius must have one entry per point, got "
+                                 f"{count}, {area.shape[0]} and {radius.shape[0]}")
+        if count == 0:
+            return
+        n = layer.resolution
+        wp.launch(foam_deposit, count, device=layer.device,
+                  inputs=[self.map, layer._params.origin, layer.cell, xz, area, radius])
+        wp.launch(foam_clamp, (n, n), device=layer.device, inputs=[self.map])
 
     def shift(self, di: int, dj: int) -> None:
         """Move with the grid (``DynamicWaves.recenter``)."""
