@@ -45,9 +45,10 @@ of s_n+1 near the base surface puts down the foam area
 d_i the depth of the sample centre below the base surface's tangent plane, e_i the sample cell's
 extent along its normal, V_i the sample's volume), spread by a normalised Gaussian of the source
 radius a_i (``DynamicFoam.deposit``). For an upright hull the hats max(0, 1 - |d| / e) of a
-sample column e apart sum to 1 wherever the column crosses the waterline, so the foam area put
-down per step is F dt_l int_wp |u| dA over the waterplane (tilted hulls: on average over the
-lattice): coverage grows by F |u| dt_l per step under the waterline footprint, the layer's step
+sample column e apart sum to 1 wherever the waterline lies between the column's top and bottom
+sample centres (less within half a cell of the hull's top or bottom, and a top awash by less than
+a cell still counts), so the foam area put down per step is F dt_l int_wp |u| dA over the
+waterplane (tilted hulls: on average over the lattice): coverage grows by F |u| dt_l per step under the waterline footprint, the layer's step
 then decays it (half-life), so a hull at speed U leaves a trail halving every U T_half behind it.
 A body at rest on still water has u = 0 and puts down nothing (exactly).
 
