@@ -267,8 +267,8 @@ def test_resting_body_makes_no_foam():
 def test_hull_foam_area_is_the_waterplane_times_the_distance(y0):
     """One coupled step of a 1 x 1 m waterplane moving at |u|: foam area q F dt |u| A_wp (the hats
     of each 4-sample column sum to 1 with the waterline between its outer sample centres: on a
-    cell boundary at y0 = 0, through cells at y0 = 3 cm). Tolerance 1e-3: the Gaussian's grid sum at r = dx (1e-4) and its
-    3 r cut-off (e^-9 = 1.2e-4)."""
+    cell boundary at y0 = 0, through cells at y0 = 3 cm). Tolerance 1e-3: the Gaussian's grid sum
+    at r = dx (1e-4) and its 3 r cut-off (e^-9 = 1.2e-4)."""
     f = 0.5
     layer = foam_layer()
     model = box_model(y0=y0, vx=1.0)

@@ -8,8 +8,10 @@ foam layers differ from the float64 combination of their own float32 samples by 
 """
 
 import numpy as np
+import pytest
 import warp as wp
 
+from warpwater import WarpwaterError
 from warpwater.surface import WaterSurface
 from warpwater.waves import FlatWater, LayeredWaves, SineWaves, SpectralOcean, Spectrum
 from warpwater.waves.dynamic import DynamicWaves
@@ -83,6 +85,9 @@ def test_ocean_and_dynamic_foam_combine_as_independent_coverages(rng):
     assert np.array_equal(layered.foam_at(host).numpy(), got)
     out = wp.empty(xz.shape[0], dtype=float, device="cpu")
     assert layered.foam_at(xz, out) is out and np.array_equal(out.numpy(), got)
+    for bad in ([[float("nan"), 0.0]], [[1.0, 2.0, 3.0]]):
+        with pytest.raises(WarpwaterError, match="rest_xz"):
+            layered.foam_at(bad)
 
 
 def test_three_foam_layers(rng):

@@ -48,8 +48,9 @@ radius a_i (``DynamicFoam.deposit``). For an upright hull the hats max(0, 1 - |d
 sample column e apart sum to 1 wherever the waterline lies between the column's top and bottom
 sample centres (less within half a cell of the hull's top or bottom, and a top awash by less than
 a cell still counts), so the foam area put down per step is F dt_l int_wp |u| dA over the
-waterplane (tilted hulls: on average over the lattice): coverage grows by F |u| dt_l per step under the waterline footprint, the layer's step
-then decays it (half-life), so a hull at speed U leaves a trail halving every U T_half behind it.
+waterplane (tilted hulls: on average over the lattice): coverage grows by F |u| dt_l per step
+under the waterline footprint, the layer's step then decays it (half-life), so a hull at speed U
+leaves a trail halving every U T_half behind it.
 A body at rest on still water has u = 0 and puts down nothing (exactly).
 
 Stability. The layer step is unconditionally stable; the explicit coupling is not: within step 1

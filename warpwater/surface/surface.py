@@ -170,7 +170,8 @@ class WaterSurface:
         else:
             wanted = check_surface_outputs("outputs", outputs) | {"points"}
             if "foam" in wanted and not has_foam:
-                raise WarpwaterError(f"outputs: 'foam' needs a wave model with foam (the spectral ocean); "
+                raise WarpwaterError(f"outputs: 'foam' needs a wave model with foam (the spectral ocean, a dynamic "
+                                     f"layer after enable_foam()); "
                                      f"{'a static surface' if model is None else type(model).__name__} has none")
         self.outputs: frozenset = frozenset(wanted)
         """The per-vertex outputs each update computes (names of SURFACE_OUTPUTS)."""

@@ -18,7 +18,7 @@ most 3 (m - 1) u f. The result is clamped to [0, 1].
 import numpy as np
 import warp as wp
 
-from ..core import KERNEL_OPTIONS, resolve_device
+from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, resolve_device
 
 wp.set_module_options(KERNEL_OPTIONS)
 
@@ -56,7 +56,10 @@ def combined_foam(owner, layers, sample_layer, rest_xz, out=None) -> wp.array:
         return sample_layer(ks[0], rest_xz, out)
     if not isinstance(rest_xz, wp.array):
         device = resolve_device(getattr(layers[ks[0]], "device", None))
-        rest_xz = wp.array(np.asarray(rest_xz, dtype=np.float32).reshape(-1, 2), dtype=wp.vec2, device=device)
+        xz = check_finite("rest_xz", rest_xz)
+        if xz.ndim != 2 or xz.shape[1] != 2:
+            raise WarpwaterError(f"rest_xz must have shape (N, 2) [m], got {xz.shape}")
+        rest_xz = wp.array(xz.astype(np.float32), dtype=wp.vec2, device=device)
     out = sample_layer(ks[0], rest_xz, out)
     scratch = _scratch(owner, out.shape[0], out.device)
     for k in ks[1:]:
