@@ -29,6 +29,7 @@ import numpy as np
 import warp as wp
 
 from ...core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_range
+from .kernels import shift_grid
 
 wp.set_module_options(KERNEL_OPTIONS)
 
@@ -120,19 +121,6 @@ def foam_sample(foam: wp.array2d(dtype=float), origin: wp.array(dtype=wp.vec2), 
     out[t] = f
 
 
-@wp.kernel
-def shift_scalar(src: wp.array2d(dtype=float), di: int, dj: int, dst: wp.array2d(dtype=float)):
-    """dst[i, j] = src[i + di, j + dj], 0 where that falls off the grid."""
-    i, j = wp.tid()
-    n = src.shape[0]
-    a = i + di
-    b = j + dj
-    v = float(0.0)
-    if a >= 0 and a < n and b >= 0 and b < n:
-        v = src[a, b]
-    dst[i, j] = v
-
-
 def _number(name: str, value, lo: float, lo_open: bool) -> float:
     arr = check_range(name, value, lo, lo_open=lo_open)
     if arr.ndim != 0:
@@ -215,7 +203,8 @@ class DynamicFoam:
         if self._scratch is None:
             self._scratch = wp.empty_like(self.map)
         n = self.layer.resolution
-        wp.launch(shift_scalar, (n, n), device=self.layer.device, inputs=[self.map, di, dj], outputs=[self._scratch])
+        wp.launch(shift_grid, (n, n), device=self.layer.device, inputs=[self.map, di, dj, wp.float32(0.0)],
+                  outputs=[self._scratch])
         wp.copy(self.map, self._scratch)
 
     def sample(self, rest_xz, out=None) -> wp.array:
