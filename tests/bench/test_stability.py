@@ -22,7 +22,7 @@ def test_quick_doc_is_complete(report):
         assert f"## {s['title']}" in text
         assert s["finding"] in text
     for key in ("gerstner_folding", "sines_spikiness", "buoyancy_blowup", "body_sample_error", "fft_tiling",
-                "far_precision"):
+                "far_precision", "dynamic_dispersion", "dynamic_dt", "dynamic_coupling", "dynamic_border"):
         assert sections[key]["rows"], key
     for key, issue in (("flow_stretch", 7), ("ssr_misses", 6)):
         assert sections[key]["rows"] or f"pending issue {issue}" in sections[key]["finding"]
@@ -31,7 +31,8 @@ def test_quick_doc_is_complete(report):
         import matplotlib  # noqa: F401
     except ImportError:
         return
-    for key in ("gerstner_folding", "sines_spikiness", "fft_tiling", "far_precision"):
+    for key in ("gerstner_folding", "sines_spikiness", "fft_tiling", "far_precision", "dynamic_dispersion",
+                "dynamic_dt", "dynamic_coupling", "dynamic_border"):
         assert (out.parent / f"stability_{key}.png").stat().st_size > 1000
         assert f"(stability_{key}.png)" in text
 
@@ -112,3 +113,64 @@ def test_ssr_budget_only_cuts_long_marches(report):
         default = next(r for r in g if r[1] == 96)
         assert default[2] == g[-1][2] and default[4] == pytest.approx(g[-1][4], rel=1e-6)
         assert g[0][2] < 0.5 * g[-1][2] and g[0][4] > 10 * g[-1][4]
+
+
+def test_dynamic_dispersion_is_exact_and_sampling_sets_the_resolution(report):
+    """The layer's per-mode step is exact: a mode's phase may only drift by the float32 rounding of
+    its cos / sin coefficients (relative 6e-8 each, so <= 1.2e-7 rad a step, a speed error <=
+    1.2e-7 / (w dt); twice that here). The sampled surface is bilinear between samples: its max
+    error is at most 1 - cos(pi dx / lambda) plus the float32 state's decay (<= 2.5e-7 of A a step,
+    docs/dynamic_waves.md: 2.7e-7 of the energy a step), and 1 % / 2 % need 22.2 / 15.7 cells per
+    wavelength."""
+    s = report[1]["dynamic_dispersion"]
+    dt = 0.1
+    for depth, ppw, kd, speed, surf, bound in s["rows"]:
+        k = 2.0 * np.pi / ppw  # dx = 1 m
+        kk = k if depth == "deep" else k * np.tanh(kd)
+        assert abs(speed) <= 2.4e-7 / (np.sqrt(9.81 * kk) * dt)
+        assert surf <= bound + s["steps"] * 2.5e-7
+        assert surf >= 0.5 * bound  # the chord error is there (a crest within a quarter cell of the middle)
+    assert s["cells_for"]["1%"] == pytest.approx(22.2, abs=0.05)
+    assert s["cells_for"]["2%"] == pytest.approx(15.7, abs=0.05)
+    assert all(r[4] < 0.01 for r in s["rows"] if r[1] >= 22.2)
+
+
+def test_dynamic_free_layer_never_gains_energy(report):
+    """No band, no damping, dt up to the allowed 1 s (omega_max dt ~ 6.6): the energy never rises
+    between checks and loses at most 6e-7 a step (the FFT round trip and the rounded-down decay
+    factors, ~2.7e-7 a step measured in tests/waves/test_dynamic.py; twice that)."""
+    s = report[1]["dynamic_dt"]
+    assert s["worst_growth"] <= 0.0
+    assert max(r[1] for r in s["rows"]) == 1.0 and max(r[4] for r in s["rows"]) > 2.0
+    for depth, dt, steps, t, wdt, drift, rise in s["rows"]:
+        assert -6e-7 * steps <= drift <= 0.0
+
+
+def test_dynamic_coupling_onset_is_above_the_refusal(report):
+    """The coupled heave decays at omega_0 dt = 0.3 (accepted by CoupledStep) and grows by 0.6; the
+    onset lies above what CoupledStep accepts (MAX_OMEGA_DT omega_0 / omega_max = 0.316 for this
+    box), so no accepted step is unstable."""
+    s = report[1]["dynamic_coupling"]
+    by = {r[3]: r for r in s["rows"]}
+    assert by[0.3][7] == "decays" and by[0.3][8] == "accepted" and by[0.6][7] == "grows"
+    import warpwater.bodies as wb
+    from warpwater.bodies.wave_sources import MAX_OMEGA_DT
+
+    b = wb.BodyBuilder()
+    b.add_box((0.5, 0.25, 0.5), density=500.0, samples_per_axis=4)
+    bound = float(b.finalize("cpu").heave_frequency_bound(1000.0, 9.81)[0])
+    assert s["refused_above"] == pytest.approx(MAX_OMEGA_DT * np.sqrt(1000.0 * 9.81 / 250.0) / bound, rel=1e-3)
+    assert s["refused_above"] < s["lowest_onset"] <= 0.6
+    assert all(r[7] == "decays" for r in s["rows"] if r[8] == "accepted")
+
+
+def test_dynamic_border_reflection_falls_with_width(report):
+    """A packet of lambda = 8 m (dx = 1 m): a 4-cell band (W / lambda = 0.5) reflects > 1e-3 of its
+    energy, 16 cells (W = 2 lambda) < 1e-4; reflection falls with every wider band."""
+    rows = report[1]["dynamic_border"]["rows"]
+    g = [r for r in rows if r[0] == 8.0]
+    assert [r[1] for r in g] == sorted(r[1] for r in g)
+    assert all(a[4] > b[4] for a, b in zip(g, g[1:]))
+    by = {r[1]: r[4] for r in g}
+    assert by[4] > 1e-3 and by[16] < 1e-4
+    assert all(r[6] < 1e-12 for r in rows)  # the packet starts travelling +x only

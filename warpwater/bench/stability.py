@@ -16,7 +16,10 @@ draws PNGs beside it (matplotlib, when installed). Sections:
   for sines and Gerstner, and the FFT ocean's periodic lookup h(x + kL) vs h(x);
 - flow-map stretch vs cycle length and SSR missing-reflection fraction: measured only when
   ``warpwater.flow`` / an SSR pass exist (else marked pending, issues 7 and 6);
-- SSR hits and error vs the Hi-Z march's step budget.
+- SSR hits and error vs the Hi-Z march's step budget;
+- dynamic waves (:mod:`warpwater.bench.stability_dynamic`): dispersion and sampling vs cells per
+  wavelength, free-layer energy vs dt, the body coupling's onset vs omega_0 dt, border reflection
+  vs band width.
 """
 
 import argparse
@@ -31,6 +34,7 @@ import warp as wp
 from ..core import GRAVITY, WATER_DENSITY, atomic_output, resolve_device
 from ..waves import GerstnerWaves, SineWaves, fbm_waves
 from . import reference as ref
+from . import stability_dynamic
 
 # --------------------------------------------------------------------------------------------
 # Gerstner folding
@@ -453,7 +457,7 @@ def measure_ssr_budget(device=None, quick=False) -> dict:
 
 MEASUREMENTS = (measure_gerstner_folding, measure_sines_spikiness, measure_buoyancy_blowup,
                 measure_body_sample_error, measure_fft_tiling, measure_far_precision, measure_flow_stretch,
-                measure_ssr_misses, measure_ssr_budget)
+                measure_ssr_misses, measure_ssr_budget) + stability_dynamic.MEASUREMENTS
 
 
 def run_stability(device=None, quick=False, echo=False) -> list[dict]:
@@ -514,7 +518,8 @@ MEASURE_DOCS = {"gerstner_folding": _doc(measure_gerstner_folding), "sines_spiki
                 "buoyancy_blowup": _doc(measure_buoyancy_blowup), "body_sample_error": _doc(measure_body_sample_error),
                 "fft_tiling": _doc(measure_fft_tiling), "far_precision": _doc(measure_far_precision),
                 "flow_stretch": _doc(measure_flow_stretch), "ssr_misses": _doc(measure_ssr_misses),
-                "ssr_budget": _doc(measure_ssr_budget)}
+                "ssr_budget": _doc(measure_ssr_budget)} | {
+                    fn.__name__.removeprefix("measure_"): _doc(fn) for fn in stability_dynamic.MEASUREMENTS}
 
 
 def charts(sections, out_dir) -> list[str]:
@@ -619,6 +624,7 @@ def charts(sections, out_dir) -> list[str]:
         ax.set_xlabel("samples per body")
         ax.set_ylabel("force error / (rho g V)")
         save(fig, "body_sample_error")
+    stability_dynamic.charts(by, save, plt)
     return written
 
 
