@@ -107,3 +107,12 @@ def test_chart_panels_and_labels(tmp_path, rng, monkeypatch):
     err = labels[str(tmp_path / "performance_render.png")]
     assert err == ["error [e1]: max |L - L_ref| / mean(L_ref)", "error [e2]: mean |L - L_raytraced|",
                    "error [e4]: mean |L - L_mitsuba| / mean L_mitsuba"]
+
+
+def test_long_error_label_keeps_its_reference():
+    """A metric longer than a line (the dynamic rows': 67 characters) is wrapped, not cut, so the
+    label still says what the error is measured against; short ones stay on one line as they were."""
+    m = "relative L2 of h after 20 steps vs float64 numpy of the same solver"
+    label = report._error_label("[e1]", m)
+    assert " ".join(label.split("\n")) == f"error [e1]: {m}" and label.count("\n") == 1
+    assert report._error_label("[e2]", "mean |L - L_raytraced|") == "error [e2]: mean |L - L_raytraced|"

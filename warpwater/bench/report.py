@@ -236,6 +236,14 @@ def _pareto(points):
     return front
 
 
+def _error_label(tag, metric, width=60) -> str:
+    """x label of a time-vs-error panel: the tag and the metric's formula (:func:`short_metric`,
+    up to 120 characters, so "... vs <reference>" is kept), wrapped onto lines of ``width``."""
+    import textwrap
+
+    return "\n".join(textwrap.wrap(f"error {tag}: {short_metric(metric, 120)}", width))
+
+
 def _log_axes(ax, xlabel, title):
     ax.set_xscale("log")
     ax.set_yscale("log")
@@ -297,7 +305,7 @@ def charts(rows, out_dir):
                     if noise:  # the ground truth's own noise in this metric: errors below it are not resolved
                         ax.axvline(sorted(noise)[len(noise) // 2], color="0.5", ls=":", lw=1,
                                    label="ground-truth noise floor")
-                    _log_axes(ax, f"error {tag}: {short_metric(metric)}", f"{area} on {device}: time vs error")
+                    _log_axes(ax, _error_label(tag, metric), f"{area} on {device}: time vs error")
             written.append(_save(fig, os.path.join(out_dir, f"performance_{area}.png"), plt))
         g = growth(area_rows)
         if g:
