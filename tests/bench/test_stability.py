@@ -151,7 +151,7 @@ def test_dynamic_coupling_onset_is_above_the_refusal(report):
     onset lies above what CoupledStep accepts (MAX_OMEGA_DT omega_0 / omega_max = 0.316 for this
     box), so no accepted step is unstable."""
     s = report[1]["dynamic_coupling"]
-    by = {r[3]: r for r in s["rows"]}
+    by = {r[3]: r for r in s["rows"] if "one-way" not in r[0]}
     assert by[0.3][7] == "decays" and by[0.3][8] == "accepted" and by[0.6][7] == "grows"
     import warpwater.bodies as wb
     from warpwater.bodies.wave_sources import MAX_OMEGA_DT
@@ -161,7 +161,9 @@ def test_dynamic_coupling_onset_is_above_the_refusal(report):
     bound = float(b.finalize("cpu").heave_frequency_bound(1000.0, 9.81)[0])
     assert s["refused_above"] == pytest.approx(MAX_OMEGA_DT * np.sqrt(1000.0 * 9.81 / 250.0) / bound, rel=1e-3)
     assert s["refused_above"] < s["lowest_onset"] <= 0.6
-    assert all(r[7] == "decays" for r in s["rows"] if r[8] == "accepted")
+    assert all(r[7] != "grows" for r in s["rows"] if r[8] == "accepted")
+    control = [r for r in s["rows"] if "one-way" in r[0]]
+    assert control and all(r[7] == "neutral" for r in control)  # no exchange, no growth: the limit is the coupling's
 
 
 def test_dynamic_border_reflection_falls_with_width(report):

@@ -23,6 +23,10 @@ from ..core import GRAVITY, WATER_DENSITY
 
 AMPLITUDE = 0.01  # m: linear waves, so the amplitude only scales the state
 MODE_DT = 0.1  # s, dispersion runs
+RATE_FLOOR = 0.01
+"""1/s: |growth rate| below it is "neutral": twice the largest rate of the one-way control
+(strength 0, no radiation, no drag: 0.005 /s at omega_0 dt = 1.5, the report's last control
+row: window aliasing and the body integrator's own energy band)."""
 OMEGA0 = math.sqrt(WATER_DENSITY * GRAVITY * 1.0 / 250.0)  # rad/s: the coupling box's heave, rho g A / m
 
 
@@ -148,7 +152,7 @@ def measure_dynamic_dt(device=None, quick=False) -> dict:
             "rows": rows, "worst_growth": worst, "every": 50, "histories": histories, "finding": finding}
 
 
-def _heave_growth(omega_dt, resolution, seconds, device, size=32.0):
+def _heave_growth(omega_dt, resolution, seconds, device, size=32.0, strength=1.0):
     """Amplitude growth rate [1/s] of a coupled heaving box with the layer's dt = omega_dt / omega_0."""
     import warpwater.bodies as wb
     from ..bodies.wave_sources import CoupledStep
@@ -166,7 +170,7 @@ def _heave_growth(omega_dt, resolution, seconds, device, size=32.0):
     dt = omega_dt / omega0
     layer = DynamicWaves(size=size, resolution=resolution, dt=dt, start_time=0.0, device=device)
     solver = wb.BodySolver()
-    cs = Unchecked(solver, model, layer)
+    cs = Unchecked(solver, model, layer, strength=strength)
     limit = CoupledStep.max_layer_dt(cs)
     s0, s1 = model.state(), model.state()
     steps = int(round(seconds / dt))
@@ -195,45 +199,52 @@ def measure_dynamic_coupling(device=None, quick=False) -> dict:
     2 pi g / omega_0^2 = 1.57 m), released 5 cm above equilibrium with drag off, 12 s, vs omega_0
     dt of the layer's step (the coupling's step; the solver substeps the bodies itself), on
     layers of grid spacing dx = 2, 1, 0.5 m (64^2 on 128, 64, 32 m) and 0.25 m (128^2 on 32 m).
-    Rate: a line through log RMS(y) over windows of one heave period (< 0 decays by radiation,
-    > 0 grows); a run whose |y| passes 0.2 m (the waterline off the box's sides) is stopped and
+    Rate: a line through log RMS(y) over windows of one heave period (whole steps, so a few
+    tenths of a percent of aliasing); "grows" above RATE_FLOOR, "decays" below -RATE_FLOOR, else
+    "neutral"; one-way rows (strength 0: the body on the same layer, radiating nothing) are the
+    control; a run whose |y| passes 0.2 m (the waterline off the box's sides) is stopped and
     counts as grown. ``CoupledStep`` refuses omega_max dt > MAX_OMEGA_DT with omega_max its upper
     bound on omega_0 (the last column); the scan lifts the refusal to measure past it. Quick: dx =
     0.5 m only, 8 s."""
     from ..bodies.wave_sources import MAX_OMEGA_DT
 
     if quick:
-        grids = [(64, 32.0, (0.3, 0.4, 0.5, 0.6))]
+        grids = [(64, 32.0, 1.0, (0.3, 0.4, 0.5, 0.6)), (64, 32.0, 0.0, (0.6,))]
         seconds = 8.0
     else:
         coarse = (0.3, 0.4, 0.44, 0.47, 0.5)
-        grids = [(64, 128.0, coarse), (64, 64.0, coarse), (64, 32.0, (0.25, 0.3, 0.35, 0.4, 0.44, 0.47, 0.5, 0.55,
-                                                                      0.6)),
-                 (128, 32.0, (0.44, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0))]
+        grids = [(64, 128.0, 1.0, coarse), (64, 64.0, 1.0, coarse),
+                 (64, 32.0, 1.0, (0.25, 0.3, 0.35, 0.4, 0.44, 0.47, 0.5, 0.55, 0.6)),
+                 (128, 32.0, 1.0, (0.44, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)), (64, 32.0, 0.0, (0.3, 0.6, 1.0, 1.5))]
         seconds = 12.0
     lam0 = 2.0 * math.pi * GRAVITY / OMEGA0 ** 2
     rows, onsets, refused_at = [], {}, None
-    for res, size, scan in grids:
+    for res, size, strength, scan in grids:
         dx = size / res
         for x in scan:
-            rate, ratio, refuse, dt = _heave_growth(x, res, seconds, device, size)
+            rate, ratio, refuse, dt = _heave_growth(x, res, seconds, device, size, strength)
             refused_at = refuse
-            grows = rate > 0.0
-            rows.append([f"{res}^2, {size:g} m", dx, lam0 / dx, x, dt, rate, ratio, "grows" if grows else "decays",
-                         "refused" if x > refuse + 1e-12 else "accepted"])
-            if grows:
+            verdict = "grows" if rate > RATE_FLOOR else "decays" if rate < -RATE_FLOOR else "neutral"
+            rows.append([f"{res}^2, {size:g} m" + ("" if strength else ", one-way"), dx, lam0 / dx, x, dt, rate, ratio,
+                         verdict, "refused" if x > refuse + 1e-12 else "accepted"])
+            if verdict == "grows" and strength:
                 onsets.setdefault(dx, x)
     parts = []
-    for res, size, scan in grids:
+    for res, size, strength, scan in grids:
+        if not strength:
+            continue
         dx = size / res
-        g = [r for r in rows if r[1] == dx]
+        g = [r for r in rows if r[1] == dx and "one-way" not in r[0]]
         below = max((r[3] for r in g if r[3] < onsets.get(dx, math.inf)), default=None)
         parts.append(f"dx = {dx:g} m (lambda_0 / dx = {lam0 / dx:.2g}): " +
-                     (f"decays up to {below:g}, grows from {onsets[dx]:g}" if dx in onsets else
-                      f"decays at every point up to {scan[-1]:g}"))
+                     (f"no growth up to {below:g}, grows from {onsets[dx]:g}" if dx in onsets else
+                      f"no growth at any point up to {scan[-1]:g}"))
     low = min(onsets.values()) if onsets else None
     finding = ("Onset of growth in omega_0 dt: " + "; ".join(parts) +
-               ". A finer layer radiates more (stronger damping) and moves the onset up. "
+               ". A finer layer radiates more (stronger damping) and moves the onset up; one-way (strength 0, "
+               "the same solver and layer) stays within the rate floor at every omega_0 dt (largest |rate| "
+               f"{max((abs(r[5]) for r in rows if 'one-way' in r[0]), default=float('nan')):.4f} /s): the growth is "
+               "the exchange's. "
                f"`CoupledStep` refuses above omega_0 dt = {refused_at:.3f} for this box (MAX_OMEGA_DT = "
                f"{MAX_OMEGA_DT:g} on its bound omega_max = {MAX_OMEGA_DT / refused_at * OMEGA0:.2f} rad/s)" +
                (f", {low / refused_at:.2f}x below the lowest measured onset ({low:g})" if low else "") +
