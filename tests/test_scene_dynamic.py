@@ -154,7 +154,7 @@ def test_frame_must_be_a_whole_number_of_layer_steps(tmp_path):
     text = _bay_text(**{r'custom token warpwater:model = "dynamic"':
                         'custom token warpwater:model = "layered"\n        custom token[] warpwater:layers = '
                         '["flat", "dynamic"]',
-                        r"warpwater:(grid_size|grid_resolution|depth|dt|damping) =": r"warpwater:dynamic:\1 ="})
+                        r"warpwater:(grid_size|grid_resolution|depth|dt|damping|foam_\w+) =": r"warpwater:dynamic:\1 ="})
     layered = ww.load_scene(_write(tmp_path, "layered.usda", text))
     with pytest.raises(WarpwaterError, match=r"warpwater:dynamic:dt = .*fps = 30"):
         ww.simulate(layered, str(out), frames=2, fps=30.0, progress=False)
