@@ -66,6 +66,13 @@ def test_boat_bay_loads_with_its_sources_and_follow_target():
     for t in (0.0, 1.0, 2.5, 10.0, 12.0):
         np.testing.assert_allclose(src.track(t), [X0 + SPEED * min(t, 10.0), 0.0], atol=1e-12)
     assert len(scene.bodies) == 3
+    assert inputs.coupling == {"hull_foam": 2.0}
+    from warpwater.scene import _body_groups
+    from warpwater.scene_dynamic import dynamic_drivers
+
+    (driver,) = dynamic_drivers(scene, _body_groups(scene, 24.0, "cpu"), 0.0, "cpu")
+    c = driver.coupled
+    assert (c.strength, c.spread, c.hull_foam) == (1.0, 1.0, 2.0)
 
 
 def test_crates_rest_until_the_wake_reaches_them(bay_runs):
@@ -113,14 +120,15 @@ def test_simulate_equals_the_python_api_coupling(tmp_path):
 
     frames, fps = 30, 24.0
     out = ww.simulate(ww.load_scene(BAY), str(tmp_path / "a.usda"), frames=frames, progress=False)
-    written = read_water_frames(out).points
+    written_frames = read_water_frames(out)
+    written, written_foam = written_frames.points, written_frames.primvars["foam"]
     poses = {p: read_body_frames(out, p)[1] for p in CRATES}
 
     scene = ww.load_scene(BAY)
     body = scene.water[0]
     layer = body.model
     model = build_bodies(scene.bodies, scene.body_solver, "cpu")
-    coupled = CoupledStep(scene.body_solver.make_solver(), model, layer, base=None)
+    coupled = CoupledStep(scene.body_solver.make_solver(), model, layer, base=None, hull_foam=2.0)
     boat = PathSource(layer, lambda t: np.array([X0 + SPEED * t, 0.0]), 1.2, 1.2, ramp_steps=24, hull_foam=1.5)
     surf = body.surface("cpu", outputs=("points", "normals", "foam"))
     s0, s1 = model.state(), model.state()
@@ -136,6 +144,7 @@ def test_simulate_equals_the_python_api_coupling(tmp_path):
         surf.update(t)
         pts = surf.points.numpy()
         np.testing.assert_allclose(written[f], pts, rtol=0, atol=4 * F32 * 48.0, err_msg=f"frame {f}")
+        np.testing.assert_allclose(written_foam[f], surf.foam.numpy(), rtol=0, atol=4 * F32, err_msg=f"foam {f}")
         q = s0.body_q.numpy()
         for k, p in enumerate(CRATES):
             np.testing.assert_allclose(poses[p][f], q[k, :3] + 0.0, rtol=0, atol=POS_TOL, err_msg=p)
@@ -195,6 +204,11 @@ BAD = [
       r"        \1"}, r"warpwater:impulse_radii must be > 0"),
     ({r"(custom double2 warpwater:follow_offset)": "custom double[] warpwater:impulse_times = [0.1]\n"
       r"        \1"}, r"impulses need all of .*; missing warpwater:impulse_points"),
+    ({r"coupling_hull_foam = 2": "coupling_hull_foam = -1"}, r"warpwater:coupling_hull_foam \[1/m\] must be in \[0, inf\]"),
+    ({r"coupling_hull_foam = 2": "coupling_hull_foam = 2\n        custom double warpwater:coupling_strength = 1.5"},
+     r"warpwater:coupling_strength must be in \[0, 1\]"),
+    ({r"coupling_hull_foam = 2": "coupling_hull_foam = 2\n        custom double warpwater:coupling_spread = 0.2"},
+     r"warpwater:coupling_spread \[cells\] must be in \[0.5, inf\]"),
 ]
 
 

@@ -11,8 +11,8 @@ time t_n:
     1. impulses whose time is <= t_n that were not yet added (``add_impulse``, height);
     2. every moving source: its spread moved from p(t_n) to p(t_n+1) (``PathSource.move``);
     3. bodies over the water: ``CoupledStep.step(s_n, s_n+1, dt, t_n)`` (bodies feel base + layer at
-       t_n, radiate their displaced-volume change, the layer steps once); without bodies
-       ``layer.step(1)``;
+       t_n, radiate their displaced-volume change, the layer steps once; strength, spread and hull
+       foam from the water prim's ``warpwater:coupling_*``); without bodies ``layer.step(1)``;
     4. follow: ``layer.recenter`` on the target's (x, z) at t_n+1 + follow_offset (whole cells).
 
 The layer object is the one the surface samples (and the bodies' water holds), so the surface's
@@ -52,7 +52,8 @@ def attach_inputs(stage, units, water_bodies) -> None:
     """Read the follow relationships and moving sources off ``stage`` onto the water bodies with
     a dynamic layer (``WaterBody.inputs``): a source goes to the only such body, else to the one
     whose footprint holds its position at t = 0; a source over none is refused. A source with hull
-    foam gives its layer a foam map (``enable_foam`` defaults) if it has none."""
+    foam (``source_foam``, or the water's ``coupling_hull_foam``) gives its layer a foam map
+    (``enable_foam`` defaults) if it has none."""
     from .io.usd_sources import WaterInputs, read_follow, read_sources
 
     from .io.usd_sources import FOLLOW_RELATIONSHIP
@@ -88,6 +89,10 @@ def attach_inputs(stage, units, water_bodies) -> None:
         if src.foam > 0.0 and layer.foam is None:
             layer.enable_foam()
         target.inputs.sources.append(src)
+    for body in dynamic:  # bodies' hull foam needs a foam map too
+        layer, _ = dynamic_layer(body.model)
+        if body.inputs.coupling.get("hull_foam", 0.0) > 0.0 and layer.foam is None:
+            layer.enable_foam()
 
 
 def layer_steps_per_frame(dt: float, fps: float, name: str, where: str) -> int:
@@ -156,7 +161,8 @@ class DynamicDriver:
             others = [w for w in (water.layers if isinstance(water, LayeredWaves) else [water]) if w is not layer]
             base = None if not others else others[0] if len(others) == 1 else LayeredWaves(others)
             try:
-                self.coupled = CoupledStep(group.solver, group.model, layer, base=base)
+                self.coupled = CoupledStep(group.solver, group.model, layer, base=base,
+                                           **({} if inputs is None else inputs.coupling))
             except WarpwaterError as exc:
                 raise WarpwaterError(f"water prim {body.prim_path} ({self.dt_name}) and the bodies floating on it: "
                                      f"{exc}") from None

@@ -24,7 +24,7 @@ LENGTHS = {"size", "center", "wavelength", "wavelengths", "amplitude", "amplitud
            "source_radius"}
 VOLUMES = {"source_volume"}
 SPEEDS = {"wind_speed", "speed", "speeds", "current", "flow_max_speed", "flow_values"}
-INVERSE_LENGTHS = {"quadratic_drag"}
+INVERSE_LENGTHS = {"quadratic_drag", "coupling_hull_foam"}
 DENSITIES = {"water_density"}
 
 

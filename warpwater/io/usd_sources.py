@@ -12,6 +12,9 @@
   reaches its time.
 - **Follow**: the relationship ``warpwater:follow`` on the water prim names one Xformable prim;
   the layer's grid recentres on its world (x, z) + ``warpwater:follow_offset`` (x, z) [m].
+- **Coupling** of the floating bodies over the water (``CoupledStep``): ``warpwater:coupling_strength``
+  in [0, 1] (default 1), ``coupling_spread`` [cells] >= 0.5 (default 1), ``coupling_hull_foam``
+  [1/m] >= 0 (default 0).
 
 Host-side reading and checking only (numpy, pxr where used); the scene driver is
 ``warpwater.scene_dynamic``.
@@ -28,7 +31,10 @@ from .usd_conventions import NAMESPACE
 from .usd_units import SOURCE_UNITS, close_names, _scale
 
 IMPULSE_ATTRIBUTES = ("impulse_times", "impulse_points", "impulse_radii", "impulse_strengths")
-WATER_INPUT_ATTRIBUTES = (*IMPULSE_ATTRIBUTES, "follow_offset")
+COUPLING_ATTRIBUTES = {"coupling_strength": ("strength", 0.0, 1.0, ""), "coupling_spread": ("spread", 0.5, None, " [cells]"),
+                       "coupling_hull_foam": ("hull_foam", 0.0, None, " [1/m]")}
+"""``warpwater:`` name -> (``CoupledStep`` argument, lower bound, upper bound, unit) of the coupling settings."""
+WATER_INPUT_ATTRIBUTES = (*IMPULSE_ATTRIBUTES, "follow_offset", *COUPLING_ATTRIBUTES)
 """``warpwater:`` attributes of a water prim that feed its dynamic layer (not the wave model)."""
 FOLLOW_RELATIONSHIP = f"{NAMESPACE}:follow"
 SOURCE_ATTRIBUTES = tuple(SOURCE_UNITS)
@@ -115,6 +121,8 @@ class WaterInputs:
     follow_offset: tuple[float, float] = (0.0, 0.0)
     sources: list = field(default_factory=list)
     """:class:`SourceSpec` of the moving sources over this water (``scene_dynamic.attach_inputs``)."""
+    coupling: dict = field(default_factory=dict)
+    """``CoupledStep`` keyword arguments (strength, spread, hull_foam) for the bodies over this water."""
 
 
 def _attr(where: str, name: str) -> str:
@@ -148,6 +156,12 @@ def pop_water_inputs(attrs: dict, where: str) -> tuple[dict, WaterInputs]:
                                      f"has {k}; every impulse array needs one entry per impulse")
         order = np.argsort(times, kind="stable")
         inputs.impulses = Impulses(times[order], pts[order], radii[order], strengths[order])
+    for name, (arg, lo, hi, unit) in COUPLING_ATTRIBUTES.items():
+        if name in got:
+            v = check_range(_attr(where, name) + unit, got[name], lo, hi)
+            if v.ndim != 0:
+                raise WarpwaterError(f"{_attr(where, name)} must be a single number, got shape {v.shape}")
+            inputs.coupling[arg] = float(v)
     if "follow_offset" in got:
         off = check_finite(_attr(where, "follow_offset"), got["follow_offset"]).reshape(-1)
         if off.shape != (2,):

@@ -63,7 +63,8 @@ MODEL_UNITS: dict[str, dict[str, str]] = {
 names under ``<layer>:``)."""
 
 DYNAMIC_INPUT_UNITS = {"impulse_times": NONE, "impulse_points": L, "impulse_radii": L, "impulse_strengths": L,
-                       "follow_offset": L}
+                       "follow_offset": L, "coupling_strength": NONE, "coupling_spread": NONE,
+                       "coupling_hull_foam": INV_L}
 """Water-prim attributes that feed a dynamic layer (``io/usd_sources.py``) rather than the model: on a
 prim whose model is ``dynamic`` or ``layered`` with a ``dynamic`` layer."""
 
