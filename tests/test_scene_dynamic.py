@@ -310,16 +310,17 @@ def test_cli_simulates_the_bay(tmp_path):
 
 
 def test_the_boat_hull_moves_in_the_written_stage(tmp_path):
-    from pxr import Usd, UsdGeom
+    from warpwater.io.usd_read import read_scene
 
     out = ww.simulate(ww.load_scene(BAY), str(tmp_path / "a.usda"), frames=5, progress=False)
-    stage = Usd.Stage.Open(out)
-    hull = stage.GetPrimAtPath("/World/Boat/Hull")
-    assert hull
+    (hull,) = [m for m in read_scene(out).meshes if m.path == "/World/Boat/Hull"]
+    rest = ww.load_scene(BAY).meshes[0].points.astype(np.float64)  # the hull in its own frame
+    np.testing.assert_array_equal(hull.point_time_codes, np.arange(5.0))
     for f in range(5):
-        m = np.array(UsdGeom.Xformable(hull).ComputeLocalToWorldTransform(Usd.TimeCode(f)))
-        np.testing.assert_allclose(m[3, :3], [X0 + SPEED * f / 24.0, 0.0, 0.0], atol=1e-12)
-    scene = ww.load_scene(out)  # the output is a scene again: the hull at its first pose
+        world = hull.point_samples[f].astype(np.float64) @ hull.local_to_world[:3, :3] + hull.local_to_world[3, :3]
+        np.testing.assert_allclose(world, rest + [X0 + SPEED * f / 24.0, 0.0, 0.0], rtol=0, atol=4 * F32 * 64.0)
+    # the rest (untimed) points stay those of the first pose: the output loads as a scene again
+    scene = ww.load_scene(out)
     assert any(m.path == "/World/Boat/Hull" for m in scene.meshes)
 
 

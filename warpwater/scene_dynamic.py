@@ -220,8 +220,9 @@ class DynamicDriver:
 
 
 def moving_meshes(scene) -> list:
-    """(mesh path, PrimTrack) of the scenery meshes at or below a moving source's prim or a follow
-    target (the boat's hull): :func:`write_mesh_frame` writes their animated frame to the output."""
+    """(mesh path, PrimTrack, (V, 3) points, (4, 4) local_to_world) of the scenery meshes at or below
+    a moving source's prim or a follow target (the boat's hull): :func:`write_mesh_frame` writes
+    their motion into the output."""
     from .io.usd_sources import PrimTrack
 
     roots = {}
@@ -237,25 +238,29 @@ def moving_meshes(scene) -> list:
     for mesh in scene.meshes:
         for root, track in roots.items():
             if mesh.path == root or mesh.path.startswith(root + "/"):
-                out.append((mesh.path, PrimTrack(track.stage, mesh.path, track.units)))
+                out.append((mesh.path, PrimTrack(track.stage, mesh.path, track.units),
+                            np.asarray(mesh.points, dtype=np.float64), np.asarray(mesh.local_to_world, dtype=np.float64)))
                 break
     return out
 
 
 def write_mesh_frame(stage, meshes, code: float, t: float) -> None:
-    """Time-sample each moving mesh's ``xformOp:transform`` in the output ``stage`` at ``code``
-    with its frame at t [s] in the source stage (USD's interpolation there)."""
-    from pxr import Gf, UsdGeom
+    """Time-sample each moving mesh's points in the output ``stage`` at ``code``: its points carried
+    by its frame M(t) in the source stage (USD's interpolation there), expressed in the frame M0 the
+    output mesh was written with, p' = (p M(t) - t0) R0^-1 (row vectors; M0 = [R0 0; t0 1]), so a
+    reader of point time samples (warpwater's renderer, any USD viewer) sees it move."""
+    from pxr import UsdGeom, Vt
 
-    for path, track in meshes:
+    for path, track, points, m0 in meshes:
         prim = stage.GetPrimAtPath(path)
         if not prim:
             continue
-        xf = UsdGeom.Xformable(prim)
-        op = next((o for o in xf.GetOrderedXformOps() if o.GetOpType() == UsdGeom.XformOp.TypeTransform), None)
-        if op is None:
-            op = xf.AddTransformOp()
-        op.Set(Gf.Matrix4d(track.frame_matrix(t).tolist()), float(code))
+        m = track.frame_matrix(t)
+        world = points @ m[:3, :3] + m[3, :3]
+        local = np.ascontiguousarray((world - m0[3, :3]) @ np.linalg.inv(m0[:3, :3]), dtype=np.float32)
+        mesh = UsdGeom.Mesh(prim)
+        mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(local), float(code))
+        mesh.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(np.stack([local.min(0), local.max(0)])), float(code))
 
 
 def dynamic_drivers(scene, groups, t0: float, device=None) -> list[DynamicDriver]:
