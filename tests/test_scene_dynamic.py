@@ -346,3 +346,27 @@ def test_python_scene_bodies_on_a_dynamic_layer_are_coupled(tmp_path):
     assert np.abs(read_water_frames(flat).points[:, :, 1]).max() == 0.0
     with pytest.raises(WarpwaterError, match=r"warpwater:dt = 0\.0208333 s .*fps = 20"):
         ww.simulate(scene(True), str(tmp_path / "c.usda"), frames=2, fps=20.0, progress=False)
+
+
+def test_the_renderer_plays_back_a_simulated_stages_dynamic_water(tmp_path):
+    """The written frames (not the still model) are what a render of the simulated stage shows:
+    at a frame's time the frame's points, between frames USD's linear interpolation."""
+    from warpwater.render.scene_adapter import SceneRenderer
+
+    out = ww.simulate(ww.load_scene(BAY), str(tmp_path / "a.usda"), frames=6, progress=False)
+    written = read_water_frames(out)
+    scene = ww.load_scene(out)
+    assert scene.water[0].frames is not None and ww.load_scene(BAY).water[0].frames is None
+    r = SceneRenderer(scene, width=32, height=20, device="cpu")
+    assert not r.water.per_pixel  # the model's per-pixel normals would be still water's
+    surf = r.water.surfaces[0]
+    for f in (2, 5):
+        r.update(f / 24.0)
+        np.testing.assert_array_equal(surf.points.numpy(), written.points[f])
+        np.testing.assert_array_equal(surf.foam.numpy(), written.primvars["foam"][f])
+    r.update(4.5 / 24.0)
+    half = 0.5 * written.points[4].astype(np.float64) + 0.5 * written.points[5]
+    np.testing.assert_allclose(surf.points.numpy(), half, rtol=0, atol=2 * F32 * 48.0)
+    assert np.abs(written.points[5][:, 1]).max() > 0.01  # there is a wake to show
+    image = r.render(5 / 24.0)[0].numpy()
+    assert np.isfinite(image).all() and image.mean() > 0.01

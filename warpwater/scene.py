@@ -52,6 +52,9 @@ class WaterBody:
     inputs: object | None = None
     """A :class:`warpwater.io.usd_sources.WaterInputs` (impulses, follow target, moving sources of
     a dynamic layer; ``warpwater.scene_dynamic``), or None."""
+    frames: object | None = None
+    """A simulated stage's written frames of dynamic water (:class:`warpwater.io.usd_read.WaterFrames`),
+    which renderers play back (``scene_dynamic.attach_frames``), or None."""
 
     def surface(self, device=None, outputs=None):
         """The :class:`~warpwater.surface.WaterSurface` of this body (``outputs``: what it computes
@@ -273,9 +276,10 @@ def load_scene(path: str | os.PathLike, water_prim: str | None = None, body_prim
     stage_dir = os.path.dirname(os.path.abspath(os.fspath(path)))
     water = [water_body_from_data(w, stage_dir) for w in data.water]
     from .io.usd_stage import stage_units
-    from .scene_dynamic import attach_inputs
+    from .scene_dynamic import attach_frames, attach_inputs
 
     attach_inputs(stage, stage_units(stage, os.fspath(path)), water)
+    attach_frames(stage, path, water)
     bodies = read_bodies(stage, body_prims=body_prims)
     solver = read_body_solver(stage) or BodySolverSettings()
     body_paths = [b.prim_path for b in bodies if b.prim_path]

@@ -95,6 +95,23 @@ def attach_inputs(stage, units, water_bodies) -> None:
             layer.enable_foam()
 
 
+def attach_frames(stage, path, water_bodies) -> None:
+    """For each water body with a dynamic layer whose prim is a Mesh with two or more time samples
+    of points (a simulated stage), read them (``WaterBody.frames``): the renderer plays them back
+    (``render/water_playback.py``), since the model attributes alone do not reproduce what drove
+    the layer."""
+    from pxr import UsdGeom
+
+    from .io.usd_read import read_water_frames
+
+    for body in water_bodies:
+        if dynamic_layer(body.model)[0] is None:
+            continue
+        prim = stage.GetPrimAtPath(body.prim_path)
+        if prim and prim.IsA(UsdGeom.Mesh) and UsdGeom.Mesh(prim).GetPointsAttr().GetNumTimeSamples() >= 2:
+            body.frames = read_water_frames(path, water_prim=body.prim_path)
+
+
 def layer_steps_per_frame(dt: float, fps: float, name: str, where: str) -> int:
     """k = (1/fps) / dt, refused unless a whole number >= 1 (the allowed dt listed)."""
     k = (1.0 / fps) / dt

@@ -193,6 +193,10 @@ class _Water:
             faces.append(surf.faces_numpy() + n)
             n += surf.vertex_count
         self.offsets = offsets
+        from .water_playback import WaterPlayback  # a simulated stage's dynamic water, played back
+
+        self.playback = [WaterPlayback(b.frames, device) if getattr(b, "frames", None) is not None
+                         and b.frames.points.shape[1] == s.vertex_count else None for b, s in zip(self.bodies, self.surfaces)]
         self.extended = bool(extend) and len(self.bodies) == 1 and self.surfaces[0].resolution is not None
         self.matrices = []
         for body in self.bodies:
@@ -227,7 +231,7 @@ class _Water:
         self._place()
         self.mesh = wp.Mesh(points=self.points, indices=indices, bvh_constructor=RAY_BVH)
         self.animated = any(b.model is not None for b in self.bodies)
-        self.per_pixel = len(self.bodies) == 1 and self.bodies[0].model is not None
+        self.per_pixel = len(self.bodies) == 1 and self.bodies[0].model is not None and self.playback[0] is None
 
     def _place(self):
         for surf, off, (_, m, nm) in zip(self.surfaces, self.offsets, self.matrices):
@@ -239,8 +243,10 @@ class _Water:
     def update(self, t: float):
         if not self.animated:
             return
-        for body, surf in zip(self.bodies, self.surfaces):
-            if body.model is not None:
+        for body, surf, play in zip(self.bodies, self.surfaces, self.playback):
+            if play is not None:
+                play.apply(t, surf)
+            elif body.model is not None:
                 surf.update(t)
         self._place()
         self.mesh.refit()
