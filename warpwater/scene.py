@@ -226,13 +226,9 @@ def water_body_from_data(data, stage_dir: str | None = None) -> WaterBody:
     attrs = _anchor_paths(dict(data.attributes), stage_dir)
     surface = {k: attrs.pop(k) for k in SURFACE_ATTRIBUTES if k in attrs}
     where = f"water prim {data.path}"
-    from .io.usd_units import has_dynamic_layer
+    from .io.usd_sources import split_water_inputs
 
-    inputs = None
-    if has_dynamic_layer(data.model_name, attrs):
-        from .io.usd_sources import pop_water_inputs
-
-        attrs, inputs = pop_water_inputs(attrs, where)
+    attrs, inputs = split_water_inputs(data.model_name, attrs, where)  # a dynamic layer's impulses, follow...
     if data.model_name == "static":
         if data.points is None or data.face_indices is None:
             raise WarpwaterError(f"{where}: warpwater:model = 'static' needs a UsdGeom.Mesh with points and faces")
@@ -275,11 +271,9 @@ def load_scene(path: str | os.PathLike, water_prim: str | None = None, body_prim
     data = read_scene(path, water_prim=water_prim, stage=stage)
     stage_dir = os.path.dirname(os.path.abspath(os.fspath(path)))
     water = [water_body_from_data(w, stage_dir) for w in data.water]
-    from .io.usd_stage import stage_units
-    from .scene_dynamic import attach_frames, attach_inputs
+    from .scene_dynamic import attach_dynamic
 
-    attach_inputs(stage, stage_units(stage, os.fspath(path)), water)
-    attach_frames(stage, path, water)
+    attach_dynamic(stage, path, water)  # moving sources, follow targets, written dynamic frames
     bodies = read_bodies(stage, body_prims=body_prims)
     solver = read_body_solver(stage) or BodySolverSettings()
     body_paths = [b.prim_path for b in bodies if b.prim_path]
@@ -550,9 +544,9 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
         raise WarpwaterError("scene has no water body to simulate")
     _check_not_source(scene, out_path, overwrite)
     _check_stage_memory(scene, frames, write)
-    from .scene_dynamic import check_frame_steps, dynamic_drivers, moving_meshes, write_mesh_frame
+    from .scene_dynamic import SceneDriver
 
-    check_frame_steps(scene, fps)
+    dynamic = SceneDriver(scene, fps)  # refuses a dynamic layer's dt that does not divide 1/fps
     device = resolve_device(device)
     writer = StageWriter(out_path, fps=fps, start_time_code=0.0)
     surfaces = []
@@ -574,7 +568,7 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
         writer.add_dome(scene.dome, prim_path=scene.dome.path if scene.dome.path.startswith("/World/")
                         else "/World/DomeLight")
     groups = _body_groups(scene, fps, device)
-    drivers, moving = dynamic_drivers(scene, groups, start_time, device), moving_meshes(scene)
+    dynamic.start(groups, start_time, device, writer.stage)
     for note in body_notes(scene, groups):
         warnings.warn(note, stacklevel=2)
     body_writer = BodyPrimWriter(writer.stage, scene.bodies, scene.body_solver) if scene.bodies else None
@@ -585,9 +579,7 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
     bar = _progress(frames, progress, desc=f"simulate {os.path.basename(os.fspath(out_path))}")
     for f in range(frames):
         t = start_time + f / fps
-        for d in drivers:
-            d.advance_to(t)  # sources, impulses, coupled bodies: once per layer step
-        write_mesh_frame(writer.stage, moving, float(f), t)  # a source's (boat's) hull moves with it
+        dynamic.frame(f, t)  # dynamic layers' sources, impulses, coupled bodies; the boat's hull
         for body, surf in zip(scene.water, surfaces):
             surf.update(t)
             extra = None if surf.foam is None else {"foam": surf.foam.numpy()}
@@ -603,8 +595,7 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
                     g.step(1.0 / fps, t)
         bar.update(1)
     bar.close()
-    for d in drivers:
-        d.finish()
+    dynamic.finish()
     writer.set_time_range(0.0, float(frames - 1))
     return writer.save()
 

@@ -20,11 +20,16 @@ The layer object is the one the surface samples (and the bodies' water holds), s
 at t: the layer is stepped exactly once per layer dt, by the driver. After the last frame
 :meth:`DynamicDriver.finish` resets the layer (still water, its first centre, no time), so the same
 scene simulates again with the same result.
+
+Hooks: ``load_scene`` calls :func:`attach_dynamic` (inputs off the stage; a simulated stage's
+written dynamic frames, which the renderer plays back); ``simulate`` uses a :class:`SceneDriver`
+(the dt check before any work, the drivers per frame, the moving meshes' points, the reset).
 """
 
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 
@@ -278,6 +283,37 @@ def write_mesh_frame(stage, meshes, code: float, t: float) -> None:
         mesh = UsdGeom.Mesh(prim)
         mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(local), float(code))
         mesh.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(np.stack([local.min(0), local.max(0)])), float(code))
+
+
+def attach_dynamic(stage, path, water_bodies) -> None:
+    """``load_scene``'s hook: :func:`attach_inputs` and :func:`attach_frames`."""
+    from .io.usd_stage import stage_units
+
+    attach_inputs(stage, stage_units(stage, os.fspath(path)), water_bodies)
+    attach_frames(stage, path, water_bodies)
+
+
+class SceneDriver:
+    """``simulate``'s hook: checks 1/fps against every driven layer's dt at construction (before
+    any work), then per frame advances the :class:`DynamicDriver` s to t and writes the moving
+    meshes' points; :meth:`finish` resets the layers."""
+
+    def __init__(self, scene, fps: float):
+        check_frame_steps(scene, fps)
+        self.scene, self.drivers, self.moving, self.stage = scene, [], [], None
+
+    def start(self, groups, t0: float, device, stage) -> None:
+        self.drivers = dynamic_drivers(self.scene, groups, t0, device)
+        self.moving, self.stage = moving_meshes(self.scene), stage
+
+    def frame(self, f: int, t: float) -> None:
+        for d in self.drivers:
+            d.advance_to(t)
+        write_mesh_frame(self.stage, self.moving, float(f), t)
+
+    def finish(self) -> None:
+        for d in self.drivers:
+            d.finish()
 
 
 def dynamic_drivers(scene, groups, t0: float, device=None) -> list[DynamicDriver]:

@@ -171,6 +171,16 @@ def pop_water_inputs(attrs: dict, where: str) -> tuple[dict, WaterInputs]:
     return attrs, inputs
 
 
+def split_water_inputs(model_name: str, attrs: dict, where: str) -> tuple[dict, WaterInputs | None]:
+    """:func:`pop_water_inputs` for a model with a dynamic layer; (attrs, None) for any other (its
+    model then refuses these names as unknown)."""
+    from .usd_units import has_dynamic_layer
+
+    if not has_dynamic_layer(model_name, attrs):
+        return attrs, None
+    return pop_water_inputs(attrs, where)
+
+
 def read_follow(stage, water_path: str, units) -> PrimTrack | None:
     """The :class:`PrimTrack` of the prim named by the water prim's ``warpwater:follow``
     relationship, or None; a missing or non-Xformable target, or more than one, is refused."""
