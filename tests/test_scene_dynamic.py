@@ -113,7 +113,6 @@ def test_written_surface_has_the_wake_behind_the_boat(bay_runs):
 def test_simulate_equals_the_python_api_coupling(tmp_path):
     """simulate() on the bay == the same coupling driven by hand (DynamicWaves layer, CoupledStep,
     PathSource on the analytic boat path, recenter, WaterSurface)."""
-    import warpwater.bodies as wb  # noqa: F401
     from warpwater.bodies.spec import build_bodies
     from warpwater.bodies.wave_sources import CoupledStep
     from warpwater.waves.dynamic.path_source import PathSource
