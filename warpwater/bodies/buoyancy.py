@@ -53,7 +53,7 @@ import warp as wp
 from .. import cpu_threads
 from ..core import KERNEL_OPTIONS, WarpwaterError
 from ..waves.base import WaveModel
-from .cell_cut import cuboid_cut
+from .cell_cut import cell_edge_heights, cuboid_cut
 from .hull import hull_triangle_buoyancy, hull_vertex_kernel_fn
 from .water_query import height_at
 
@@ -103,9 +103,7 @@ def water_wrench_kernel(params_type, sample_func):
         # the sample's cuboid cell against the tangent plane through (x, eta, z) with normal N
         c = body_cell_size[b]
         n = water.normal
-        w = wp.vec3(wp.dot(n, wp.vec3(rot[0, 0], rot[1, 0], rot[2, 0])) * c[0],
-                    wp.dot(n, wp.vec3(rot[0, 1], rot[1, 1], rot[2, 1])) * c[1],
-                    wp.dot(n, wp.vec3(rot[0, 2], rot[1, 2], rot[2, 2])) * c[2])
+        w = cell_edge_heights(n, rot, c)
         cut = cuboid_cut(w, n[1] * (water.height - p[1]))
         frac = cut[3]
         if frac <= 0.0:

@@ -33,6 +33,15 @@ CUT_RELATIVE_EPS = wp.constant(wp.float64(1.0e-3))
 
 
 @wp.func
+def cell_edge_heights(n: wp.vec3, rot: wp.mat33, cell: wp.vec3) -> wp.vec3:
+    """w_k = n . (R e_k) c_k: the signed heights along the plane normal n of a cuboid cell's edge
+    vectors (body axes e_k rotated by R, lengths c_k), the ``w`` of :func:`cuboid_cut`."""
+    return wp.vec3(wp.dot(n, wp.vec3(rot[0, 0], rot[1, 0], rot[2, 0])) * cell[0],
+                   wp.dot(n, wp.vec3(rot[0, 1], rot[1, 1], rot[2, 1])) * cell[1],
+                   wp.dot(n, wp.vec3(rot[0, 2], rot[1, 2], rot[2, 2])) * cell[2])
+
+
+@wp.func
 def cuboid_cut(w: wp.vec3, s: float) -> wp.vec4:
     """Part of the cell {S = w . u <= s}, u in [-1/2, 1/2]^3 (eqs. 1-2 of this module).
 

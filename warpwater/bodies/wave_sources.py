@@ -81,7 +81,7 @@ from ..waves.base import LayeredWaves, WaveModel
 from ..waves.dynamic import DynamicWaves
 from ..waves.dynamic.sources import max_source_radius
 from ..waves.flat import FlatWater
-from .cell_cut import cuboid_cut
+from .cell_cut import cell_edge_heights, cuboid_cut
 from .integrator import BodySolver
 from .model import BodyModel
 from .state import BodyState
@@ -129,9 +129,7 @@ def displacement_kernel(params_type, sample_func):
         water = query(params, wp.vec2(p[0], p[2]), t)
         c = body_cell_size[b]
         n = water.normal
-        w = wp.vec3(wp.dot(n, wp.vec3(rot[0, 0], rot[1, 0], rot[2, 0])) * c[0],
-                    wp.dot(n, wp.vec3(rot[0, 1], rot[1, 1], rot[2, 1])) * c[1],
-                    wp.dot(n, wp.vec3(rot[0, 2], rot[1, 2], rot[2, 2])) * c[2])
+        w = cell_edge_heights(n, rot, c)
         depth = n[1] * (water.height - p[1])
         frac = cuboid_cut(w, depth)[3]
         v = wp.max(frac, 0.0) * sample_volume[i]
