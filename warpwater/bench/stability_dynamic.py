@@ -346,7 +346,7 @@ MEASUREMENTS = (measure_dynamic_dispersion, measure_dynamic_dt, measure_dynamic_
 
 
 def charts(by, save, plt) -> None:
-    """The dynamic sections' PNGs (``save(fig, key)`` from :func:`warpwater.bench.stability.charts`)."""
+    """The dynamic sections' PNGs (``save(fig, key)`` from :func:`warpwater.bench.stability_charts.charts`)."""
     s = by.get("dynamic_dispersion")
     if s and s["rows"]:
         fig, ax = plt.subplots(figsize=(5.5, 3.6))
