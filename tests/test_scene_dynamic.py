@@ -12,7 +12,7 @@ pytest.importorskip("pxr")
 import warpwater as ww  # noqa: E402
 from warpwater.core import WarpwaterError  # noqa: E402
 from warpwater.io.usd_physics import read_body_frames  # noqa: E402
-from warpwater.io.usd_read import read_water_frames  # noqa: E402
+from warpwater.io.usd_frames import read_water_frames  # noqa: E402
 
 ROOT = os.path.join(os.path.dirname(__file__), "..")
 BAY = os.path.join(ROOT, "usd_assets", "boat_bay.usda")

@@ -54,7 +54,7 @@ class WaterBody:
     """A :class:`warpwater.io.usd_sources.WaterInputs` (impulses, follow target, moving sources of
     a dynamic layer; ``warpwater.scene_dynamic``), or None."""
     frames: object | None = None
-    """A simulated stage's written frames of dynamic water (:class:`warpwater.io.usd_read.WaterFrames`),
+    """A simulated stage's written frames of dynamic water (:class:`warpwater.io.usd_frames.WaterFrames`),
     which renderers play back (``scene_dynamic.attach_frames``), or None."""
 
     def surface(self, device=None, outputs=None):

@@ -107,7 +107,7 @@ def attach_frames(stage, path, water_bodies) -> None:
     the layer."""
     from pxr import UsdGeom
 
-    from .io.usd_read import read_water_frames
+    from .io.usd_frames import read_water_frames
 
     for body in water_bodies:
         if dynamic_layer(body.model)[0] is None:

@@ -16,14 +16,14 @@ from .usd_conventions import (
     SunSpec as SunSpec,
     WaterMaterial as WaterMaterial,
 )
+from .usd_frames import WaterFrames as WaterFrames
+from .usd_frames import read_water_frames as read_water_frames
 from .usd_read import (
     MeshData as MeshData,
     SceneData as SceneData,
-    WaterFrames as WaterFrames,
     WaterPrimData as WaterPrimData,
     build_water_model as build_water_model,
     read_scene as read_scene,
-    read_water_frames as read_water_frames,
 )
 from .usd_stage import (
     StageUnits as StageUnits,
