@@ -5,7 +5,8 @@ import dataclasses
 import numpy as np
 
 import warpwater as ww
-from warpwater.render.scene_adapter import SceneRenderer, body_mesh_at_rest
+from warpwater.render.scene_adapter import SceneRenderer
+from warpwater.render.scene_scenery import body_mesh_at_rest
 
 
 def test_body_mesh_is_closed_and_placed():
@@ -45,7 +46,7 @@ def test_simulated_stage_bodies_follow_their_poses(tmp_path):
             times, pos, ori = loaded.body_tracks[body.prim_path]
             centre = s.scene_mesh.mesh.points.numpy().astype(np.float64).mean(axis=0)
             local_mean = body.triangle_mesh()[0].mean(axis=0)
-            from warpwater.render.scene_adapter import _quat_matrices
+            from warpwater.render.scene_scenery import _quat_matrices
 
             expected = _quat_matrices(ori[frame:frame + 1])[0] @ local_mean + pos[frame]
             np.testing.assert_allclose(centre, expected, atol=1e-4)
