@@ -72,6 +72,15 @@ def add_render_parser(subparsers) -> argparse.ArgumentParser:
                    help="march the first underwater segments at 1/K resolution, 1..16 (default: the image height "
                         "/ 135, within 1..8)")
     p.add_argument("--water", default=None, metavar="PRIM", help="render only this water prim path")
+    p.add_argument("--workers", type=int, default=1, metavar="K",
+                   help="render the frames on K Ray workers, one device each (K > 1 needs Ray: pip install "
+                        "\"warpwater[distributed]\"; default: 1, this process; docs/scale-out.md)")
+    p.add_argument("--ray-address", default=None, metavar="ADDR",
+                   help="join the Ray cluster at ADDR (host:port or ray://host:port) instead of starting a local "
+                        "one for --workers")
+    p.add_argument("--resume", action="store_true",
+                   help="keep the frames already written (a manifest beside them, IMG.render.json, holds a hash "
+                        "of the scene file and the options; a changed scene or option is refused)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or notes")
     return p
 

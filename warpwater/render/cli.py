@@ -84,71 +84,173 @@ def cli_water_optics(args):
                                  "scattering": "--scattering"})
 
 
-def cmd_render(args) -> int:
-    """Run ``warpwater render``; bad input raises :class:`warpwater.core.WarpwaterError`.
-
-    Everything that can be checked before rendering is (sizes, frame count, output extension
-    and folder, the EXR library), so a bad command writes no file at all; each image is
-    written atomically.
-    """
-    import warp as wp
-
+def render_options(args) -> dict:
+    """The checked options of ``warpwater render`` that shape a frame, as a plain (picklable, JSON)
+    dict; bad values raise WarpwaterError naming the flag. Everything that can be checked before
+    rendering is (sizes, frame count, output extension and folder, memory, the scene file)."""
     from ..core import WarpwaterError, check_finite, check_int, check_output_path, check_positive, resolve_device
-    from .image import check_output_extension, save_output
     from .frame_memory import check_frame_memory
-    from .scene_adapter import DEFAULT_SUPERSAMPLE, SceneRenderer
+    from .image import check_output_extension
+    from .scene_adapter import DEFAULT_SUPERSAMPLE
 
-    width = check_int("--width", args.width, 1, 1 << 15)
-    height = check_int("--height", args.height, 1, 1 << 15)
-    frames = check_int("--frames", args.frames, 1, 100000)
-    time0 = float(check_finite("--time", args.time))
-    exposure = float(check_positive("--exposure", args.exposure))
-    max_bounces = check_int("--max-bounces", args.max_bounces, 0, 7)
-    supersample = check_int("--supersample", getattr(args, "supersample", DEFAULT_SUPERSAMPLE), 1, 16)
+    o = {"width": check_int("--width", args.width, 1, 1 << 15),
+         "height": check_int("--height", args.height, 1, 1 << 15),
+         "frames": check_int("--frames", args.frames, 1, 100000),
+         "time": float(check_finite("--time", args.time)),
+         "exposure": float(check_positive("--exposure", args.exposure)),
+         "max_bounces": check_int("--max-bounces", args.max_bounces, 0, 7),
+         "supersample": check_int("--supersample", getattr(args, "supersample", DEFAULT_SUPERSAMPLE), 1, 16),
+         "fps": None if args.fps is None else float(check_positive("--fps", args.fps)),
+         "fresnel": args.fresnel, "specular": args.specular, "tonemap": args.tonemap, "water": args.water,
+         "reflections": getattr(args, "reflections", "raytrace"), "refraction": getattr(args, "refraction", "raytrace"),
+         "caustics": getattr(args, "caustics", "none"), "device": args.device}
     out = os.fspath(args.out)
     check_output_extension(out, "--out")
-    targets = [frame_path(out, k, frames) for k in range(frames)]
-    check_output_path("--out", targets[0])
-    fps = None if args.fps is None else float(check_positive("--fps", args.fps))
-    optics = cli_water_optics(args)
-    volume = {}
-    if getattr(args, "volume", None) is not None:
-        volume["volume"] = args.volume
-    if getattr(args, "volume_steps", None) is not None:
-        volume["volume_steps"] = check_int("--volume-steps", args.volume_steps, 1, 1024)
-    if getattr(args, "volume_resolution", None) is not None:
-        volume["volume_resolution"] = check_int("--volume-resolution", args.volume_resolution, 1, 16)
-    passes = (getattr(args, "reflections", "raytrace"), getattr(args, "refraction", "raytrace"),
-              getattr(args, "caustics", "none")) != ("raytrace", "raytrace", "none")
-    check_frame_memory(width, height, supersample, resolve_device(args.device), passes=passes,
-                       name="--width/--height")
+    check_output_path("--out", frame_path(out, 0, o["frames"]))
+    optics = cli_water_optics(args)  # checked here, rebuilt from the flags where the renderer is made
+    o["water_optics"] = getattr(args, "water_optics", None)
+    o["absorption"] = None if optics is None else getattr(optics, "absorption", None)
+    o["scattering"] = None if optics is None else getattr(optics, "scattering", None)
+    o["volume"] = getattr(args, "volume", None)
+    o["volume_steps"] = None if getattr(args, "volume_steps", None) is None else \
+        check_int("--volume-steps", args.volume_steps, 1, 1024)
+    o["volume_resolution"] = None if getattr(args, "volume_resolution", None) is None else \
+        check_int("--volume-resolution", args.volume_resolution, 1, 16)
+    passes = (o["reflections"], o["refraction"], o["caustics"]) != ("raytrace", "raytrace", "none")
+    device = resolve_device(args.device)
+    check_frame_memory(o["width"], o["height"], o["supersample"], device, passes=passes, name="--width/--height")
+    o["device_type"] = "cpu" if device.is_cpu else "cuda"  # frames are bitwise the same on one device type
     if not os.path.isfile(args.scene):
         what = "is a folder, not a USD file" if os.path.isdir(args.scene) else "does not exist"
         raise WarpwaterError(f"scene {args.scene!r} {what}")
+    return o
 
+
+def build_renderer(scene: str, o: dict, device=None):
+    """(SceneRenderer with its frame passes, notes to print) for the options ``o`` of
+    :func:`render_options`; ``device`` overrides ``o["device"]`` (a Ray worker's own GPU)."""
+    import argparse
+
+    from .scene_adapter import SceneRenderer
+
+    flags = argparse.Namespace(water_optics=o["water_optics"], absorption=o["absorption"], scattering=o["scattering"])
+    volume = {k: o[k] for k in ("volume", "volume_steps", "volume_resolution") if o[k] is not None}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        renderer = SceneRenderer.from_usd(args.scene, width, height, device=args.device, water_prim=args.water,
-                                          fresnel=args.fresnel, specular=args.specular, max_bounces=max_bounces,
-                                          supersample=supersample, water_optics=optics, **volume)
-    renderer.passes = frame_passes(renderer, getattr(args, "reflections", "raytrace"),
-                                   getattr(args, "refraction", "raytrace"), getattr(args, "caustics", "none"))
-    if not args.quiet:
-        for note in renderer.notes or [str(w.message) for w in caught]:
+        renderer = SceneRenderer.from_usd(scene, o["width"], o["height"], device=device or o["device"],
+                                          water_prim=o["water"], fresnel=o["fresnel"], specular=o["specular"],
+                                          max_bounces=o["max_bounces"], supersample=o["supersample"],
+                                          water_optics=cli_water_optics(flags), **volume)
+    renderer.passes = frame_passes(renderer, o["reflections"], o["refraction"], o["caustics"])
+    notes = list(renderer.notes or [str(w.message) for w in caught])
+    if renderer.optics_note:
+        notes.append(renderer.optics_note)
+    return renderer, notes
+
+
+def frame_fps(renderer, o: dict) -> float:
+    """Frames per second of the job: ``--fps`` or the stage's timeCodesPerSecond."""
+    return o["fps"] if o["fps"] is not None else float(renderer.scene.fps)
+
+
+def render_frame(renderer, o: dict, k: int, target: str) -> None:
+    """Render frame ``k`` (time ``--time`` + k / fps) and write it atomically to ``target``; a
+    pure function of (scene, k, options) for every option but ``--caustics raytrace``."""
+    from .image import save_output
+
+    rgb, _ = renderer.render(o["time"] + k / frame_fps(renderer, o), buffers=False)
+    save_output(target, rgb, exposure=o["exposure"], tonemap=o["tonemap"], name="--out")
+
+
+STATEFUL_OPTIONS = {"caustics": "raytrace"}
+"""Options whose frame k depends on the frames before it: ``--caustics raytrace`` blends its
+caustics map over the frames (and jitters its rays by the frame count), so its frames can only
+be rendered in order, by one process."""
+
+
+def check_workers(args, o: dict) -> int:
+    """``--workers`` (1..1024) and its combinations with ``--ray-address``, ``--resume`` and the
+    :data:`STATEFUL_OPTIONS`; raises WarpwaterError naming the flag."""
+    from ..core import WarpwaterError, check_int
+
+    workers = check_int("--workers", getattr(args, "workers", 1), 1, 1024)
+    address = getattr(args, "ray_address", None)
+    if address is not None and not str(address).strip():
+        raise WarpwaterError("--ray-address is empty; give host:port of the cluster's head (or leave it out)")
+    resume = bool(getattr(args, "resume", False))
+    if workers > 1 or address is not None or resume:
+        for key, value in STATEFUL_OPTIONS.items():
+            if o[key] == value:
+                flag = "--resume" if workers == 1 and address is None else "--workers"
+                raise WarpwaterError(f"--{key} {value} blends its map over the frames in order (frame k depends on "
+                                     f"frames 0..k-1), so it cannot be used with {flag}; render all frames in one "
+                                     f"process (--workers 1, no --ray-address or --resume), or use --caustics texture")
+    return workers
+
+
+def cmd_render(args) -> int:
+    """Run ``warpwater render``; bad input raises :class:`warpwater.core.WarpwaterError`.
+
+    Everything that can be checked before rendering is, so a bad command writes no file at all;
+    each image is written atomically. ``--workers K`` > 1 (or ``--ray-address``) renders the
+    frames on Ray (:mod:`warpwater.render.distributed`); ``--resume`` keeps the frames written
+    (:mod:`warpwater.render.frame_job`).
+    """
+    import warp as wp
+
+    from .frame_job import start_job
+
+    o = render_options(args)
+    workers = check_workers(args, o)
+    distributed = workers > 1 or getattr(args, "ray_address", None) is not None
+    out = os.fspath(args.out)
+    frames = o["frames"]
+    targets = [frame_path(out, k, frames) for k in range(frames)]
+    if distributed:
+        from .distributed import check_address, check_ray
+
+        check_ray(f"--workers {workers}" if workers > 1 else "--ray-address")  # Ray missing, or nothing at --ray-address: said before any file is written
+        if getattr(args, "ray_address", None) is not None:
+            check_address(args.ray_address)
+    resume = bool(getattr(args, "resume", False))
+    shaping = {k: v for k, v in o.items() if k != "device"}  # the device type is kept, not cuda:0 / cuda:1
+    pending = start_job(out, args.scene, shaping, targets, resume, write=resume or distributed)
+    skipped = frames - len(pending)
+    if resume and skipped and not args.quiet:
+        print(f"warpwater render: note: --resume: {skipped} of {frames} frames already written, "
+              f"{len(pending)} to render", file=sys.stderr)
+    if distributed:
+        from .distributed import render_on_ray
+
+        fps = render_on_ray(args.scene, o, targets, pending, workers, address=getattr(args, "ray_address", None),
+                            quiet=args.quiet, name=os.path.basename(out))
+    else:
+        fps = _render_serial(args.scene, o, targets, pending, args.quiet, os.path.basename(out))
+    if fps is None:
+        fps = o["fps"]
+    what = targets[0] if frames == 1 else f"{targets[0]} .. {targets[-1]} ({frames} frames" + \
+        ("" if fps is None else f" at {fps:g} fps") + ")"
+    if skipped:
+        what += f"; {skipped} kept from before"
+    wp.synchronize()
+    print(f"wrote {what} ({o['width']}x{o['height']})")
+    return 0
+
+
+def _render_serial(scene: str, o: dict, targets: list[str], pending: list[int], quiet: bool, name: str):
+    """Render the ``pending`` frames in this process, in order; returns the fps (None if none)."""
+    if not pending:
+        return None
+    renderer, notes = build_renderer(scene, o)
+    if not quiet:
+        for note in notes:
             print(f"warpwater render: note: {note}", file=sys.stderr)
-        if renderer.optics_note:
-            print(f"warpwater render: note: {renderer.optics_note}", file=sys.stderr)
-    fps = fps if fps is not None else float(renderer.scene.fps)
     from tqdm import tqdm
 
-    bar = tqdm(total=frames, desc=f"render {os.path.basename(out)}", unit="frame",
-               disable=args.quiet or frames == 1, leave=False)
-    for k, target in enumerate(targets):
-        rgb, _ = renderer.render(time0 + k / fps, buffers=False)
-        save_output(target, rgb, exposure=exposure, tonemap=args.tonemap, name="--out")
+    bar = tqdm(total=len(targets), initial=len(targets) - len(pending), desc=f"render {name}", unit="frame",
+               disable=quiet or len(targets) == 1, leave=False)
+    for k in pending:
+        render_frame(renderer, o, k, targets[k])
         bar.update(1)
     bar.close()
-    wp.synchronize_device(renderer.device)
-    what = targets[0] if frames == 1 else f"{targets[0]} .. {targets[-1]} ({frames} frames at {fps:g} fps)"
-    print(f"wrote {what} ({width}x{height})")
-    return 0
+    return frame_fps(renderer, o)
