@@ -11,6 +11,7 @@ import argparse
 import logging
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -166,3 +167,44 @@ def test_import_and_help_do_not_import_ray():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env(), timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "[]"
+
+
+def _ray_daemons() -> set:
+    """Pids of the Ray daemons (raylet, gcs_server) running on this machine (Linux /proc)."""
+    pids = set()
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{pid}/cmdline", "rb") as f:
+                cmd = f.read().split(b"\0")[0]
+        except OSError:
+            continue
+        if os.path.basename(cmd) in (b"raylet", b"gcs_server"):
+            pids.add(pid)
+    return pids
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads /proc (Linux)")
+def test_sigterm_stops_the_job_and_its_ray(tmp_path):
+    before = _ray_daemons()
+    out = tmp_path / "f.npy"
+    argv = [sys.executable, "-m", "warpwater", "render", POND, "--out", str(out), "--width", "32", "--height", "18",
+            "--supersample", "1", "--frames", "400", "--workers", "2"]
+    p = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True, env=_env())
+    try:
+        for line in p.stderr:  # the workers are still loading Warp and the scene when Ray has started
+            if "note: Ray started" in line:
+                break
+        p.send_signal(signal.SIGTERM)
+        rest = p.stderr.read()
+        assert p.wait(timeout=60) == 143, rest
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert rest.strip().splitlines()[-1] == "warpwater render: terminated"
+    deadline = time.time() + 10.0
+    while _ray_daemons() - before and time.time() < deadline:
+        time.sleep(0.2)
+    assert not _ray_daemons() - before  # the command's own Ray is gone
+    names = os.listdir(tmp_path)
+    assert "f.npy.render.json" in names and not [n for n in names if n.startswith(".ww-")]
+    assert len(names) < 401  # stopped before the end
