@@ -208,3 +208,26 @@ def test_sigterm_stops_the_job_and_its_ray(tmp_path):
     names = os.listdir(tmp_path)
     assert "f.npy.render.json" in names and not [n for n in names if n.startswith(".ww-")]
     assert len(names) < 401  # stopped before the end
+
+
+def test_screen_space_passes_and_volume_match_serial(ray_session, serial, tmp_path):
+    """The frame passes but --caustics raytrace keep no state between frames: with them, 2 workers
+    (each rendering some of the frames, in any order) still give the serial bytes."""
+    opts = ("--caustics", "texture", "--reflections", "hybrid", "--refraction", "screen",
+            "--scattering", "0.05", "0.08", "0.1", "--volume", "shafts", "--volume-steps", "4")
+    assert run_cli(POND, tmp_path / "s" / "f.npy", *opts) == 0
+    assert run_cli(POND, tmp_path / "p" / "f.npy", *opts, "--workers", 2) == 0
+    passes = frame_bytes(tmp_path / "s")
+    assert len(set(passes)) == FRAMES and all(a != b for a, b in zip(passes, serial))  # the options took effect
+    assert frame_bytes(tmp_path / "p") == passes
+
+
+def test_ray_address_joins_a_running_cluster(ray_session, serial, tmp_path):
+    """A second process joins the module's Ray session by its address and leaves it running."""
+    address = ray_session.get_runtime_context().gcs_address
+    out = tmp_path / "f.npy"
+    argv = [sys.executable, "-m", "warpwater", "render", POND, "--out", str(out), *SMALL, "--ray-address", address]
+    done = subprocess.run(argv, capture_output=True, text=True, env=_env(), timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert frame_bytes(tmp_path) == serial
+    assert ray_session.is_initialized() and ray_session.get(ray_session.put(7)) == 7  # still up
