@@ -10,9 +10,12 @@ adds it to its ``axis`` index (``i, j = wp.tid(); i += band_start``); launched w
 thread, or a small launch) it gets ``band_start = 0``.
 
 Results are those of the one-thread launch, bit for bit, when every element is computed
-independently of the others (no float atomics, no reads of what another element writes): the
+independently of the others (no atomics, no reads of what another element writes): the
 same compiled code runs the same arithmetic per element, only on another thread. Kernels with
-float atomic sums (their order would change) are not banded.
+atomics are not banded, not even an order-free max: Warp's CPU atomics are plain
+read-modify-writes (the CPU backend runs a launch on one thread), so two bands adding into, or
+taking the max of, one value can lose an update. Where a banded kernel has an atomic path it is
+the CUDA one; on the CPU each element writes its own slot and one thread reduces them.
 
 Threads: ``WARPWATER_CPU_THREADS`` (an integer >= 1) if set, else the cores this process may
 run on (``os.sched_getaffinity``); :func:`set_cpu_threads` changes it in a running process.

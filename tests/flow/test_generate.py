@@ -162,3 +162,35 @@ def test_flow_map_files_round_trip(rng, tmp_path):
     fm.save_image(tmp_path / "f.png", max_speed=2.0)
     img = FlowMap.from_file(tmp_path / "f.png", size=(8.0, 6.0), max_speed=2.0)
     np.testing.assert_allclose(img.values, vals, atol=2.0 / 255 + 1e-6)  # 8-bit quantisation step
+
+
+def test_residual_is_the_row_max_in_bands(rng):
+    """The SOR residual (max |r| over fluid nodes, scaled by h^2 / Q) equals its float64 value from
+    the solver's own psi, f and mask, with the rows in two bands and in one: each row's max is its
+    own slot (no atomic across bands; a lost update once let psi_0 pass as converged). Tolerance:
+    r sums 5 float32 terms of size ~cx |psi|: 8 u cx max|psi| absolute, u = 2^-24."""
+    from warpwater import cpu_threads
+
+    U = rng.uniform(0.5, 2.0)
+    problem = FlowProblem((20.0, 20.0), (0.0, 0.0), (161, 161), circles=[(rng.uniform(-3, 3), rng.uniform(-3, 3), 1.0)],
+                          speed=U)
+    solver = StreamFunctionSolver(problem, device="cpu")
+    solver.setup()
+    solver.sweep(1.5, 3)
+    psi, f, mask = (a.numpy().astype(np.float64) for a in (solver.psi, solver.f, solver.mask))
+    cx, cz = 1.0 / solver.spacing[0] ** 2, 1.0 / solver.spacing[1] ** 2
+    r = np.zeros_like(psi)
+    r[1:-1, 1:-1] = (cx * (psi[1:-1, 2:] + psi[1:-1, :-2] - 2 * psi[1:-1, 1:-1])
+                     + cz * (psi[2:, 1:-1] + psi[:-2, 1:-1] - 2 * psi[1:-1, 1:-1]) - f[1:-1, 1:-1])
+    ref_max = np.abs(np.where(mask == 0, r, 0.0)).max()
+    scale = min(solver.spacing) ** 2 / problem.discharge
+    tol = 8 * 2.0**-24 * cx * np.abs(psi).max() * scale
+    before = cpu_threads.cpu_threads()
+    try:
+        for n in (1, 2):
+            cpu_threads.set_cpu_threads(n)
+            for _ in range(20):
+                assert abs(solver.residual() - ref_max * scale) <= tol, n
+    finally:
+        cpu_threads.set_cpu_threads(before)
+    assert ref_max * scale > 100 * tol  # not a trivially small residual

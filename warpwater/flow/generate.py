@@ -156,15 +156,18 @@ def _sor_kernel(psi: wp.array2d(dtype=float), f: wp.array2d(dtype=float), mask: 
 
 @wp.kernel
 def _residual_kernel(psi: wp.array2d(dtype=float), f: wp.array2d(dtype=float), mask: wp.array2d(dtype=int),
-                     cx: float, cz: float, out: wp.array(dtype=float), band_start: int):
-    """max |residual| into out[0] (a max: the same in any order, so rows run in bands)."""
-    j, i = wp.tid()
-    j += band_start
-    if mask[j, i] != 0:
-        return
-    c = psi[j, i]
-    r = cx * (psi[j, i + 1] + psi[j, i - 1] - 2.0 * c) + cz * (psi[j + 1, i] + psi[j - 1, i] - 2.0 * c) - f[j, i]
-    wp.atomic_max(out, 0, wp.abs(r))
+                     cx: float, cz: float, nx: int, out: wp.array(dtype=float), band_start: int):
+    """out[j] = max |residual| over row j (one thread a row, so rows run in bands: Warp's CPU atomics
+    are plain read-modify-writes, a max through them from two threads could lose the larger)."""
+    j = wp.tid() + band_start
+    m = float(0.0)
+    for i in range(nx):
+        if mask[j, i] == 0:
+            c = psi[j, i]
+            r = cx * (psi[j, i + 1] + psi[j, i - 1] - 2.0 * c) + cz * (psi[j + 1, i] + psi[j - 1, i] - 2.0 * c) \
+                - f[j, i]
+            m = wp.max(m, wp.abs(r))
+    out[j] = m
 
 
 @wp.kernel
@@ -281,7 +284,7 @@ class StreamFunctionSolver:
         self.f = wp.zeros((nz, nx), dtype=float, device=device)
         self.mask = wp.zeros((nz, nx), dtype=int, device=device)
         self.velocity = wp.zeros((nz, nx), dtype=wp.vec2, device=device)
-        self._residual = wp.zeros(1, dtype=float, device=device)
+        self._residual = wp.zeros(nz, dtype=float, device=device)  # per row
         line = np.zeros((1, 2)) if pb.centerline is None else pb.centerline
         circ = np.zeros((1, 3)) if not len(pb.circles) else pb.circles
         if pb.polygons:
@@ -319,11 +322,10 @@ class StreamFunctionSolver:
     def residual(self) -> float:
         nx, nz = self.problem.resolution
         cx, cz = 1.0 / self.spacing[0] ** 2, 1.0 / self.spacing[1] ** 2
-        self._residual.zero_()
-        cpu_threads.launch(_residual_kernel, (nz, nx), [self.psi, self.f, self.mask, cx, cz, self._residual],
-                           device=self.device)
+        cpu_threads.launch(_residual_kernel, nz, [self.psi, self.f, self.mask, cx, cz, nx, self._residual],
+                           device=self.device, element_cost=nx)
         h2 = min(self.spacing) ** 2
-        return float(self._residual.numpy()[0]) * h2 / max(self.problem.discharge, 1e-30)
+        return float(self._residual.numpy().max()) * h2 / max(self.problem.discharge, 1e-30)
 
     def compute_velocity(self):
         nx, nz = self.problem.resolution
