@@ -194,3 +194,22 @@ def test_residual_is_the_row_max_in_bands(rng):
     finally:
         cpu_threads.set_cpu_threads(before)
     assert ref_max * scale > 100 * tol  # not a trivially small residual
+
+
+def test_setup_is_the_same_on_cpu_and_cuda():
+    """Nodes exactly on a rock's outline (here (0, +-1), (+-0.6, +-0.8) on a 0.1 m grid) are rock on
+    every device: the inside test allows 1e-4 of a cell, far above the float32 rounding of |x - c|
+    (a few 1e-7 m) by which CPU and CUDA (fused multiply-adds) differ. Without it CUDA left the
+    shoulder nodes in the water and the velocity at r = 1.3 R came out 7 % low."""
+    import warp as wp
+
+    if not wp.is_cuda_available():
+        pytest.skip("needs a CUDA device")
+    problem = FlowProblem((20.0, 20.0), (0.0, 0.0), (201, 201), circles=[(0.0, 0.0, 1.0)], speed=1.0)
+    out = []
+    for device in ("cpu", "cuda:0"):
+        s = StreamFunctionSolver(problem, device=device)
+        s.setup()
+        out.append((s.mask.numpy(), s.psi.numpy()))
+    np.testing.assert_array_equal(out[0][0], out[1][0])
+    assert np.abs(out[0][1] - out[1][1]).max() <= 1e-6 * np.abs(out[0][1]).max()

@@ -127,7 +127,7 @@ def _setup_kernel(line: wp.array(dtype=wp.vec2), count: int, width: float, speed
             src = -(2.0 * speed * p / width) * wp.sign(sigma) * wp.pow(wp.abs(sigma), p - 1.0)
     for k in range(n_circles):
         c = circles[k]
-        if wp.length(x - wp.vec2(c[0], c[1])) <= c[2]:
+        if wp.length(x - wp.vec2(c[0], c[1])) <= c[2] + 1.0e-4 * wp.min(spacing[0], spacing[1]):  # ties: in
             kind = FIXED_OBSTACLE
             value = _psi0(line, count, width, speed, p, normal, origin, wp.vec2(c[0], c[1]))
     for k in range(n_polys):
