@@ -1,10 +1,10 @@
 """A volume source that follows a path of positions over the dynamic layer (issue 17, point 5).
 
-:class:`PathSource` is :class:`~warpwater.waves.dynamic.wake.MovingSource` with the straight line
-replaced by any position function p(t) (e.g. a USD prim's animated world position, interpolated as
+:class:`PathSource` moves one volume source along any position function p(t) (e.g. a USD prim's animated world position, interpolated as
 USD interpolates its time samples). Each layer step at the state time t_n it moves the spread of
 its volume V [m^3] (Gaussian radius a [m], ``sources.move_volume_sources``) from p(t_n) to
-p(t_n+1) = p(t_n + dt):
+p(t_n+1) = p(t_n + dt) (:class:`~warpwater.waves.dynamic.wake.MovingSource` is the straight line,
+p_n+1 = p_n + U dt):
 
     h += S_a(p(t_n+1)) V_n+1 - S_a(p(t_n)) V_n,     V_n = V min(1, n / ramp_steps),
 
@@ -42,7 +42,13 @@ class PathSource:
                  hull_foam: float = 0.0, name: str = "path source"):
         if not callable(position_at):
             raise WarpwaterError(f"{name}: position_at must be a callable t -> (x, z), got {position_at!r}")
-        self.layer, self.position_at, self.name = layer, position_at, name
+        self.position_at = position_at
+        self._init_spread(layer, volume, radius, ramp_steps, hull_foam, name)
+        self.position = None
+
+    def _init_spread(self, layer, volume, radius, ramp_steps, hull_foam, name) -> None:
+        """Check and keep what every moving spread has (shared with ``wake.MovingSource``)."""
+        self.layer, self.name = layer, name
         self.volume = float(check_finite("volume", volume))
         self.radius = float(check_positive("radius", radius))
         hi = max_source_radius(layer)
@@ -54,8 +60,7 @@ class PathSource:
         if self.hull_foam > 0.0 and layer.foam is None:
             raise WarpwaterError(f"{name}: hull_foam > 0 needs a layer with foam: call layer.enable_foam() first")
         self.steps = 0
-        self.position = None
-        self._current = 0.0
+        self._current = 0.0  # volume on the layer now
 
     def where(self, t: float) -> np.ndarray:
         """p(t) as a checked float64 (x, z)."""
@@ -64,11 +69,15 @@ class PathSource:
             raise WarpwaterError(f"{self.name}: its position at t = {t!r} s must be a finite (x, z), got {p!r}")
         return p
 
+    def next_position(self) -> np.ndarray:
+        """Where the next :meth:`move` puts the source: p(t_n + dt)."""
+        return self.where(self.layer.state_time + self.layer.dt)
+
     def move(self) -> None:
-        """Move the spread from its last position to p(t_n + dt) (ramped volume), at the state time t_n."""
+        """Move the spread from its last position to :meth:`next_position` (ramped volume) at the
+        state time t_n, and put down hull foam there; the layer is not stepped."""
         layer = self.layer
-        t_next = layer.state_time + layer.dt
-        new = self.where(t_next)
+        new = self.next_position()
         vol = self.volume * min(1.0, (self.steps + 1) / self.ramp_steps)
         r = np.array([self.radius])
         if self._current == 0.0 or self.position is None:

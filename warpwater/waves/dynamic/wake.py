@@ -31,8 +31,8 @@ import math
 
 import numpy as np
 
-from ...core import WarpwaterError, check_finite, check_int, check_positive, check_range
-from .sources import max_source_radius
+from ...core import WarpwaterError, check_finite, check_int, check_range
+from .path_source import PathSource
 
 
 def kelvin_half_angle() -> float:
@@ -45,7 +45,7 @@ def source_froude(speed: float, radius: float, gravity: float) -> float:
     return speed / math.sqrt(gravity * radius)
 
 
-class MovingSource:
+class MovingSource(PathSource):
     """A volume source of ``volume`` [m^3] and Gaussian ``radius`` [m] moving from ``start`` (x, z)
     [m] at constant ``velocity`` (Ux, Uz) [m/s] over a :class:`DynamicWaves` layer.
 
@@ -70,21 +70,10 @@ class MovingSource:
 
     def __init__(self, layer, start, velocity, volume: float, radius: float, ramp_steps: int = 1, follow=None,
                  hull_foam: float = 0.0):
-        self.layer = layer
+        self._init_spread(layer, volume, radius, ramp_steps, hull_foam, "moving source")
         self.position = self._pair("start", start)
         self.velocity = self._pair("velocity", velocity)
-        self.volume = float(check_finite("volume", volume))
-        self.radius = float(check_positive("radius", radius))
-        hi = max_source_radius(layer)
-        if self.radius > hi:
-            raise WarpwaterError(f"radius must be in (0, {hi:.4g}] m on this layer's grid, got {self.radius:g}")
-        self.ramp_steps = check_int("ramp_steps", ramp_steps, 1)
         self.follow = None if follow is None else self._pair("follow", follow)
-        self.hull_foam = float(check_range("hull_foam", hull_foam, 0.0))
-        if self.hull_foam > 0.0 and layer.foam is None:
-            raise WarpwaterError("hull_foam > 0 needs a layer with foam: call layer.enable_foam() first")
-        self.steps = 0
-        self._current = 0.0  # volume on the layer now
 
     @staticmethod
     def _pair(name: str, value) -> np.ndarray:
@@ -102,22 +91,10 @@ class MovingSource:
         """Fr_a = |U| / sqrt(g a) on this layer (module docstring)."""
         return source_froude(self.speed, self.radius, self.layer.gravity)
 
-    def move(self) -> None:
-        """One step's move, without stepping the layer: add S_a(p + U dt) V' - S_a(p) V to h at the
-        state time (V' the ramped volume), put down hull foam. Use it (with :func:`step_sources`)
-        when several sources share a layer; :meth:`step` does move + layer step."""
-        layer = self.layer
-        new = self.position + self.velocity * layer.dt
-        vol = self.volume * min(1.0, (self.steps + 1) / self.ramp_steps)
-        if self._current == 0.0:
-            layer.move_volume_sources(new[None, :], np.array([vol]), np.array([self.radius]))
-        else:
-            layer.move_volume_sources(new[None, :], np.array([vol]), np.array([self.radius]),
-                                      self.position[None, :], np.array([self._current]))
-        self.position, self._current = new, vol
-        if self.hull_foam > 0.0:
-            layer.foam.add(new[0], new[1], self.radius, min(1.0, self.hull_foam * layer.dt))
-        self.steps += 1
+    def next_position(self) -> np.ndarray:
+        """p_n + U dt (:meth:`PathSource.move` moves the spread there; with :func:`step_sources`
+        several sources share a layer)."""
+        return self.position + self.velocity * self.layer.dt
 
     def step(self, count: int = 1) -> None:
         """``count`` layer steps, each: :meth:`move`, step the layer once, recentre the grid if following."""
