@@ -1,7 +1,7 @@
 """A volume source that follows a path of positions over the dynamic layer (issue 17, point 5).
 
-:class:`PathSource` moves one volume source along any position function p(t) (e.g. a USD prim's animated world position, interpolated as
-USD interpolates its time samples). Each layer step at the state time t_n it moves the spread of
+:class:`PathSource` moves one volume source along any position function p(t) (e.g. a USD prim's
+animated world position, interpolated as USD interpolates its time samples). Each layer step at the state time t_n it moves the spread of
 its volume V [m^3] (Gaussian radius a [m], ``sources.move_volume_sources``) from p(t_n) to
 p(t_n+1) = p(t_n + dt) (:class:`~warpwater.waves.dynamic.wake.MovingSource` is the straight line,
 p_n+1 = p_n + U dt):
