@@ -12,6 +12,8 @@ at time t, time code c = t * timeCodesPerSecond, between the written codes c_a <
 the foam primvar: USD's linear interpolation of time samples. Per-vertex work in Warp kernels.
 """
 
+from typing import Any
+
 import numpy as np
 import warp as wp
 
@@ -22,17 +24,10 @@ wp.set_module_options(KERNEL_OPTIONS)
 
 
 @wp.kernel
-def lerp_vec3(samples: wp.array(dtype=wp.vec3), offset_a: int, offset_b: int, w: float,
-              out: wp.array(dtype=wp.vec3), band_start: int):
-    """out[i] = (1 - w) a_i + w b_i."""
-    i = wp.tid() + band_start
-    out[i] = (1.0 - w) * samples[offset_a + i] + w * samples[offset_b + i]
-
-
-@wp.kernel
-def lerp_float(samples: wp.array(dtype=float), offset_a: int, offset_b: int, w: float,
-               out: wp.array(dtype=float), band_start: int):
-    """out[i] = (1 - w) a_i + w b_i."""
+def lerp_samples(samples: wp.array(dtype=Any), offset_a: int, offset_b: int, w: float, out: wp.array(dtype=Any),
+                 band_start: int):
+    """out[i] = (1 - w) a_i + w b_i, a and b one frame's samples each (points, normals: vec3; foam:
+    float)."""
     i = wp.tid() + band_start
     out[i] = (1.0 - w) * samples[offset_a + i] + w * samples[offset_b + i]
 
@@ -68,8 +63,8 @@ class WaterPlayback:
     def apply(self, t: float, surf) -> None:
         a, b, w = bracket(self.times, float(t) * self.tcps)
         oa, ob, n = a * self.count, b * self.count, self.count
-        bands.launch(lerp_vec3, n, [self.points, oa, ob, w], [surf.points], self.device)
+        bands.launch(lerp_samples, n, [self.points, oa, ob, w], [surf.points], self.device)
         if self.normals is not None and surf.normals is not None:
-            bands.launch(lerp_vec3, n, [self.normals, oa, ob, w], [surf.normals], self.device)
+            bands.launch(lerp_samples, n, [self.normals, oa, ob, w], [surf.normals], self.device)
         if self.foam is not None and surf.foam is not None:
-            bands.launch(lerp_float, n, [self.foam, oa, ob, w], [surf.foam], self.device)
+            bands.launch(lerp_samples, n, [self.foam, oa, ob, w], [surf.foam], self.device)
