@@ -59,22 +59,21 @@ class PrimTrack:
     def __init__(self, stage, path: str, units):
         self.stage, self.path, self.units = stage, str(path), units
 
-    def world_matrix(self, t: float) -> np.ndarray:
+    def _usd_matrix(self, t: float) -> np.ndarray:
+        """The prim's local-to-world matrix at time code t * timeCodesPerSecond, in the stage's units."""
         from pxr import Usd, UsdGeom
 
         code = Usd.TimeCode(float(t) * self.units.time_codes_per_second)
         prim = self.stage.GetPrimAtPath(self.path)
-        m = np.array(UsdGeom.XformCache(code).GetLocalToWorldTransform(prim), dtype=np.float64)
-        return self.units.world(m)
+        return np.array(UsdGeom.XformCache(code).GetLocalToWorldTransform(prim), dtype=np.float64)
+
+    def world_matrix(self, t: float) -> np.ndarray:
+        return self.units.world(self._usd_matrix(t))
 
     def frame_matrix(self, t: float) -> np.ndarray:
         """The prim's frame at t for points in warpwater axes and metres (``StageUnits.frame``),
         as a scenery mesh's ``local_to_world``."""
-        from pxr import Usd, UsdGeom
-
-        code = Usd.TimeCode(float(t) * self.units.time_codes_per_second)
-        prim = self.stage.GetPrimAtPath(self.path)
-        return self.units.frame(np.array(UsdGeom.XformCache(code).GetLocalToWorldTransform(prim), dtype=np.float64))
+        return self.units.frame(self._usd_matrix(t))
 
     def __call__(self, t: float) -> np.ndarray:
         m = self.world_matrix(t)
