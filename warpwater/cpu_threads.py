@@ -83,6 +83,16 @@ def _pool(workers: int) -> ThreadPoolExecutor:
         return _state["pool"]
 
 
+def map_threads(fn, items, threads: int | None = None) -> list:
+    """[fn(x) for x in items], run on up to ``threads`` (default :func:`cpu_threads`) pool threads:
+    for host work that releases the GIL (zlib, file writes); results in the order of ``items``."""
+    items = list(items)
+    n = min(len(items), threads or cpu_threads())
+    if n <= 1:
+        return [fn(x) for x in items]
+    return list(_pool(n).map(fn, items))
+
+
 def bands(count: int, threads: int, inner: int = 1) -> list[tuple[int, int]]:
     """(start, length) of the bands a launch of ``count`` indices along the banded axis (each
     ``inner`` elements) is split into: as many as ``threads``, each >= MIN_BAND_ELEMENTS elements,

@@ -26,7 +26,7 @@ def run_cli(*argv):
 
 
 def read_png(path):
-    """Decode the 8-bit RGB, filter-0 PNGs that save_png writes (H, W, 3) uint8."""
+    """Decode the 8-bit RGB, Sub-filtered PNGs that save_png writes (H, W, 3) uint8."""
     data = open(path, "rb").read()
     assert data[:8] == b"\x89PNG\r\n\x1a\n"
     pos, idat, w, h = 8, b"", 0, 0
@@ -40,8 +40,8 @@ def read_png(path):
             idat += body
         pos += 12 + n
     raw = np.frombuffer(zlib.decompress(idat), np.uint8).reshape(h, 1 + 3 * w)
-    assert (raw[:, 0] == 0).all()
-    return raw[:, 1:].reshape(h, w, 3)
+    assert (raw[:, 0] == 1).all()  # Sub: add the byte one pixel left back (mod 256)
+    return (np.cumsum(raw[:, 1:].reshape(h, w, 3).astype(np.int64), axis=1) % 256).astype(np.uint8)
 
 
 def aces_srgb8(x):

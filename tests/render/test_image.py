@@ -37,8 +37,9 @@ def _read_png(path):
     assert chunks[0] == b"IHDR" and chunks[-1] == b"IEND"
     ch = {0: 1, 2: 3, 6: 4}[ctype]
     raw = np.frombuffer(zlib.decompress(idat), np.uint8).reshape(h, 1 + w * ch)
-    assert np.all(raw[:, 0] == 0)
-    return w, h, depth, raw[:, 1:].reshape(h, w, ch)
+    assert np.all(raw[:, 0] == 1)  # Sub: x = filtered + the byte one pixel left (mod 256), PNG spec 9.2
+    rows = raw[:, 1:].reshape(h, w, ch).astype(np.int64)
+    return w, h, depth, (np.cumsum(rows, axis=1) % 256).astype(np.uint8)
 
 
 @pytest.mark.parametrize("tonemap", ["clamp", "reinhard", "aces"])
@@ -74,6 +75,32 @@ def test_save_png_roundtrip(tmp_path):
     f = rng.uniform(0, 1, (3, 4, 3))
     save_png(tmp_path / "f.png", f)
     np.testing.assert_array_equal(_read_png(tmp_path / "f.png")[3], np.floor(f * 255 + 0.5).astype(np.uint8))
+
+
+def test_png_in_many_pieces_is_exact_and_the_same_bytes_on_any_thread_count(tmp_path, rng, monkeypatch):
+    """Images over several deflate pieces (here pieces of 4 KiB) decode exactly, with Pillow too (an
+    independent decoder), and the file's bytes do not depend on the thread count."""
+    from PIL import Image
+
+    from warpwater import cpu_threads
+    from warpwater.render import image
+
+    monkeypatch.setattr(image, "PNG_PIECE_BYTES", 4096)
+    for shape in [(37, 53, 3), (64, 70, 4), (90, 41)]:
+        img = rng.integers(0, 256, shape, dtype=np.uint8)
+        img[: shape[0] // 2] //= 16  # smooth and noisy halves
+        files = []
+        try:
+            for threads in (1, 2, 3):
+                cpu_threads.set_cpu_threads(threads)
+                path = tmp_path / f"p{threads}.png"
+                save_png(path, img)
+                files.append(path.read_bytes())
+        finally:
+            cpu_threads.set_cpu_threads(None)
+        assert files[0] == files[1] == files[2]
+        np.testing.assert_array_equal(_read_png(tmp_path / "p1.png")[3].reshape(img.shape), img)
+        np.testing.assert_array_equal(np.asarray(Image.open(tmp_path / "p1.png")), img)
 
 
 def test_save_png_is_atomic(tmp_path, monkeypatch):

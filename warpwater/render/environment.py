@@ -49,6 +49,9 @@ import warp as wp
 
 from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, check_positive, check_range, resolve_device
 
+from .env_maps import _sample_cube, _sample_latlong, cube_texel_direction, latlong_bilinear
+from .sh9 import project_sh, sh9_basis
+
 wp.set_module_options(KERNEL_OPTIONS)
 
 ENV_CUBE = wp.constant(0)
@@ -188,111 +191,6 @@ def daylight_sky_radiance(p: SkyParams, direction: wp.vec3) -> wp.vec3:
 
 
 @wp.func
-def cube_texel_direction(face: int, s: float, t: float) -> wp.vec3:
-    """Unnormalised direction through face coordinates (s, t) in [-1, 1] of cubemap face ``face``."""
-    if face == 0:
-        return wp.vec3(1.0, -t, -s)
-    if face == 1:
-        return wp.vec3(-1.0, -t, s)
-    if face == 2:
-        return wp.vec3(s, 1.0, t)
-    if face == 3:
-        return wp.vec3(s, -1.0, -t)
-    if face == 4:
-        return wp.vec3(s, -t, 1.0)
-    return wp.vec3(-s, -t, -1.0)
-
-
-@wp.func
-def cube_face_coords(d: wp.vec3):
-    """Face index and face coordinates (s, t) in [-1, 1] of direction ``d`` (inverse of the above)."""
-    ax = wp.abs(d[0])
-    ay = wp.abs(d[1])
-    az = wp.abs(d[2])
-    face = int(0)
-    s = float(0.0)
-    t = float(0.0)
-    if ax >= ay and ax >= az:
-        if d[0] > 0.0:
-            face = 0
-            s = -d[2] / ax
-        else:
-            face = 1
-            s = d[2] / ax
-        t = -d[1] / ax
-    elif ay >= az:
-        s = d[0] / ay
-        if d[1] > 0.0:
-            face = 2
-            t = d[2] / ay
-        else:
-            face = 3
-            t = -d[2] / ay
-    else:
-        t = -d[1] / az
-        if d[2] > 0.0:
-            face = 4
-            s = d[0] / az
-        else:
-            face = 5
-            s = -d[0] / az
-    return face, s, t
-
-
-@wp.func
-def cube_bilinear_texels(d: wp.vec3, n: int):
-    """Face, texel rows (r0, r1), columns (c0, c1) and weights (fx, fy) of a bilinear cubemap
-    lookup along ``d`` on n x n faces (texel centres, clamped at face edges)."""
-    face, s, t = cube_face_coords(d)
-    x = wp.clamp((s + 1.0) * 0.5 * float(n) - 0.5, 0.0, float(n - 1))
-    y = wp.clamp((t + 1.0) * 0.5 * float(n) - 0.5, 0.0, float(n - 1))
-    c0 = int(wp.floor(x))
-    r0 = int(wp.floor(y))
-    return face, r0, wp.min(r0 + 1, n - 1), c0, wp.min(c0 + 1, n - 1), x - float(c0), y - float(r0)
-
-
-@wp.func
-def _sample_cube(cube: wp.array3d(dtype=wp.vec3), d: wp.vec3) -> wp.vec3:
-    face, r0, r1, c0, c1, fx, fy = cube_bilinear_texels(d, cube.shape[1])
-    top = (1.0 - fx) * cube[face, r0, c0] + fx * cube[face, r0, c1]
-    bottom = (1.0 - fx) * cube[face, r1, c0] + fx * cube[face, r1, c1]
-    return (1.0 - fy) * top + fy * bottom
-
-
-@wp.func
-def latlong_coords(d: wp.vec3):
-    """Lat-long texture coordinates (u, v) in [0, 1] of unit direction ``d``."""
-    u = 0.5 + wp.atan2(d[0], -d[2]) / (2.0 * wp.pi)
-    v = wp.acos(wp.clamp(d[1], -1.0, 1.0)) / wp.pi
-    return u, v
-
-
-@wp.func
-def latlong_bilinear(img: wp.array2d(dtype=wp.vec3), u: float, v: float) -> wp.vec3:
-    """Bilinear lookup of a lat-long image at (u, v) in [0, 1]: u wraps around, v is clamped."""
-    h = img.shape[0]
-    w = img.shape[1]
-    x = u * float(w) - 0.5
-    y = wp.clamp(v * float(h) - 0.5, 0.0, float(h - 1))
-    xf = wp.floor(x)
-    fx = x - xf
-    c0 = ((int(xf) % w) + w) % w
-    c1 = (c0 + 1) % w
-    r0 = int(wp.floor(y))
-    r1 = wp.min(r0 + 1, h - 1)
-    fy = y - float(r0)
-    top = (1.0 - fx) * img[r0, c0] + fx * img[r0, c1]
-    bottom = (1.0 - fx) * img[r1, c0] + fx * img[r1, c1]
-    return (1.0 - fy) * top + fy * bottom
-
-
-@wp.func
-def _sample_latlong(img: wp.array2d(dtype=wp.vec3), d: wp.vec3) -> wp.vec3:
-    u, v = latlong_coords(d)
-    return latlong_bilinear(img, u, v)
-
-
-@wp.func
 def environment_lookup(env: Environment, direction: wp.vec3) -> wp.vec3:
     """Distant radiance arriving from ``direction`` (any length > 0): texture x intensity + sun disc.
 
@@ -308,41 +206,6 @@ def environment_lookup(env: Environment, direction: wp.vec3) -> wp.vec3:
     if wp.dot(d, env.sun_direction) >= env.sun_cos_radius:
         c = c + env.sun_radiance
     return c
-
-
-@wp.func
-def sh9_basis(n: wp.vec3, k: int) -> float:
-    """Real spherical harmonic Y_k(n), k = 0..8 for (l, m) = (0,0), (1,-1), (1,0), (1,1), (2,-2..2)."""
-    x = n[0]
-    y = n[1]
-    z = n[2]
-    if k == 0:
-        return 0.282095
-    if k == 1:
-        return 0.488603 * y
-    if k == 2:
-        return 0.488603 * z
-    if k == 3:
-        return 0.488603 * x
-    if k == 4:
-        return 1.092548 * x * y
-    if k == 5:
-        return 1.092548 * y * z
-    if k == 6:
-        return 0.315392 * (3.0 * z * z - 1.0)
-    if k == 7:
-        return 1.092548 * x * z
-    return 0.546274 * (x * x - y * y)
-
-
-@wp.func
-def sh9_band_weight(k: int) -> float:
-    """Clamped-cosine convolution weights A_l: pi (l = 0), 2 pi / 3 (l = 1), pi / 4 (l = 2)."""
-    if k == 0:
-        return wp.pi
-    if k < 4:
-        return 2.0 * wp.pi / 3.0
-    return 0.25 * wp.pi
 
 
 @wp.func
@@ -393,40 +256,6 @@ def bake_dome_cube(img: wp.array2d(dtype=wp.vec3), world_to_dome: wp.mat33, tint
     t = 2.0 * (float(r) + 0.5) / float(n) - 1.0
     d = wp.normalize(world_to_dome * wp.normalize(cube_texel_direction(f, s, t)))
     cube[f, r, c] = wp.cw_mul(tint, dome_latlong_lookup(img, d))
-
-
-@wp.kernel
-def project_sh_cube(cube: wp.array3d(dtype=wp.vec3), scale: float, sh: wp.array(dtype=wp.vec3)):
-    """sh[k] += A_l L(w) Y_k(w) dw over texels, dw = (4 / N^2) / (1 + s^2 + t^2)^(3/2)."""
-    f, r, c = wp.tid()
-    n = cube.shape[1]
-    s = 2.0 * (float(c) + 0.5) / float(n) - 1.0
-    t = 2.0 * (float(r) + 0.5) / float(n) - 1.0
-    q = 1.0 + s * s + t * t
-    dw = 4.0 / (float(n) * float(n) * q * wp.sqrt(q))
-    d = wp.normalize(cube_texel_direction(f, s, t))
-    radiance = cube[f, r, c] * (scale * dw)
-    for k in range(9):
-        wp.atomic_add(sh, k, radiance * (sh9_basis(d, k) * sh9_band_weight(k)))
-
-
-@wp.kernel
-def project_sh_latlong(img: wp.array2d(dtype=wp.vec3), scale: float, sh: wp.array(dtype=wp.vec3)):
-    """sh[k] += A_l L(w) Y_k(w) dw over texels, dw = (2 pi / W)(cos theta_top - cos theta_bottom)
-    (the texel's exact solid angle; Y_k at the texel centre)."""
-    r, c = wp.tid()
-    h = img.shape[0]
-    w = img.shape[1]
-    theta = (float(r) + 0.5) / float(h) * wp.pi
-    phi = ((float(c) + 0.5) / float(w) - 0.5) * 2.0 * wp.pi
-    st = wp.sin(theta)
-    d = wp.vec3(st * wp.sin(phi), wp.cos(theta), -st * wp.cos(phi))
-    theta0 = float(r) / float(h) * wp.pi
-    theta1 = float(r + 1) / float(h) * wp.pi
-    dw = (2.0 * wp.pi / float(w)) * (wp.cos(theta0) - wp.cos(theta1))
-    radiance = img[r, c] * (scale * dw)
-    for k in range(9):
-        wp.atomic_add(sh, k, radiance * (sh9_basis(d, k) * sh9_band_weight(k)))
 
 
 @wp.kernel
@@ -482,10 +311,8 @@ class EnvironmentMap:
         """(9,) vec3 irradiance SH coefficients A_l L_lm (scaled by ``intensity``)."""
         if sh is not None:  # known exactly (constant environment)
             self.sh.assign(wp.array(np.asarray(sh, np.float32) * self.intensity, dtype=wp.vec3, device=device))
-        elif kind == int(ENV_CUBE):
-            wp.launch(project_sh_cube, dim=texture.shape, inputs=[texture, self.intensity, self.sh], device=device)
         else:
-            wp.launch(project_sh_latlong, dim=texture.shape, inputs=[texture, self.intensity, self.sh], device=device)
+            project_sh(kind == int(ENV_CUBE), texture, self.intensity, self.sh, device)
         if kind == int(ENV_CUBE):
             self._placeholder = wp.zeros((1, 1), dtype=wp.vec3, device=device)
         else:

@@ -11,7 +11,15 @@ Tone mapping operators, applied per channel to x = exposure * L (linear radiance
 Then the sRGB transfer function (IEC 61966-2-1): c' = 12.92 c for c <= 0.0031308, else
 1.055 c^(1/2.4) - 0.055, quantised to 8 bits as floor(255 c' + 0.5).
 
-PNG files are written with numpy and zlib only (8-bit RGB/RGBA/grey, filter type 0), linear
+PNG files are written with numpy and zlib only (8-bit RGB/RGBA/grey), each row with the Sub
+filter (type 1: every byte minus the byte one pixel to the left, mod 256), deflated at level 1
+in independent pieces of :data:`PNG_PIECE_BYTES` on all CPU threads (zlib releases the GIL):
+each piece but the last ends with a sync flush, so their concatenation behind one zlib header,
+followed by the Adler-32 of the whole, is one valid zlib stream (the pieces share no window; the
+file is a few per cent larger). The pieces do not depend on the thread count, so the bytes do
+not either. Against filter 0 at level 6 (the encoder before), on a 4K sea frame: 4x faster on one
+thread (0.33 s vs 1.38 s) and a 35 % smaller file (4.9 vs 7.4 MB); level 3 would save another
+10 % of the size for 1.7x the time. Linear
 float images as .npy (numpy) or .exr (32-bit float RGB through the optional ``OpenEXR``
 package), all through :func:`warpwater.core.atomic_output`: the target is either the complete
 new file or untouched, and a failed write (disk full, permissions) is one short WarpwaterError
@@ -116,11 +124,39 @@ def encode_png(rgb) -> bytes:
         raise WarpwaterError(f"rgb must have shape (H, W), (H, W, 3) or (H, W, 4), got {np.asarray(rgb).shape}")
     h, w, c = arr.shape
     color_type = {1: 0, 3: 2, 4: 6}[c]
-    raw = np.zeros((h, 1 + w * c), dtype=np.uint8)  # filter byte 0 (None) per row
-    raw[:, 1:] = arr.reshape(h, w * c)
+    rows = arr.reshape(h, w * c)
+    raw = np.empty((h, 1 + w * c), dtype=np.uint8)
+    raw[:, 0] = 1  # filter type 1 (Sub) on every row
+    raw[:, 1:1 + c] = rows[:, :c]
+    np.subtract(rows[:, c:], rows[:, :-c], out=raw[:, 1 + c:])  # uint8: mod 256
     ihdr = _struct.pack(">IIBBBBB", w, h, 8, color_type, 0, 0, 0)
     return (b"\x89PNG\r\n\x1a\n" + _png_chunk(b"IHDR", ihdr)
-            + _png_chunk(b"IDAT", zlib.compress(raw.tobytes(), 6)) + _png_chunk(b"IEND", b""))
+            + _png_chunk(b"IDAT", deflate_pieces(raw.tobytes())) + _png_chunk(b"IEND", b""))
+
+
+PNG_PIECE_BYTES = 1 << 20
+"""Bytes of filtered image data per independently deflated piece of a PNG (module docstring)."""
+
+PNG_LEVEL = 1
+"""zlib level of the PNG pieces (module docstring: the fastest; the Sub filter gives the ratio)."""
+
+
+def _deflate_piece(args) -> bytes:
+    data, last = args
+    z = zlib.compressobj(PNG_LEVEL, zlib.DEFLATED, -15)  # raw deflate: one header for the whole stream
+    return z.compress(data) + z.flush(zlib.Z_FINISH if last else zlib.Z_SYNC_FLUSH)
+
+
+def deflate_pieces(data: bytes) -> bytes:
+    """One zlib stream (RFC 1950) of ``data``: the header, the raw deflate of each
+    :data:`PNG_PIECE_BYTES` piece (sync-flushed, the last one final), the Adler-32 of ``data``."""
+    from ..cpu_threads import map_threads
+
+    n = len(data)
+    starts = range(0, max(n, 1), PNG_PIECE_BYTES)
+    pieces = [(data[a:a + PNG_PIECE_BYTES], a + PNG_PIECE_BYTES >= n) for a in starts]
+    body = b"".join(map_threads(_deflate_piece, pieces))
+    return b"\x78\x01" + body + _struct.pack(">I", zlib.adler32(data) & 0xFFFFFFFF)  # 0x7801: fastest
 
 
 def save_png(path: str | os.PathLike, rgb, name: str = "png path") -> str:

@@ -28,7 +28,8 @@ import warp as wp
 
 from ..core import KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, check_range, resolve_device
 from .camera import Camera
-from .environment import Environment, EnvironmentMap, cube_bilinear_texels, cube_texel_direction, environment_lookup
+from .env_maps import cube_bilinear_texels, cube_texel_direction
+from .environment import Environment, EnvironmentMap, environment_lookup
 
 wp.set_module_options(KERNEL_OPTIONS)
 

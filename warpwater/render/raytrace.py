@@ -69,7 +69,8 @@ from .scene_args import FRESNEL_MODES, MAX_BOUNCES_LIMIT, SPECULAR_MODES, VOLUME
 from .scene_data import RenderScene
 from .shaft_map import ShaftMap, shaft_map_region
 from .volume import VOLUME_STATE_SIZE, prepare_volume
-from .wavefront import COUNT_LEVELS, COUNT_OVERFLOW, HitQueue, RayQueue, wavefront_shade, wavefront_trace
+from .wavefront import (COUNT_LEVELS, COUNT_OVERFLOW, HitQueue, RayQueue, resolve_fixed, wavefront_shade,
+                        wavefront_trace)
 
 SCHEDULES = ("auto", "megakernel", "wavefront")
 """Colour-pass schedules: one thread per pixel walking its path tree ("megakernel"), or one
@@ -245,6 +246,7 @@ class Renderer:
             "water_refracted_distance": wp.zeros(shape, dtype=float, device=dev),
         }
         """Output arrays, reused by every :meth:`render` (copy them to keep a frame)."""
+        self._fixed = None
         self._camera_medium = wp.zeros(1, dtype=wp.int32, device=dev)
         self._volume_state = wp.zeros(VOLUME_STATE_SIZE, dtype=float, device=dev)
 
@@ -344,6 +346,7 @@ class Renderer:
             return b
         queues, water, opaque, counts = self._wavefront_queues()
         counts.zero_()
+        acc = self._fixed_accumulator()
         pixels = shape[0] * shape[1]
         hit_cap = water.o.shape[0]
         bd = WAVEFRONT_BLOCK_DIM
@@ -354,9 +357,17 @@ class Renderer:
             rays = queues[level % 2]
             wp.launch(k_trace, dim=tile_launch_size(*shape, th, tw) if level == 0 else rays.o.shape[0], device=dev,
                       block_dim=bd, inputs=[camera, args, self.options, self._camera_medium, level, th, tw, rays,
-                                            water, opaque, counts], outputs=[b["color"]])
+                                            water, opaque, counts], outputs=[b["color"], acc])
             wp.launch(k_water, dim=pixels if level == 0 else hit_cap, device=dev, block_dim=bd,
-                      inputs=[*common, level, self.width, water, queues[(level + 1) % 2], counts], outputs=[b["color"]])
+                      inputs=[*common, level, self.width, water, queues[(level + 1) % 2], counts], outputs=[acc])
             wp.launch(k_shade, dim=pixels if level == 0 else hit_cap, device=dev, block_dim=bd,
-                      inputs=[args, env, self.options, level, self.width, opaque, counts], outputs=[b["color"]])
+                      inputs=[args, env, self.options, level, self.width, opaque, counts], outputs=[acc])
+        wp.launch(resolve_fixed, dim=shape, device=dev, inputs=[acc], outputs=[b["color"]])
         return b
+
+    def _fixed_accumulator(self) -> wp.array:
+        """The wavefront schedule's int64 (H, W, 3) radiance accumulator (zero between frames:
+        ``resolve_fixed`` clears it), allocated on first use."""
+        if self._fixed is None:
+            self._fixed = wp.zeros((self.height, self.width, 3), dtype=wp.int64, device=self.device)
+        return self._fixed

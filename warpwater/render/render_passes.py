@@ -32,6 +32,7 @@ from .wavefront import (
     HitQueue,
     RayQueue,
     Segment,
+    add_fixed,
     enqueue_ray,
     leaf_radiance,
     opaque_point,
@@ -330,7 +331,7 @@ def render_kernels(params_type=None, sample_func=None):
         hits: HitQueue,
         rays_out: RayQueue,
         counts: wp.array(dtype=wp.int32),
-        color: wp.array2d(dtype=wp.vec3),
+        acc: wp.array3d(dtype=wp.int64),
     ):
         """Wavefront: the water hits of ``level`` (``water_segment``; children go to level + 1)
         and the misses (the environment)."""
@@ -367,7 +368,7 @@ def render_kernels(params_type=None, sample_func=None):
                 queued = enqueue_ray(rays_out, counts, level + 1, co, cd, cw, cf, pix)
             if not queued:
                 radiance = radiance + leaf_radiance(scene, env, env_reflected, opts, cf, cd, cw)
-        wp.atomic_add(color, pix // width, pix % width, radiance)
+        add_fixed(acc, pix // width, pix % width, radiance)  # order-independent (wavefront.py)
 
     def volume_prepass(cam: Camera, scene: SceneArgs, wave: WaterWaveArgs, params: params_type,
                        opts: RenderOptions, ratio: wp.array2d(dtype=wp.vec3), band_start: int):

@@ -6,6 +6,14 @@ water); a water hit becomes a :class:`Segment` with up to two children (``water_
 :func:`leaf_radiance`. The wavefront schedule runs one launch per tree level over
 :class:`RayQueue` / :class:`HitQueue` (``wavefront_trace``, ``wavefront_water``,
 ``wavefront_shade``); its launch configuration lives in :mod:`warpwater.render.raytrace`.
+
+Order-independent sums: a pixel's rays of one level are shaded by concurrent threads, so float
+atomics would add their radiance in an order that changes from run to run on CUDA (1-ulp
+differences in ~1.5 % of the pixels of two identical renders). Everything after the camera ray's
+own radiance is therefore added into a fixed-point accumulator, L_acc = sum_i round(L_i 2^32)
+(int64 per channel, exact and associative), and :func:`resolve_fixed` adds L_acc 2^-32 to the
+pixel once: the same bits on every run and for any thread schedule. The rounding is 2^-33
+(1.2e-10) per contribution, below float32's ulp for radiance above 2e-3; the range is +-2^31.
 """
 
 import warp as wp
@@ -31,6 +39,28 @@ COUNT_LEVELS = MAX_BOUNCES_LIMIT + 2
 COUNT_WATER = wp.constant(COUNT_LEVELS)
 COUNT_SHADE = wp.constant(2 * COUNT_LEVELS)
 COUNT_OVERFLOW = wp.constant(3 * COUNT_LEVELS)
+
+FIXED_POINT_SCALE = wp.constant(4294967296.0)
+"""2^32: radiance units per accumulator count (module docstring)."""
+FIXED_POINT_INV = wp.constant(1.0 / 4294967296.0)
+
+
+@wp.func
+def add_fixed(acc: wp.array3d(dtype=wp.int64), i: int, j: int, radiance: wp.vec3):
+    """acc[i, j, c] += round(radiance_c 2^32), c = 0, 1, 2 (integer atomics: order-independent)."""
+    for c in range(3):
+        wp.atomic_add(acc, i, j, c, wp.int64(wp.round(radiance[c] * FIXED_POINT_SCALE)))
+
+
+@wp.kernel(module="unique", module_options=KERNEL_OPTIONS)
+def resolve_fixed(acc: wp.array3d(dtype=wp.int64), color: wp.array2d(dtype=wp.vec3)):
+    """color += acc 2^-32, then acc = 0 (ready for the next frame)."""
+    i, j = wp.tid()
+    a = wp.vec3(float(acc[i, j, 0]), float(acc[i, j, 1]), float(acc[i, j, 2]))
+    color[i, j] = color[i, j] + a * FIXED_POINT_INV
+    for c in range(3):
+        acc[i, j, c] = wp.int64(0)
+
 
 TRACE_DONE = wp.constant(0)
 TRACE_WATER = wp.constant(1)
@@ -203,7 +233,8 @@ def enqueue_hit(q: HitQueue, counts: wp.array(dtype=wp.int32), slot: int, o: wp.
 @wp.kernel(module="unique", module_options=KERNEL_OPTIONS)
 def wavefront_trace(cam: Camera, scene: SceneArgs, opts: RenderOptions, camera_medium: wp.array(dtype=wp.int32),
                     level: int, tile_h: int, tile_w: int, rays: RayQueue, water: HitQueue, opaque: HitQueue,
-                    counts: wp.array(dtype=wp.int32), color: wp.array2d(dtype=wp.vec3)):
+                    counts: wp.array(dtype=wp.int32), color: wp.array2d(dtype=wp.vec3),
+                    acc: wp.array3d(dtype=wp.int64)):
     """Wavefront, one thread per ray of ``level`` (level 0: the camera rays, which set their
     pixel, in tiles of ``tile_h`` x ``tile_w`` pixels, :func:`~warpwater.render.camera.tile_pixel`):
     :func:`trace_ray`, then the water hits and misses, and the opaque hits, into their queues
@@ -242,12 +273,12 @@ def wavefront_trace(cam: Camera, scene: SceneArgs, opts: RenderOptions, camera_m
     if level == 0:
         color[i, j] = tr.radiance
     else:
-        wp.atomic_add(color, i, j, tr.radiance)
+        add_fixed(acc, i, j, tr.radiance)
 
 
 @wp.kernel(module="unique", module_options=KERNEL_OPTIONS)
 def wavefront_shade(scene: SceneArgs, env: Environment, opts: RenderOptions, level: int, width: int,
-                    opaque: HitQueue, counts: wp.array(dtype=wp.int32), color: wp.array2d(dtype=wp.vec3)):
+                    opaque: HitQueue, counts: wp.array(dtype=wp.int32), acc: wp.array3d(dtype=wp.int64)):
     """Wavefront: shade the opaque hits of ``level`` (:func:`shade_surface_in`), add w L to their pixels."""
     k = wp.tid()
     if k >= wp.min(counts[COUNT_SHADE + level], opaque.o.shape[0]):
@@ -261,4 +292,4 @@ def wavefront_shade(scene: SceneArgs, env: Environment, opts: RenderOptions, lev
     radiance = shade_surface_in(scene, env, opts, p, n, opaque.mesh[k], opaque.face[k], uv[0], uv[1],
                                 opaque.flags[k] & 1)
     pix = opaque.pix[k]
-    wp.atomic_add(color, pix // width, pix % width, wp.cw_mul(opaque.w[k], radiance))
+    add_fixed(acc, pix // width, pix % width, wp.cw_mul(opaque.w[k], radiance))

@@ -1,0 +1,71 @@
+#!/usr/bin/env bash
+# The GPU figures of docs/scale-out.md (issue 18): Ray's start-up on the GPU machine, the
+# frame-parallel render on one GPU (one process vs K Ray workers sharing it, frames compared
+# byte for byte), the 4K frame time the cost model projects from, and the batched-worlds
+# steps/s. Results go to ${OUT:-scaleout_out}/ (summary.txt, JSON of the worlds bench).
+#
+# Usage (repository root, warp, ray and usd-core importable; e.g. unpacked site folders on
+# PYTHONPATH): bash examples/run_scaleout_gpu.sh [SCENE] [FRAMES]
+set -u
+out="${OUT:-scaleout_out}"
+mkdir -p "$out"
+scene="${1:-usd_assets/ocean_spectral.usda}"
+frames="${2:-48}"
+few=$((frames / 4))
+fr="${FRAMES_DIR:-/tmp/ww_frames}"  # frames written outside $OUT
+rm -rf "$fr"; mkdir -p "$fr"
+sum="$out/summary.txt"
+export PYTHONUNBUFFERED=1
+{ nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
+  python -c "import warp, ray; print('warp', warp.__version__, 'ray', ray.__version__)"; nproc; } >> "$sum" 2>&1
+
+# wall time of a command in seconds (3 decimals), its output kept in $out/NAME.log
+timed() {
+  local name=$1; shift
+  local t0 t1 rc
+  t0=$EPOCHREALTIME
+  "$@" > "$out/$name.log" 2>&1; rc=$?
+  t1=$EPOCHREALTIME
+  awk -v n="$name" -v a="$t0" -v b="$t1" -v rc="$rc" 'BEGIN { printf "%s: %.3f s (exit %d)\n", n, b - a, rc }' >> "$sum"
+}
+
+# Ray's own start and stop on this machine
+python - >> "$sum" 2>&1 <<'EOF'
+import logging, time, ray
+for i in range(3):
+    t0 = time.perf_counter()
+    ray.init(num_cpus=4, include_dashboard=False, log_to_driver=False, logging_level=logging.ERROR)
+    t1 = time.perf_counter()
+    gpus = ray.cluster_resources().get("GPU", 0)
+    ray.shutdown()
+    print(f"ray start {t1 - t0:.2f} s, shutdown {time.perf_counter() - t1:.2f} s, GPUs seen {gpus}")
+EOF
+
+r="python -m warpwater render $scene --device cuda --width 1920 --height 1080 --quiet"
+mkdir -p "$fr"/{warm,s$few,s$frames,w2_$few,w4_$few,w2_$frames,w4_$frames,u4,u16,u16n}
+timed warmup $r --out "$fr/warm/w.png" --frames 2       # compiles the CUDA kernels once
+for n in "$few" "$frames"; do
+  timed "serial_${n}" $r --out "$fr/s$n/f.png" --frames "$n"
+  for k in 2 4; do
+    timed "workers${k}_${n}" $r --out "$fr/w${k}_$n/f.png" --frames "$n" --workers "$k"
+  done
+done
+for k in 2 4; do
+  if (cd "$fr/s$frames" && md5sum f_*.png) | (cd "$fr/w${k}_$frames" && md5sum -c --quiet) > /dev/null 2>&1; then
+    echo "workers $k: all $frames frames byte-identical to the serial render" >> "$sum"
+  else
+    echo "workers $k: frames DIFFER from the serial render" >> "$sum"
+  fi
+done
+r4="python -m warpwater render $scene --device cuda --width 3840 --height 2160 --quiet"
+timed uhd_4 $r4 --out "$fr/u4/f.png" --frames 4
+timed uhd_16 $r4 --out "$fr/u16/f.png" --frames 16
+timed uhd_16_npy $r4 --out "$fr/u16n/f.npy" --frames 16
+rm -rf "$fr"
+
+for area in ${AREAS:-worlds}; do  # bench areas run on the GPU after the renders
+  timed "bench_$area" python -m warpwater bench "$area" --device cuda:0 --json "$out/bench_$area.json"
+  tail -n 40 "$out/bench_$area.log" >> "$sum"
+done
+(cd "$out" && tar -czf logs.tgz ./*.log && rm -f ./*.log)  # few files come back from a GPU machine
+cat "$sum"
