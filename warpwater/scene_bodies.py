@@ -64,7 +64,7 @@ class _BodyGroup:
         g = wp.vec3(0.0, -self.solver.gravity, 0.0)
         for _ in range(n):
             wp.launch(integrate_bodies, dim=m.body_count, device=m.device,
-                      inputs=[s.body_f, m.body_inv_mass, m.body_inertia, m.body_inv_inertia, g, dt / n,
+                      inputs=[s.body_f, s.body_f_ext, m.body_inv_mass, m.body_inertia, m.body_inv_inertia, g, dt / n,
                               int(self.solver.gyroscopic)],
                       outputs=[s.body_q, s.body_qd])
 

@@ -20,7 +20,7 @@ def raw_steps(model, water, state, h, n):
     for _ in range(n):
         eval_water_wrench(model, water, state, 0.0, RHO, G, 0.0)
         wp.launch(integrate_bodies, dim=model.body_count, device=model.device,
-                  inputs=[state.body_f, model.body_inv_mass, model.body_inertia, model.body_inv_inertia, g, h, 1],
+                  inputs=[state.body_f, state.body_f_ext, model.body_inv_mass, model.body_inertia, model.body_inv_inertia, g, h, 1],
                   outputs=[state.body_q, state.body_qd])
 
 

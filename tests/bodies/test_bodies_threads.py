@@ -88,7 +88,7 @@ def test_per_sample_sum_equals_the_atomic_sum(rng):
               inputs=[water.params("cpu"), water.kernel_time(t, "cpu"), state.body_q, state.body_qd, model.sample_body,
                       model.sample_point, model.sample_volume, model.body_cell_size, model.body_volume,
                       model.body_mass, model.body_linear_drag, model.body_quadratic_drag, rho, g, dt,
-                      model.body_hull, 0, f, v, None, None, 0])
+                      model.body_hull, model.body_world, 0, f, v, None, None, 0])
     # the same hull triangles and damping on top, as eval_water_wrench adds them
     from warpwater.bodies.buoyancy import add_angular_damping, eval_hull_buoyancy
 

@@ -147,7 +147,7 @@ def _raw_heave_stable(half, density, per_axis, h, device, steps=300):
         for _ in range(20):
             eval_water_wrench(model, water, state, 0.0, WATER_DENSITY, GRAVITY, 0.0)
             wp.launch(integrate_bodies, dim=model.body_count, device=model.device,
-                      inputs=[state.body_f, model.body_inv_mass, model.body_inertia, model.body_inv_inertia, g,
+                      inputs=[state.body_f, state.body_f_ext, model.body_inv_mass, model.body_inertia, model.body_inv_inertia, g,
                               h, 1], outputs=[state.body_q, state.body_qd])
         y = state.body_q.numpy()[0, 1]
         if not np.isfinite(y) or abs(y - y_eq) > 0.9 * half[1]:

@@ -20,6 +20,7 @@ from .integrator import BodySolver as BodySolver
 from .model import BodyModel as BodyModel
 from .spec import BodySolverSettings as BodySolverSettings, BodySpec as BodySpec, build_bodies as build_bodies
 from .state import BodyState as BodyState
+from .worlds import build_worlds as build_worlds, reset_worlds as reset_worlds
 from .water_query import (
     WaterQuery as WaterQuery,
     WaterQueryResult as WaterQueryResult,
@@ -37,7 +38,9 @@ __all__ = [
     "WaterQuery",
     "WaterQueryResult",
     "build_bodies",
+    "build_worlds",
     "eval_water_wrench",
     "height_at",
     "query_water",
+    "reset_worlds",
 ]

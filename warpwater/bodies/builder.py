@@ -271,6 +271,7 @@ class BodyBuilder:
         model.body_quadratic_drag = arr(col("quadratic_drag"), float)
         model.body_angular_drag = arr(col("angular_drag"), float)
         model.body_sample_start = wp.array(start, dtype=wp.int32, device=device)
+        model.body_world = wp.zeros(nb, dtype=wp.int32, device=device)
 
         if nb:
             points = np.concatenate([b["points"] for b in bodies])

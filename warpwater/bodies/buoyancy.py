@@ -53,23 +53,27 @@ import warp as wp
 from .. import cpu_threads
 from ..core import KERNEL_OPTIONS, WarpwaterError
 from ..waves.base import WaveModel
+from ..waves.world_seas import WorldSeas
 from .cell_cut import cell_edge_heights, cuboid_cut
 from .hull import hull_triangle_buoyancy, hull_vertex_kernel_fn
-from .water_query import height_at
+from .water_query import water_at
 
 wp.set_module_options(KERNEL_OPTIONS)
 
 
 @functools.cache
-def water_wrench_kernel(params_type, sample_func):
+def water_wrench_kernel(params_type, sample_func, world_type=None):
     """Kernel of eqs. (1)-(2) per sample: ``per_sample`` 0 adds them into ``body_f`` and
     ``body_submerged_volume`` atomically; 1 writes the sample's wrench and V_sub to
     ``sample_wrench[i]`` and ``sample_vsub[i]`` (-1: the sample adds nothing) for
-    :func:`reduce_sample_wrench`. Samples from ``band_start`` (:mod:`warpwater.cpu_threads`)."""
-    query = height_at(params_type, sample_func)
+    :func:`reduce_sample_wrench`. Samples from ``band_start`` (:mod:`warpwater.cpu_threads`).
+    ``world_type``: a :class:`~warpwater.waves.world_seas.WorldSeas` ``Params`` type; the
+    kernel then takes that struct and samples world ``body_world[b]`` of each body b."""
+    query = water_at(params_type, sample_func, world_type)
+    kernel_params = params_type if world_type is None else world_type
 
     def accumulate_water_wrench(
-        params: params_type,
+        params: kernel_params,
         t: float,
         body_q: wp.array(dtype=wp.transform),
         body_qd: wp.array(dtype=wp.spatial_vector),
@@ -85,6 +89,7 @@ def water_wrench_kernel(params_type, sample_func):
         gravity: float,
         dt: float,
         body_hull: wp.array(dtype=wp.int32),
+        body_world: wp.array(dtype=wp.int32),
         per_sample: int,
         body_f: wp.array(dtype=wp.spatial_vector),
         body_submerged_volume: wp.array(dtype=float),
@@ -98,7 +103,7 @@ def water_wrench_kernel(params_type, sample_func):
         rot = wp.quat_to_matrix(wp.transform_get_rotation(pose))
         r = rot * sample_point[i]
         p = wp.transform_get_translation(pose) + r
-        water = query(params, wp.vec2(p[0], p[2]), t)
+        water = query(params, body_world[b], wp.vec2(p[0], p[2]), t)
 
         # the sample's cuboid cell against the tangent plane through (x, eta, z) with normal N
         c = body_cell_size[b]
@@ -164,19 +169,26 @@ def reduce_sample_wrench(
 
 
 @functools.cache
-def hull_vertex_kernel(params_type, sample_func):
-    """``hull.hull_vertex_kernel_fn`` built once per wave model type."""
-    return hull_vertex_kernel_fn(params_type, sample_func)
+def hull_vertex_kernel(params_type, sample_func, world_type=None):
+    """``hull.hull_vertex_kernel_fn`` built once per wave model type (and world struct type)."""
+    return hull_vertex_kernel_fn(params_type, sample_func, world_type)
+
+
+def _kernel_types(water):
+    """(child Params, child sample, world struct type or None) of a wave model or WorldSeas."""
+    if isinstance(water, WorldSeas):
+        return water.child_type.Params, water.child_type.sample, water.Params
+    return water.Params, water.sample, None
 
 
 def eval_hull_buoyancy(model, water: WaveModel, state, t: float, water_density: float, gravity: float) -> None:
     """Add the hull buoyancy (``hull.py`` eqs. 1-2) of the hull bodies into ``state.body_f`` and
     ``state.body_submerged_volume``: vertex depths, then the clipped triangles."""
     device = model.device
-    kernel = hull_vertex_kernel(water.Params, water.sample)
+    kernel = hull_vertex_kernel(*_kernel_types(water))
     cpu_threads.launch(kernel, model.hull_vertex_count,
                        [water.params(device), water.kernel_time(t, device), state.body_q, model.hull_vertex_body,
-                        model.hull_vertex],
+                        model.hull_vertex, model.body_world],
                        [model.hull_r, model.hull_depth], device)
     wp.launch(hull_triangle_buoyancy, dim=model.hull_triangle_count, device=device,
               inputs=[model.hull_triangle, model.hull_triangle_body, model.hull_r, model.hull_depth,
@@ -224,21 +236,22 @@ def eval_water_wrench(model, water: WaveModel, state, t: float, water_density: f
         gravity: g [m/s^2] (magnitude; up is +Y).
         dt: step the forces are used for [s]; > 0 enables the drag cap, 0 disables it.
     """
-    if not isinstance(water, WaveModel):
-        raise WarpwaterError(f"water model must be a warpwater WaveModel instance, got {water!r}")
+    if not isinstance(water, (WaveModel, WorldSeas)):
+        raise WarpwaterError(f"water model must be a warpwater WaveModel or WorldSeas instance, got {water!r}")
     device = model.device
     state.body_f.zero_()
     state.body_submerged_volume.zero_()
     if model.sample_count == 0 and model.hull_triangle_count == 0:
         return
-    kernel = water_wrench_kernel(water.Params, water.sample)
+    kernel = water_wrench_kernel(*_kernel_types(water))
     per_sample = wp.get_device(device).is_cpu and model.sample_count > 0
     wrench, vsub = _sample_scratch(model) if per_sample else (None, None)
     cpu_threads.launch(kernel, model.sample_count,
                        [water.params(device), water.kernel_time(t, device), state.body_q, state.body_qd,
                         model.sample_body, model.sample_point, model.sample_volume, model.body_cell_size,
                         model.body_volume, model.body_mass, model.body_linear_drag, model.body_quadratic_drag,
-                        float(water_density), float(gravity), float(dt), model.body_hull, int(per_sample)],
+                        float(water_density), float(gravity), float(dt), model.body_hull, model.body_world,
+                        int(per_sample)],
                        [state.body_f, state.body_submerged_volume, wrench, vsub], device)
     if per_sample:
         cpu_threads.launch(reduce_sample_wrench, model.body_count,

@@ -29,7 +29,7 @@ import numpy as np
 import warp as wp
 
 from ..core import KERNEL_OPTIONS, WarpwaterError
-from .water_query import height_at
+from .water_query import water_at
 
 wp.set_module_options(KERNEL_OPTIONS)
 
@@ -247,27 +247,31 @@ def clipped_triangle(r0: wp.vec3, r1: wp.vec3, r2: wp.vec3, d0: float, d1: float
     return piece_moments(pab, b, c, 0.0, db, dc) + piece_moments(pab, c, pac, 0.0, dc, 0.0)
 
 
-def hull_vertex_kernel_fn(params_type, sample_func):
+def hull_vertex_kernel_fn(params_type, sample_func, world_type=None):
     """Kernel: per hull vertex, its offset r = R p from the centre of mass and its depth eta - y
-    (vertices from ``band_start``, :mod:`warpwater.cpu_threads`)."""
-    query = height_at(params_type, sample_func)
+    (vertices from ``band_start``, :mod:`warpwater.cpu_threads`); with ``world_type`` (a
+    ``WorldSeas`` struct type) the water of world ``body_world[b]`` of the vertex's body b."""
+    query = water_at(params_type, sample_func, world_type)
+    kernel_params = params_type if world_type is None else world_type
 
     def hull_vertex_depth(
-        params: params_type,
+        params: kernel_params,
         t: float,
         body_q: wp.array(dtype=wp.transform),
         hull_vertex_body: wp.array(dtype=wp.int32),
         hull_vertex: wp.array(dtype=wp.vec3),
+        body_world: wp.array(dtype=wp.int32),
         hull_r: wp.array(dtype=wp.vec3),
         hull_depth: wp.array(dtype=float),
         band_start: int,
     ):
         i = wp.tid() + band_start
-        pose = body_q[hull_vertex_body[i]]
+        b = hull_vertex_body[i]
+        pose = body_q[b]
         r = wp.quat_rotate(wp.transform_get_rotation(pose), hull_vertex[i])
         p = wp.transform_get_translation(pose) + r
         hull_r[i] = r
-        hull_depth[i] = query(params, wp.vec2(p[0], p[2]), t).height - p[1]
+        hull_depth[i] = query(params, body_world[b], wp.vec2(p[0], p[2]), t).height - p[1]
 
     return wp.kernel(hull_vertex_depth, module="unique", module_options=KERNEL_OPTIONS)
 

@@ -3,6 +3,7 @@
 One substep of length h, for every body (world frame, centre-of-mass origin):
 
     F, tau  = water wrench at (x, q, v, omega, t)            (buoyancy.eval_water_wrench)
+              + external wrench (state_in.body_f_ext: thrust, control; zero by default)
     v      += h (F / m + g)                                  (velocity first ...)
     omega  += h I_w^-1 (tau - omega x I_w omega),  I_w = R I_body R^T   (gyroscopic term optional)
     x      += h v                                            (... then position, with the new velocity)
@@ -33,6 +34,7 @@ import warp as wp
 
 from ..core import GRAVITY, KERNEL_OPTIONS, WATER_DENSITY, WarpwaterError, check_finite, check_int, check_positive
 from ..waves.base import WAVE_OUTPUTS, WaveModel
+from ..waves.world_seas import WorldSeas
 from .buoyancy import eval_water_wrench
 from .model import BodyModel
 from .state import BodyState
@@ -43,6 +45,7 @@ wp.set_module_options(KERNEL_OPTIONS)
 @wp.kernel
 def integrate_bodies(
     body_f: wp.array(dtype=wp.spatial_vector),
+    body_f_ext: wp.array(dtype=wp.spatial_vector),
     body_inv_mass: wp.array(dtype=float),
     body_inertia: wp.array(dtype=wp.mat33),
     body_inv_inertia: wp.array(dtype=wp.mat33),
@@ -52,7 +55,8 @@ def integrate_bodies(
     body_q: wp.array(dtype=wp.transform),
     body_qd: wp.array(dtype=wp.spatial_vector),
 ):
-    """One semi-implicit Euler substep, in place on ``body_q`` and ``body_qd``."""
+    """One semi-implicit Euler substep, in place on ``body_q`` and ``body_qd``, under the water
+    wrench ``body_f`` plus the external wrench ``body_f_ext``."""
     i = wp.tid()
     pose = body_q[i]
     x = wp.transform_get_translation(pose)
@@ -60,7 +64,7 @@ def integrate_bodies(
     qd = body_qd[i]
     v = wp.spatial_top(qd)
     w = wp.spatial_bottom(qd)
-    f = body_f[i]
+    f = body_f[i] + body_f_ext[i]
     force = wp.spatial_top(f)
     torque = wp.spatial_bottom(f)
 
@@ -81,6 +85,26 @@ def integrate_bodies(
 WATER_OUTPUTS = ("displacement", "normal", "velocity")
 """What a bodies step reads of its water model (``water_query`` inverts the displacement with its
 derivatives; buoyancy and drag use the normal and the water velocity)."""
+
+
+def check_water(model: BodyModel, water) -> None:
+    """A plain model floats on one :class:`WaveModel`, a batched one on a :class:`WorldSeas` of
+    its world count; anything else is a clear error."""
+    if isinstance(water, WorldSeas):
+        if model.world_count == 0:
+            raise WarpwaterError(
+                f"water_model is a WorldSeas of {water.world_count} worlds but the model has no worlds; build it "
+                "with warpwater.bodies.worlds.build_worlds, or pass one wave model")
+        if water.world_count != model.world_count:
+            raise WarpwaterError(
+                f"water_model has {water.world_count} worlds but the model {model.world_count}; give one sea per world")
+        return
+    if not isinstance(water, WaveModel):
+        raise WarpwaterError(f"water_model must be a warpwater WaveModel (or a WorldSeas) instance, got {water!r}")
+    if model.world_count > 0:
+        raise WarpwaterError(
+            f"the model holds {model.world_count} worlds: water_model must be a WorldSeas of {model.world_count} "
+            f"worlds, got a {type(water).__name__}")
 
 
 class BodySolver:
@@ -144,6 +168,7 @@ class BodySolver:
     def eval_forces(self, model: BodyModel, water_model: WaveModel, state: BodyState, t: float = 0.0) -> None:
         """Fill ``state.body_f`` (water wrench) and ``state.body_submerged_volume`` at time ``t``
         without moving anything (no drag cap)."""
+        check_water(model, water_model)
         self._check_state(model, state, "state")
         t = float(check_finite("t", t))
         eval_water_wrench(model, water_model, state, t, self.water_density, self.gravity, 0.0)
@@ -158,11 +183,15 @@ class BodySolver:
         FFT ocean transforms its spectrum once per step, unless it is already at ``t``) and its
         maps are held over the substeps. A water model whose outputs other consumers limited
         (:meth:`~warpwater.waves.base.WaveModel.require`) is required :data:`WATER_OUTPUTS` too.
+
+        ``state_in.body_f_ext`` (external wrench) is added in every substep. A batched model
+        (``bodies.worlds.build_worlds``) takes a :class:`~warpwater.waves.world_seas.WorldSeas`
+        of as many worlds; every world gets the same substep count (the largest any body needs),
+        so a world stepped alone with the same substeps gives the same result.
         """
         if not isinstance(model, BodyModel):
             raise WarpwaterError(f"model must be a BodyModel (from BodyBuilder.finalize()), got {type(model).__name__}")
-        if not isinstance(water_model, WaveModel):
-            raise WarpwaterError(f"water_model must be a warpwater WaveModel instance, got {water_model!r}")
+        check_water(model, water_model)
         self._check_state(model, state_in, "state_in")
         self._check_state(model, state_out, "state_out")
         t = float(check_finite("t", t))
@@ -181,6 +210,6 @@ class BodySolver:
         for k in range(n):
             eval_water_wrench(model, water_model, state_out, t + k * h, self.water_density, self.gravity, h)
             wp.launch(integrate_bodies, dim=model.body_count, device=model.device,
-                      inputs=[state_out.body_f, model.body_inv_mass, model.body_inertia, model.body_inv_inertia,
-                              g, h, int(self.gyroscopic)],
+                      inputs=[state_out.body_f, state_in.body_f_ext, model.body_inv_mass, model.body_inertia,
+                              model.body_inv_inertia, g, h, int(self.gyroscopic)],
                       outputs=[state_out.body_q, state_out.body_qd])

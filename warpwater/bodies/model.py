@@ -38,6 +38,13 @@ class BodyModel:
         """Quadratic drag coefficient lambda_2 [1/m]: F_i = -rho lambda_2 V_sub,i |v_rel,i| v_rel,i, float32."""
         self.body_angular_drag: wp.array | None = None
         """Angular damping rate lambda_3 [1/s]: tau = -lambda_3 (V_sub / V) I_world omega, float32."""
+        self.body_world: wp.array | None = None
+        """World of each body, int32: which sea of a :class:`~warpwater.waves.world_seas.WorldSeas`
+        it floats on (all 0 in a model of one world; ``bodies.worlds.build_worlds``)."""
+        self.world_count: int = 0
+        """Worlds of a batched model (``build_worlds``); 0: a plain model, stepped on one wave model."""
+        self.world_body_count: int = 0
+        """Bodies per world of a batched model (world w holds bodies [w n, (w + 1) n))."""
         self.body_sample_start: wp.array | None = None
         """First sample of each body, shape (body_count + 1,), int32."""
 

@@ -27,6 +27,10 @@ class BodyState:
         not included (the integrator adds m g)."""
         self.body_submerged_volume: wp.array = wp.zeros(n, dtype=float, device=device)
         """Submerged volume V_sub [m^3] of the last (sub)step, shape (body_count,), float32."""
+        self.body_f_ext: wp.array = wp.zeros(n, dtype=wp.spatial_vector, device=device)
+        """External wrench (force [N], torque [N m]; world frame, at the centre of mass), shape
+        (body_count,), ``wp.spatial_vector``: thrust, control. ``BodySolver.step`` adds the
+        ``state_in`` one to the water wrench in every substep; zero unless set."""
 
     @property
     def body_count(self) -> int:
@@ -38,3 +42,4 @@ class BodyState:
         wp.copy(self.body_qd, other.body_qd)
         wp.copy(self.body_f, other.body_f)
         wp.copy(self.body_submerged_volume, other.body_submerged_volume)
+        wp.copy(self.body_f_ext, other.body_f_ext)

@@ -93,6 +93,28 @@ def height_at(params_type, sample_func, iterations: int = HEIGHT_ITERATIONS):
 
 
 @functools.cache
+def water_at(params_type, sample_func, world_type=None):
+    """``water_at(params, w, xz, t) -> WaterQuery``: :func:`height_at` of world ``w``.
+
+    ``world_type`` None: ``params`` is the model's own struct and ``w`` is ignored (one sea);
+    else ``params`` is a :class:`~warpwater.waves.world_seas.WorldSeas` struct of that type and
+    the query runs the child's own :func:`height_at` on ``params.worlds[w]`` (so world w floats
+    exactly as on its child model alone)."""
+    query = height_at(params_type, sample_func)
+    if world_type is None:
+        def water_at_fn(p: params_type, w: int, xz: wp.vec2, t: float) -> WaterQuery:
+            return query(p, xz, t)
+    else:
+        def water_at_fn(p: world_type, w: int, xz: wp.vec2, t: float) -> WaterQuery:
+            return query(p.worlds[w], xz, t)
+    kind = "one" if world_type is None else world_type.__name__
+    name = f"water_at_{params_type.__name__}_{sample_func.key}_{kind}".replace(".", "_")
+    water_at_fn.__name__ = name
+    water_at_fn.__qualname__ = name
+    return wp.func(water_at_fn)
+
+
+@functools.cache
 def query_water_kernel(params_type, sample_func):
     """Kernel writing :class:`WaterQuery` fields at world points (x, z) (points from
     ``band_start``, :mod:`warpwater.cpu_threads`)."""

@@ -133,10 +133,12 @@ class GerstnerWaves(WaveModel):
         """Waves from wind speed/direction/spread (:func:`~warpwater.waves.waveset.wind_waves`)."""
         return cls(wind_waves(wind_speed, direction, spread, count, seed, band, steepness), on_fold=on_fold)
 
-    def _make_params(self, device):
+    def _make_params(self, device, rows=None):
+        """The struct on ``device``; ``rows``: use this device array of ``GerstnerWave`` rows (a
+        :class:`~warpwater.waves.world_seas.WorldSeas` slice) instead of new ones."""
         w = self.waves
         p = GerstnerParams()
-        p.waves = w.device_rows(GerstnerWave, device, self.time_anchor)
+        p.waves = w.device_rows(GerstnerWave, device, self.time_anchor) if rows is None else rows
         p.count = len(w)
         return p
 

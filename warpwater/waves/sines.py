@@ -121,10 +121,12 @@ class SineWaves(WaveModel):
                           spread, seed, speed_scale)
         return cls(waves, sharpness=sharpness, warp=warp)
 
-    def _make_params(self, device):
+    def _make_params(self, device, rows=None):
+        """The struct on ``device``; ``rows``: use this device array of ``SineWave`` rows (a
+        :class:`~warpwater.waves.world_seas.WorldSeas` slice) instead of new ones."""
         w = self.waves
         p = SinesParams()
-        p.waves = w.device_rows(SineWave, device, self.time_anchor)
+        p.waves = w.device_rows(SineWave, device, self.time_anchor) if rows is None else rows
         p.count = len(w)
         p.sharpness = self.sharpness
         p.mean = sharpened_mean(self.sharpness)
