@@ -75,3 +75,18 @@ def test_run_bench_writes_json(tmp_path):
     rows = runner.run_bench("ocean", device="cpu", json_path=out, repeats=1, quick=True, echo=False)
     data = json.loads(out.read_text())
     assert len(data) == len(rows) + 1 and "meta" in data[-1]
+
+
+def test_worlds_area():
+    """Batched worlds vs one-at-a-time steps on the CPU (quick: W = 1, 8): the schema, both
+    baselines measured, and one batched step equals the worlds stepped alone bit for bit on the
+    CPU (error 0, tests/bodies/test_worlds.py says why)."""
+    from warpwater.bench import worlds_bench
+
+    rows = worlds_bench.run(device="cpu", repeats=1, quick=True)
+    check_schema(rows, "worlds")
+    assert [r["size"] for r in rows] == [1, 8]
+    for r in rows:
+        assert r["case"] == "batched_step" and r["baseline_measured"] and r["timing"] == "eager"
+        assert r["error"] == 0.0, r
+        assert r["world_steps_per_s"] == pytest.approx(r["size"] * r["steps_per_s"])

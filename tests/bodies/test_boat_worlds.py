@@ -73,7 +73,7 @@ def test_termination_truncation_autoreset(bw, rng):
 
 def test_pd_controller_beats_drift(bw):
     """Over 8 s the PD station keeper's mean distance is under half of drifting with zero action
-    (measured ~0.3x)."""
+    (measured ~0.4x)."""
     env = bw.BoatWorlds(8, "cpu", seed=11)
     pd, _ = bw.run(env, 240, True)
     zero, _ = bw.run(env, 240, False)
