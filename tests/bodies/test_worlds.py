@@ -158,16 +158,22 @@ def test_reset_subset_leaves_others_untouched(rng):
         else:
             assert np.array_equal(q[sl], before_q[sl]) and np.array_equal(qd[sl], before_qd[sl])
             assert np.all(fx[sl] == 1.0)
-    # reseed world 1 only
+    # new seas for world 1 (set_world), then worlds 0 and 3 (reset_worlds with seeds): the others' samples stay
     xz = rng.uniform(-30, 30, (32, 2))
     wi = np.repeat(np.arange(w_count), 8)
     old = seas.evaluate(xz, wi, 3.0).numpy()["displacement"].copy()
     new_sea = GerstnerWaves.from_wind(seed=4242, count=5, steepness=0.5)
     seas.set_world(1, new_sea)
-    got = seas.evaluate(xz, wi, 3.0).numpy()["displacement"]
+    got = seas.evaluate(xz, wi, 3.0).numpy()["displacement"].copy()
     assert np.array_equal(got[wi != 1], old[wi != 1])
     assert np.array_equal(got[wi == 1], new_sea.evaluate(xz[wi == 1], 3.0).numpy()["displacement"])
     assert not np.array_equal(got[wi == 1], old[wi == 1])
+    reset_worlds(model, s0, [0, 3], seas=seas, seeds=[77, 78])
+    again = seas.evaluate(xz, wi, 3.0).numpy()["displacement"]
+    kept = (wi == 1) | (wi == 2)
+    assert np.array_equal(again[kept], got[kept]) and not np.array_equal(again[wi == 0], got[wi == 0])
+    ref = GerstnerWaves.from_wind(seed=78, count=5, steepness=0.5).evaluate(xz[wi == 3], 3.0).numpy()["displacement"]
+    assert np.array_equal(again[wi == 3], ref)
 
 
 def test_bad_input():

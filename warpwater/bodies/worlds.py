@@ -104,15 +104,26 @@ def world_mask(model: BodyModel, worlds) -> wp.array:
     return wp.array(mask, dtype=wp.int32, device=model.device)
 
 
-def reset_worlds(model: BodyModel, state: BodyState, worlds, body_q=None, body_qd=None) -> None:
+def reset_worlds(model: BodyModel, state: BodyState, worlds, body_q=None, body_qd=None, seas=None,
+                 seeds=None) -> None:
     """Reset the bodies of the selected ``worlds`` (see :func:`world_mask`) in ``state`` to
     ``body_q`` / ``body_qd`` (device arrays of body_count entries; default the model's initial
-    pose and velocity) and zero their external wrench; other worlds are untouched."""
+    pose and velocity) and zero their external wrench; other worlds are untouched. With ``seas``
+    (a ``WorldSeas`` from ``from_wind``) and ``seeds`` (one per selected world, ``worlds`` given
+    on the host), the selected worlds also get new seas (``WorldSeas.reseed``)."""
     if model.world_count == 0:
         raise WarpwaterError("reset_worlds needs a batched model (build_worlds); this model has no worlds")
     if not isinstance(state, BodyState) or state.body_count != model.body_count:
         raise WarpwaterError("state must be a BodyState of this model (model.state())")
     mask = world_mask(model, worlds)
+    if (seas is None) != (seeds is None):
+        raise WarpwaterError("give both seas and seeds to reseed the reset worlds, or neither")
+    if seas is not None:
+        if isinstance(worlds, wp.array):
+            raise WarpwaterError("reseeding needs worlds on the host (indices or a boolean mask), got a device mask")
+        if getattr(seas, "world_count", None) != model.world_count:
+            raise WarpwaterError(f"seas must be a WorldSeas of {model.world_count} worlds, got {seas!r}")
+        seas.reseed(np.flatnonzero(mask.numpy()), seeds)
     src_q = model.body_q if body_q is None else body_q
     src_qd = model.body_qd if body_qd is None else body_qd
     for name, arr, dtype in (("body_q", src_q, wp.transform), ("body_qd", src_qd, wp.spatial_vector)):
