@@ -111,6 +111,14 @@ def instantiate_factories(models) -> list[tuple[wp.Kernel, int]]:
                          BUFFERS_BLOCK_DIM))
         if type(m).__name__ == "SineWaves":  # the GPU sweep's ocean: its buffers pass is swept too
             tuned.append(render_kernels(m.Params, m.sample).buffers)
+    from warpwater.bodies.buoyancy import hull_vertex_kernel
+    from warpwater.waves.world_seas import ROW_TYPES, eval_worlds_kernel, world_types
+
+    for cls in ROW_TYPES:  # batched worlds (bodies.worlds): the world-aware wrench, hull and sample kernels
+        world = world_types(cls)[0]
+        water_wrench_kernel(cls.Params, cls.sample, world)
+        hull_vertex_kernel(cls.Params, cls.sample, world)
+        eval_worlds_kernel(cls)
     for k in tuned:  # the register caps the GPU sweep tries
         for r in TUNED_MAX_REGISTERS:
             with_max_registers(k, r)
