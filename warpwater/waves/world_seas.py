@@ -260,10 +260,13 @@ class WorldSeas:
         for key, dev in self._devices.items():
             worlds_array = self._params_cache[key].worlds
             for w in idx.tolist():
-                s = self._child_struct(w, self.seas[w], key)
-                dev["structs"][w] = s
-                wp.copy(worlds_array, wp.array([s], dtype=self.child_type.Params, device="cpu"), dest_offset=w,
-                        count=1)
+                dev["structs"][w] = self._child_struct(w, self.seas[w], key)
+            if idx.size > 16:  # many worlds: one upload of every struct
+                wp.copy(worlds_array, wp.array(dev["structs"], dtype=self.child_type.Params, device="cpu"))
+                continue
+            for w in idx.tolist():
+                wp.copy(worlds_array, wp.array([dev["structs"][w]], dtype=self.child_type.Params, device="cpu"),
+                        dest_offset=w, count=1)
 
     def set_world(self, w: int, model) -> None:
         """:meth:`set_worlds` for one world."""
