@@ -217,3 +217,19 @@ def test_bad_input():
         reset_worlds(batched, s0, np.array([True]))
     with pytest.raises(WarpwaterError, match="needs a batched model"):
         reset_worlds(plain, p0, [0])
+
+
+def test_reseed_many_worlds(rng):
+    """Reseeding more than 16 worlds at once (one upload of every struct) gives every world the
+    factory's sea for its new seed, bit for bit."""
+    n = 20
+    seas = WorldSeas.from_wind(n, count=4, steepness=0.5)
+    xz = rng.uniform(-40, 40, (n, 2))
+    wi = np.arange(n)
+    seas.evaluate(xz, wi, 1.0)  # device arrays exist before the change
+    seeds = rng.choice(100000, n, replace=False)
+    seas.reseed(wi, seeds)
+    got = seas.evaluate(xz, wi, 1.0).numpy()["displacement"]
+    for w in range(n):
+        ref = GerstnerWaves.from_wind(seed=int(seeds[w]), count=4, steepness=0.5).evaluate(xz[w:w + 1], 1.0)
+        assert np.array_equal(got[w], ref.numpy()["displacement"][0]), w
