@@ -211,6 +211,10 @@ def test_bad_input():
     p0, p1 = plain.state(), plain.state()
     with pytest.raises(WarpwaterError, match="model has no worlds"):
         solver.step(plain, seas, p0, p1, DT)
+    from warpwater.bodies.buoyancy import eval_water_wrench
+
+    with pytest.raises(WarpwaterError, match="model has no worlds"):
+        eval_water_wrench(plain, seas, p0, 0.0, 1000.0, 9.81)
     with pytest.raises(WarpwaterError, match="worlds must be world indices"):
         reset_worlds(batched, s0, [5])
     with pytest.raises(WarpwaterError, match="boolean worlds mask must have shape"):

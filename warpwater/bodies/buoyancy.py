@@ -223,6 +223,26 @@ def add_angular_damping(
     body_f[i] = body_f[i] + wp.spatial_vector(wp.vec3(0.0), tau)
 
 
+def check_water(model, water) -> None:
+    """A plain model floats on one :class:`WaveModel`, a batched one on a :class:`WorldSeas` of
+    its world count; anything else is a clear error."""
+    if isinstance(water, WorldSeas):
+        if model.world_count == 0:
+            raise WarpwaterError(
+                f"water_model is a WorldSeas of {water.world_count} worlds but the model has no worlds; build it "
+                "with warpwater.bodies.worlds.build_worlds, or pass one wave model")
+        if water.world_count != model.world_count:
+            raise WarpwaterError(
+                f"water_model has {water.world_count} worlds but the model {model.world_count}; give one sea per world")
+        return
+    if not isinstance(water, WaveModel):
+        raise WarpwaterError(f"water_model must be a warpwater WaveModel (or a WorldSeas) instance, got {water!r}")
+    if model.world_count > 0:
+        raise WarpwaterError(
+            f"the model holds {model.world_count} worlds: water_model must be a WorldSeas of {model.world_count} "
+            f"worlds, got a {type(water).__name__}")
+
+
 def eval_water_wrench(model, water: WaveModel, state, t: float, water_density: float, gravity: float,
                       dt: float = 0.0) -> None:
     """Overwrite ``state.body_f`` with the water wrench and ``state.body_submerged_volume``.
@@ -236,8 +256,7 @@ def eval_water_wrench(model, water: WaveModel, state, t: float, water_density: f
         gravity: g [m/s^2] (magnitude; up is +Y).
         dt: step the forces are used for [s]; > 0 enables the drag cap, 0 disables it.
     """
-    if not isinstance(water, (WaveModel, WorldSeas)):
-        raise WarpwaterError(f"water model must be a warpwater WaveModel or WorldSeas instance, got {water!r}")
+    check_water(model, water)
     device = model.device
     state.body_f.zero_()
     state.body_submerged_volume.zero_()

@@ -34,8 +34,7 @@ import warp as wp
 
 from ..core import GRAVITY, KERNEL_OPTIONS, WATER_DENSITY, WarpwaterError, check_finite, check_int, check_positive
 from ..waves.base import WAVE_OUTPUTS, WaveModel
-from ..waves.world_seas import WorldSeas
-from .buoyancy import eval_water_wrench
+from .buoyancy import check_water, eval_water_wrench
 from .model import BodyModel
 from .state import BodyState
 
@@ -85,26 +84,6 @@ def integrate_bodies(
 WATER_OUTPUTS = ("displacement", "normal", "velocity")
 """What a bodies step reads of its water model (``water_query`` inverts the displacement with its
 derivatives; buoyancy and drag use the normal and the water velocity)."""
-
-
-def check_water(model: BodyModel, water) -> None:
-    """A plain model floats on one :class:`WaveModel`, a batched one on a :class:`WorldSeas` of
-    its world count; anything else is a clear error."""
-    if isinstance(water, WorldSeas):
-        if model.world_count == 0:
-            raise WarpwaterError(
-                f"water_model is a WorldSeas of {water.world_count} worlds but the model has no worlds; build it "
-                "with warpwater.bodies.worlds.build_worlds, or pass one wave model")
-        if water.world_count != model.world_count:
-            raise WarpwaterError(
-                f"water_model has {water.world_count} worlds but the model {model.world_count}; give one sea per world")
-        return
-    if not isinstance(water, WaveModel):
-        raise WarpwaterError(f"water_model must be a warpwater WaveModel (or a WorldSeas) instance, got {water!r}")
-    if model.world_count > 0:
-        raise WarpwaterError(
-            f"the model holds {model.world_count} worlds: water_model must be a WorldSeas of {model.world_count} "
-            f"worlds, got a {type(water).__name__}")
 
 
 class BodySolver:
