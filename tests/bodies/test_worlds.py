@@ -193,6 +193,8 @@ def test_bad_input():
         WorldSeas([GerstnerWaves.from_wind(count=4), SineWaves.fbm(octaves=4)])
     with pytest.raises(WarpwaterError, match=r"seas\[1\] has 5 waves"):
         WorldSeas([GerstnerWaves.from_wind(count=4), GerstnerWaves.from_wind(count=5)])
+    with pytest.raises(WarpwaterError, match="takes seeds"):
+        WorldSeas.from_wind(2, seed=3)
     with pytest.raises(WarpwaterError, match="seeds must be 2"):
         WorldSeas.from_wind(2, seeds=[1, 2, 3])
     seas = WorldSeas.from_wind(2, count=4)

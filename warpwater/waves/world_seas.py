@@ -135,6 +135,8 @@ class WorldSeas:
         """W Gerstner seas :meth:`GerstnerWaves.from_wind(seed=seeds[w], **wind) <GerstnerWaves.from_wind>`;
         ``seeds`` default 0..W-1. :meth:`reseed` reuses ``wind``."""
         world_count = check_int("world_count", world_count, 1, MAX_WORLDS)
+        if "seed" in wind:
+            raise WarpwaterError("from_wind takes seeds (one per world), not seed")
         seeds = cls._seeds(seeds, world_count, "seeds")
         seas = cls([GerstnerWaves.from_wind(seed=int(s), **wind) for s in seeds])
         seas._factory = lambda seed: GerstnerWaves.from_wind(seed=int(seed), **wind)
