@@ -447,15 +447,41 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
     dynamic = SceneDriver(scene, fps)  # refuses a dynamic layer's dt that does not divide 1/fps
     device = resolve_device(device)
     writer = StageWriter(out_path, fps=fps, start_time_code=0.0)
-    surfaces = []
-    for body in scene.water:
+    surfaces = add_water_prims(scene, writer, write, device)
+    add_scenery(scene, writer, fps)
+    groups = _body_groups(scene, fps, device)
+    dynamic.start(groups, start_time, device, writer.stage)
+    for note in body_notes(scene, groups):
+        warnings.warn(note, stacklevel=2)
+    body_writer = BodyPrimWriter(writer.stage, scene.bodies, scene.body_solver) if scene.bodies else None
+    bar = _progress(frames, progress, desc=f"simulate {os.path.basename(os.fspath(out_path))}")
+    frame_loop(scene, writer, surfaces, range(frames), frames, fps, start_time, dynamic, groups, body_writer, bar)
+    bar.close()
+    dynamic.finish()
+    writer.set_time_range(0.0, float(frames - 1))
+    return writer.save()
+
+
+def add_water_prims(scene: Scene, writer, write: tuple[str, ...], device, indices=None) -> dict:
+    """Build the surface of each water body (all, or those of ``indices``) and add its prim to
+    ``writer`` (topology, UVs, rest points and normals, attributes, material, optics, transform);
+    returns {water index: surface} in scene order."""
+    surfaces = {}
+    for i, body in enumerate(scene.water):
+        if indices is not None and i not in indices:
+            continue
         surf = body.surface(device, outputs=_surface_outputs(body, write))
-        surfaces.append(surf)
+        surfaces[i] = surf
         m = body.local_to_world
         writer.add_water(body.prim_path, surf.faces_numpy(), surf.uvs.numpy(), body.attributes(), body.model_name,
                          material=body.material, rest_points=surf.rest.numpy(),
                          rest_normals=None if surf.normals is None else surf.normals.numpy(),
                          optics=body.optics, local_to_world=None if m is None or np.array_equal(m, np.eye(4)) else m)
+    return surfaces
+
+
+def add_scenery(scene: Scene, writer, fps: float) -> None:
+    """Add the scene's meshes, camera, sun and dome to ``writer``."""
     for mesh in scene.meshes:
         writer.add_mesh(**_mesh_kwargs(mesh, fps / float(scene.fps)))
     if scene.camera is not None:
@@ -465,20 +491,24 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
     if scene.dome is not None:
         writer.add_dome(scene.dome, prim_path=scene.dome.path if scene.dome.path.startswith("/World/")
                         else "/World/DomeLight")
-    groups = _body_groups(scene, fps, device)
-    dynamic.start(groups, start_time, device, writer.stage)
-    for note in body_notes(scene, groups):
-        warnings.warn(note, stacklevel=2)
-    body_writer = BodyPrimWriter(writer.stage, scene.bodies, scene.body_solver) if scene.bodies else None
+
+
+def frame_loop(scene: Scene, writer, surfaces: dict, frame_range, frames: int, fps: float, start_time: float,
+               dynamic=None, groups=(), body_writer=None, bar=None) -> None:
+    """The frames ``frame_range`` of :func:`simulate`: frame f at t = start_time + f / fps, time
+    code f. Per frame: the dynamic layers' drivers (``dynamic``, a started SceneDriver, or None),
+    each surface of ``surfaces`` updated to t and written, then (with ``body_writer``) the bodies'
+    poses written and the body groups stepped by 1/fps unless f is the last of ``frames``."""
     com_offset = np.zeros((len(scene.bodies), 3))
     for g in groups:
         com_offset[g.indices] = g.model.body_com_offset
     poses = np.zeros((len(scene.bodies), 7))
-    bar = _progress(frames, progress, desc=f"simulate {os.path.basename(os.fspath(out_path))}")
-    for f in range(frames):
+    for f in frame_range:
         t = start_time + f / fps
-        dynamic.frame(f, t)  # dynamic layers' sources, impulses, coupled bodies; the boat's hull
-        for body, surf in zip(scene.water, surfaces):
+        if dynamic is not None:
+            dynamic.frame(f, t)  # dynamic layers' sources, impulses, coupled bodies; the boat's hull
+        for i, surf in surfaces.items():
+            body = scene.water[i]
             surf.update(t)
             extra = None if surf.foam is None else {"foam": surf.foam.numpy()}
             writer.write_water_frame(body.prim_path, float(f), surf.points.numpy(),
@@ -491,11 +521,8 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
             if f + 1 < frames:
                 for g in groups:
                     g.step(1.0 / fps, t)
-        bar.update(1)
-    bar.close()
-    dynamic.finish()
-    writer.set_time_range(0.0, float(frames - 1))
-    return writer.save()
+        if bar is not None:
+            bar.update(1)
 
 
 def _mesh_kwargs(mesh, time_scale: float = 1.0) -> dict:
