@@ -462,15 +462,16 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
     return writer.save()
 
 
-def add_water_prims(scene: Scene, writer, write: tuple[str, ...], device, indices=None) -> dict:
-    """Build the surface of each water body (all, or those of ``indices``) and add its prim to
-    ``writer`` (topology, UVs, rest points and normals, attributes, material, optics, transform);
-    returns {water index: surface} in scene order."""
+def add_water_prims(scene: Scene, writer, write: tuple[str, ...], device, indices=None, built=None) -> dict:
+    """Build the surface of each water body (all, or those of ``indices``; ``built``: surfaces
+    {index: surface} built before, reused) and add its prim to ``writer`` (topology, UVs, rest
+    points and normals, attributes, material, optics, transform); returns {water index: surface}
+    in scene order."""
     surfaces = {}
     for i, body in enumerate(scene.water):
         if indices is not None and i not in indices:
             continue
-        surf = body.surface(device, outputs=_surface_outputs(body, write))
+        surf = built[i] if built is not None and i in built else body.surface(device, outputs=_surface_outputs(body, write))
         surfaces[i] = surf
         m = body.local_to_world
         writer.add_water(body.prim_path, surf.faces_numpy(), surf.uvs.numpy(), body.attributes(), body.model_name,

@@ -55,6 +55,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="what each water mesh gets per frame, comma-separated from points, normals, velocities, "
                         "foam (points always; default: points,normals,foam, foam where the model has it); only "
                         "that is computed")
+    p.add_argument("--workers", type=int, default=1, metavar="K",
+                   help="mesh the frames on K Ray workers into USD value clips: OUT plus the folder OUT.clips/ "
+                        "beside it (chunks of frames of the water that is a function of t; bodies, dynamic layers "
+                        "and spectral foam in one task); the same value at every time code as one process. "
+                        "Needs Ray (pip install \"warpwater[distributed]\"). Default 1: one file, no Ray")
+    p.add_argument("--ray-address", default=None, metavar="ADDR",
+                   help="join the Ray cluster at ADDR (host:port of its head) instead of starting a local Ray; "
+                        "SCENE and OUT must be on a file system every node sees")
+    p.add_argument("--chunk", type=int, default=None, metavar="FRAMES",
+                   help="frames per clip chunk with --workers (default: max(8, frames / (3 K)))")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no first-run compile note")
     _add_device(p)
 
@@ -121,7 +131,15 @@ def cmd_simulate(args) -> int:
     import warpwater as ww
     from warpwater.scene import check_write
 
+    from warpwater.core import check_int
+
     write = None if args.write is None else check_write(args.write, name="--write")
+    workers = check_int("--workers", args.workers, 1, 1024)
+    if workers > 1 or args.ray_address is not None:
+        return _simulate_parallel(args, write, workers)
+    if args.chunk is not None:
+        raise ww.WarpwaterError("--chunk splits the frames into value clips for --workers K > 1 (or --ray-address); "
+                                "with one worker the output is one file")
     scene = ww.load_scene(args.scene, water_prim=args.water, body_prims=args.body)
     scene = ww.scene.with_overrides(scene, resolution=args.resolution)
     with warnings.catch_warnings(record=True) as caught:
@@ -131,6 +149,25 @@ def cmd_simulate(args) -> int:
     for w in caught:  # notes such as a body that sinks or is over no water, one line each
         print(f"warpwater simulate: note: {w.message}", file=sys.stderr)
     print(f"wrote {path} ({args.frames} frames, {len(scene.water)} water prim(s), {len(scene.bodies)} bodies)")
+    return 0
+
+
+def _simulate_parallel(args, write, workers: int) -> int:
+    import warnings
+
+    from warpwater.core import check_int
+    from warpwater.scene_parallel import SceneSource, simulate_parallel
+
+    chunk = None if args.chunk is None else check_int("--chunk", args.chunk, 1, 100_000)
+    source = SceneSource(args.scene, args.water, None if args.body is None else tuple(args.body), args.resolution)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        path = simulate_parallel(source, args.out, frames=args.frames, fps=args.fps, start_time=args.start,
+                                 device=args.device, progress=not args.quiet, overwrite=args.force, write=write,
+                                 workers=workers, ray_address=args.ray_address, chunk=chunk)
+    for w in caught:
+        print(f"warpwater simulate: note: {w.message}", file=sys.stderr)
+    print(f"wrote {path} and {os.path.splitext(path)[0]}.clips{os.sep} ({args.frames} frames, {workers} workers, value clips)")
     return 0
 
 

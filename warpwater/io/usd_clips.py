@@ -39,7 +39,7 @@ from ..core import WarpwaterError, _reason, atomic_output, check_output_path
 STATIC_NAME = "static.usdc"
 STATE_NAME = "state.usdc"
 WATER_SET, STATE_SET = "water", "state"
-_SKIPPED_INFO = ("default", "timeSamples")
+_SKIPPED_INFO = ("default", "timeSamples", "typeName", "variability")  # variability: its own field
 
 
 def clip_folder(out_path: str) -> str:
@@ -75,7 +75,11 @@ def staging_folder(out_path: str) -> str:
     full = os.path.abspath(os.fspath(out_path))
     parent = os.path.dirname(full)
     os.makedirs(parent, exist_ok=True)
-    return tempfile.mkdtemp(prefix=f".ww-{os.path.basename(full)}-", suffix=".clips", dir=parent)
+    folder = tempfile.mkdtemp(prefix=f".ww-{os.path.basename(full)}-", suffix=".clips", dir=parent)
+    mask = os.umask(0o22)
+    os.umask(mask)
+    os.chmod(folder, 0o777 & ~mask)  # as a folder made by os.makedirs (mkdtemp makes it 0700)
+    return folder
 
 
 def set_layer_time(layer, fps: float, start: float | None = None, end: float | None = None) -> None:
@@ -87,11 +91,11 @@ def set_layer_time(layer, fps: float, start: float | None = None, end: float | N
         layer.startTimeCode, layer.endTimeCode = float(start), float(end)
 
 
-def time_sample_layer(stage, fps: float):
+def time_sample_layer(stage, fps: float, exclude=()):
     """(a new anonymous layer holding, as ``over`` specs, exactly the time samples of ``stage``'s
-    root layer, declarations): each declaration is (attribute path, type name, info) where info
-    is the attribute spec's metadata but its default and time samples (interpolation, custom,
-    variability ...), which :func:`declare` authors in the static layer and the manifest."""
+    root layer but those of the attribute paths in ``exclude``, declarations): each declaration is (attribute path, type name, uniform, info) where info
+    is the attribute spec's metadata but its type, variability, default and time samples
+    (interpolation, custom ...), which :func:`declare` authors in the static layer and the manifest."""
     from pxr import Sdf
 
     src = stage.GetRootLayer()
@@ -101,7 +105,7 @@ def time_sample_layer(stage, fps: float):
     src.Traverse(Sdf.Path.absoluteRootPath,
                  lambda p: paths.append(p) if p.IsPropertyPath() and src.GetNumTimeSamplesForPath(p) else None)
     decls = []
-    for path in sorted(paths):
+    for path in sorted(p for p in paths if str(p) not in exclude):
         spec = src.GetAttributeAtPath(path)
         if spec is None:
             continue
@@ -109,8 +113,9 @@ def time_sample_layer(stage, fps: float):
         Sdf.AttributeSpec(prim, path.name, spec.typeName)
         for t in src.ListTimeSamplesForPath(path):
             dst.SetTimeSample(path, t, src.QueryTimeSample(path, t))
-        info = {k: spec.GetInfo(k) for k in spec.ListInfoKeys() if k not in _SKIPPED_INFO and k != "typeName"}
-        decls.append((str(path), str(spec.typeName), info))
+        info = {k: spec.GetInfo(k) for k in spec.ListInfoKeys() if k not in _SKIPPED_INFO}
+        uniform = spec.variability == Sdf.VariabilityUniform
+        decls.append((str(path), str(spec.typeName), uniform, info))  # plain Python: it travels back from Ray
     return dst, decls
 
 
@@ -118,12 +123,13 @@ def declare(layer, decls) -> None:
     """Author each declared attribute (type and metadata, no value) in ``layer`` where it is not yet."""
     from pxr import Sdf
 
-    for path, type_name, info in decls:
+    for path, type_name, uniform, info in decls:
         p = Sdf.Path(path)
         if layer.GetAttributeAtPath(p) is not None:
             continue
         prim = Sdf.CreatePrimInLayer(layer, p.GetPrimPath())
-        spec = Sdf.AttributeSpec(prim, p.name, Sdf.ValueTypeNames.Find(type_name))
+        spec = Sdf.AttributeSpec(prim, p.name, Sdf.ValueTypeNames.Find(type_name),
+                                 Sdf.VariabilityUniform if uniform else Sdf.VariabilityVarying)
         for key, value in info.items():
             spec.SetInfo(key, value)
 
@@ -156,25 +162,26 @@ def root_layer(static_layer, folder_name: str, clip_sets: dict, fps: float, star
     """The root layer: ``static_layer``'s stage metadata, the static sub-layer and one clip set per
     entry of ``clip_sets`` (name -> (clip file names, their first frames, manifest file name)),
     anchored at /World, stronger sets first."""
-    from pxr import Sdf, Usd
+    from pxr import Gf, Sdf, Vt
 
     root = Sdf.Layer.CreateAnonymous(".usda")
     for key in static_layer.pseudoRoot.ListInfoKeys():
         if key not in ("subLayers", "subLayerOffsets"):
             root.pseudoRoot.SetInfo(key, static_layer.pseudoRoot.GetInfo(key))
     set_layer_time(root, fps, start, end)
-    stage = Usd.Stage.Open(root, Usd.Stage.LoadNone)  # the sub-layer is added last: relative to no file yet
-    prim = stage.OverridePrim("/World")
-    api = Usd.ClipsAPI(prim)
-    for name, (files, firsts, manifest) in clip_sets.items():
-        api.SetClipAssetPaths([Sdf.AssetPath(f"./{folder_name}/{f}") for f in files], name)
-        api.SetClipActive([(float(a), float(c)) for c, a in enumerate(firsts)], name)
-        api.SetClipTimes([(float(start), float(start)), (float(end), float(end))], name)
-        api.SetClipPrimPath("/World", name)
-        api.SetClipManifestAssetPath(Sdf.AssetPath(f"./{folder_name}/{manifest}"), name)
-    prim.SetMetadata("clipSets", Sdf.StringListOp.Create(prependedItems=list(clip_sets)))
-    del stage
     root.subLayerPaths.append(f"./{folder_name}/{STATIC_NAME}")
+    prim = Sdf.CreatePrimInLayer(root, "/World")  # an over; authored in Sdf, so no stage opens the clips yet
+    clips = {}
+    for name, (files, firsts, manifest) in clip_sets.items():
+        clips[name] = {
+            "assetPaths": Sdf.AssetPathArray([Sdf.AssetPath(f"./{folder_name}/{f}") for f in files]),
+            "active": Vt.Vec2dArray([Gf.Vec2d(float(a), float(c)) for c, a in enumerate(firsts)]),
+            "times": Vt.Vec2dArray([Gf.Vec2d(float(start), float(start)), Gf.Vec2d(float(end), float(end))]),
+            "primPath": "/World",
+            "manifestAssetPath": Sdf.AssetPath(f"./{folder_name}/{manifest}"),
+        }
+    prim.SetInfo("clips", clips)
+    prim.SetInfo("clipSets", Sdf.StringListOp.Create(prependedItems=list(clip_sets)))
     return root
 
 
