@@ -43,8 +43,9 @@ CHUNKS_PER_WORKER = 3
 left fewer frames to finish at the end."""
 
 FAIL_ENV = "WARPWATER_TEST_FAIL_CHUNK"
-"""Test hook: a chunk index c; the task of chunk c raises instead of writing its clip (a job that
-fails mid-way must leave no output: tests/io/test_simulate_clips.py)."""
+"""Test hook: a chunk index c (read by the driver when the job starts); the task of chunk c raises
+instead of writing its clip (a job that fails mid-way must leave no output:
+tests/io/test_simulate_clips.py)."""
 
 _SCENES: dict = {}
 """Per worker process: {job key: (scene, surfaces)} of the job it meshes (one at a time)."""
@@ -120,7 +121,7 @@ def _chunk_task(source: SceneSource, o: dict, key: str, c: int, a: int, b: int, 
         scene = source.load()
         got = _SCENES[key] = (scene, {})
     scene, built = got
-    if os.environ.get(FAIL_ENV, "") == str(c):
+    if o.get("fail") == str(c):
         raise RuntimeError(f"{FAIL_ENV}: chunk {c} fails (test hook)")
     t0 = time.perf_counter()
     writer = StageWriter(target, fps=o["fps"])
@@ -258,7 +259,7 @@ def simulate_parallel(source: SceneSource, out_path, frames: int = 48, fps: floa
         BodyPrimWriter(static.stage, scene.bodies, scene.body_solver)
     has_state = bool(stateful or scene.bodies)
     o = {"fps": fps, "frames": frames, "start": start_time, "write": write, "cuda": cuda, "pure": pure,
-         "stateful": stateful}
+         "stateful": stateful, "fail": os.environ.get(FAIL_ENV)}
     tm.setup = time.perf_counter() - t0
     staging = staging_folder(out_path)
     try:
