@@ -109,12 +109,14 @@ def _worker_device(o: dict, threads: int | None):
 
 def _chunk_task(source: SceneSource, o: dict, key: str, c: int, a: int, b: int, target: str, threads):
     """Ray task: frames a .. min(b, frames - 1) of the pure water bodies into the clip ``target``;
-    returns (c, declarations, seconds meshing and authoring, seconds writing the clip)."""
+    returns (c, declarations, seconds (loading the scene and building the surfaces, the first
+    chunk of a job in a worker only; meshing and authoring the frames; writing the clip))."""
     from .io import StageWriter
     from .io.usd_clips import export_layer, time_sample_layer
     from .scene import add_water_prims, frame_loop
 
     device = _worker_device(o, threads)
+    t0 = time.perf_counter()
     got = _SCENES.get(key)
     if got is None:
         _SCENES.clear()
@@ -123,15 +125,15 @@ def _chunk_task(source: SceneSource, o: dict, key: str, c: int, a: int, b: int, 
     scene, built = got
     if o.get("fail") == str(c):
         raise RuntimeError(f"{FAIL_ENV}: chunk {c} fails (test hook)")
-    t0 = time.perf_counter()
     writer = StageWriter(target, fps=o["fps"])
     built.update(add_water_prims(scene, writer, o["write"], device, indices=set(o["pure"]), built=built))
     surfaces = {i: built[i] for i in o["pure"]}
-    frame_loop(scene, writer, surfaces, range(a, min(b, o["frames"] - 1) + 1), o["frames"], o["fps"], o["start"])
     t1 = time.perf_counter()
+    frame_loop(scene, writer, surfaces, range(a, min(b, o["frames"] - 1) + 1), o["frames"], o["fps"], o["start"])
+    t2 = time.perf_counter()
     layer, decls = time_sample_layer(writer.stage, o["fps"])
     export_layer(layer, target)
-    return c, decls, t1 - t0, time.perf_counter() - t1
+    return c, decls, (t1 - t0, t2 - t1, time.perf_counter() - t2)
 
 
 def _state_task(source: SceneSource, o: dict, target: str, threads):
@@ -182,6 +184,9 @@ class ClipTimings:
     ray_start: float = 0.0
     tasks: float = 0.0
     """Wall time from the first task submitted to the last result."""
+    chunk_load: list = dataclasses.field(default_factory=list)
+    """Per chunk: loading the scene and building the surfaces (the first chunk of a worker), or
+    the static prims only (its next chunks)."""
     chunk_mesh: list = dataclasses.field(default_factory=list)
     """Per chunk: meshing and authoring its frames in the worker."""
     chunk_write: list = dataclasses.field(default_factory=list)
@@ -282,7 +287,7 @@ def simulate_parallel(source: SceneSource, out_path, frames: int = 48, fps: floa
             for c, (a, b) in enumerate(chunks):
                 ref = task.remote(source, o, key, c, a, b, os.path.join(staging, chunk_name(c)), threads)
                 labels[ref] = c
-            tm.chunk_mesh, tm.chunk_write = [0.0] * len(chunks), [0.0] * len(chunks)
+            tm.chunk_load, tm.chunk_mesh, tm.chunk_write = ([0.0] * len(chunks) for _ in range(3))
             bar = _progress(sum(b - a for a, b in chunks) + (frames if has_state else 0),
                             progress, desc=f"simulate {os.path.basename(out_path)} ({workers} workers)")
 
@@ -293,8 +298,7 @@ def simulate_parallel(source: SceneSource, out_path, frames: int = 48, fps: floa
                     tm.state = (t_sim, t_write)
                     bar.update(frames)
                 else:
-                    c, got, t_mesh, t_write = value
-                    tm.chunk_mesh[c], tm.chunk_write[c] = t_mesh, t_write
+                    c, got, (tm.chunk_load[c], tm.chunk_mesh[c], tm.chunk_write[c]) = value
                     bar.update(chunks[c][1] - chunks[c][0])
                 decls.append((label, got))
 
