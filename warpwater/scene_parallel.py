@@ -219,6 +219,7 @@ def simulate_parallel(source: SceneSource, out_path, frames: int = 48, fps: floa
     from .io.usd_clips import (STATE_NAME, STATE_SET, STATIC_NAME, WATER_SET, check_clip_folder, chunk_name,
                                commit, declare, export_layer, manifest_layer, root_layer, set_layer_time,
                                staging_folder)
+    from .io.usd_conventions import USD_EXTENSIONS
     from .io.usd_physics import BodyPrimWriter
     from .ray_session import MAX_RETRIES, check_address, check_ray, run_tasks, start, task_failure, worker_threads
     from .scene import (MAX_FRAMES, _check_fps, _check_not_source, _check_stage_memory, _check_start_time,
@@ -238,6 +239,10 @@ def simulate_parallel(source: SceneSource, out_path, frames: int = 48, fps: floa
     if ray_address is not None:
         check_address(ray_address)
     out_path = os.fspath(out_path)
+    ext = os.path.splitext(out_path)[1].lower()
+    if ext not in USD_EXTENSIONS:
+        raise WarpwaterError(f"out_path (--out) {out_path!r} must end in one of {', '.join(USD_EXTENSIONS)}, got {ext!r}")
+    folder = check_clip_folder(out_path)  # and that out_path can be written
     t0 = time.perf_counter()
     scene = source.load()
     fps = _check_fps(scene, fps)
@@ -245,8 +250,7 @@ def simulate_parallel(source: SceneSource, out_path, frames: int = 48, fps: floa
     if not scene.water:
         raise WarpwaterError("scene has no water body to simulate")
     _check_not_source(scene, out_path, overwrite)
-    static = StageWriter(out_path, fps=fps)  # checks the extension and that out_path can be written
-    folder = check_clip_folder(out_path)
+    static = StageWriter(out_path, fps=fps)
     SceneDriver(scene, fps)  # refuses a dynamic layer's dt that does not divide 1/fps
     stateful = stateful_water(scene, write)
     pure = [i for i in range(len(scene.water)) if i not in stateful]
