@@ -159,6 +159,16 @@ def test_spectral_foam_is_state_points_are_chunked(ray_session_2, tmp_path):
         ["water_0000.usdc", "water_0001.usdc", "water_0002.usdc"]
 
 
+def test_hull_on_chunked_spectral_sea_matches_serial(ray_session_2, tmp_path):
+    """hull_sea: the body's task queries the spectral ocean without the surface's updates beside
+    it (the sea's points are chunked in other workers): the same poses as the serial loop."""
+    source = SceneSource(os.path.join(ASSETS, "hull_sea.usda"), resolution=17)
+    serial, clips = serial_and_clips(str(tmp_path), source, 6, 2, write="points,normals")
+    assert assert_same_stage(serial, clips) > 200
+    names = os.listdir(clip_folder(clips))
+    assert "state.usdc" in names and "water_0002.usdc" in names
+
+
 def test_failed_chunk_writes_nothing_and_keeps_the_old_output(ray_session_2, tmp_path, monkeypatch):
     out = tmp_path / "o.usda"
     monkeypatch.setenv(FAIL_ENV, "1")
