@@ -209,7 +209,7 @@ def simulate_parallel(source: SceneSource, out_path, frames: int = 48, fps: floa
     :func:`plan_chunks`). A Ray session this process already has is used and left running.
 
     Everything that can be refused is, before any work: ``workers`` in [1, 1024], ``chunk`` in
-    [1, frames], Ray missing (one line with the install hint), ``ray_address`` where nothing
+    [1, MAX_FRAMES], Ray missing (one line with the install hint), ``ray_address`` where nothing
     answers (:data:`warpwater.ray_session.CONNECT_TIMEOUT_S`), a clip folder that is a file or not
     writable, and every check of the serial ``simulate``. The output is all or nothing: the clip
     files go to a hidden staging folder, moved into place with the root layer only when every task
@@ -231,7 +231,7 @@ def simulate_parallel(source: SceneSource, out_path, frames: int = 48, fps: floa
     frames = check_int("frames", frames, 1, MAX_FRAMES)
     write = check_write(write)
     if chunk is not None:
-        chunk = check_int("chunk (--chunk)", chunk, 1, frames)
+        chunk = check_int("chunk (--chunk)", chunk, 1, MAX_FRAMES)  # more than frames: one chunk
     if ray_address is not None and not str(ray_address).strip():
         raise WarpwaterError("ray_address (--ray-address) is empty; give host:port of the cluster's head "
                              "(or leave it out)")

@@ -169,6 +169,14 @@ def test_hull_on_chunked_spectral_sea_matches_serial(ray_session_2, tmp_path):
     assert "state.usdc" in names and "water_0002.usdc" in names
 
 
+def test_one_frame_and_binary_root_match_serial(ray_session_2, tmp_path):
+    for frames, name in [(1, "one.usda"), (5, "five.usdc")]:
+        serial = ww.simulate(CRATES.load(), tmp_path / f"s_{name}", frames=frames, progress=False, start_time=0.5)
+        clips = simulate_parallel(CRATES, tmp_path / name, frames=frames, workers=2, chunk=2, progress=False,
+                                  start_time=0.5)
+        assert assert_same_stage(serial, clips) > 100
+
+
 def test_failed_chunk_writes_nothing_and_keeps_the_old_output(ray_session_2, tmp_path, monkeypatch):
     out = tmp_path / "o.usda"
     monkeypatch.setenv(FAIL_ENV, "1")

@@ -22,7 +22,9 @@ time only, as in a serial stage, whose one layer holds both (time samples win th
 Interpolation across chunks: at a time t in [a_c, a_c+1) USD reads clip c only (clipActive), so
 clip c holds the samples of frames a_c .. a_c+1, the first frame of the next chunk included; a
 time between the chunks' frames then interpolates between the same two samples as in the serial
-stage. clipTimes is the identity (stage time = clip time).
+stage. clipTimes is the identity (stage time = clip time): [(start, start), (end, end)], or one
+pair for one frame (two equal pairs would mark a jump, which USD reports as an extra time sample
+just before it).
 
 Every file is written to a temporary name and renamed (``core.atomic_output``); the whole set is
 made in a hidden staging folder and moved into place by :func:`commit` only when complete.
@@ -176,7 +178,7 @@ def root_layer(static_layer, folder_name: str, clip_sets: dict, fps: float, star
         clips[name] = {
             "assetPaths": Sdf.AssetPathArray([Sdf.AssetPath(f"./{folder_name}/{f}") for f in files]),
             "active": Vt.Vec2dArray([Gf.Vec2d(float(a), float(c)) for c, a in enumerate(firsts)]),
-            "times": Vt.Vec2dArray([Gf.Vec2d(float(start), float(start)), Gf.Vec2d(float(end), float(end))]),
+            "times": Vt.Vec2dArray([Gf.Vec2d(float(t), float(t)) for t in sorted({float(start), float(end)})]),
             "primPath": "/World",
             "manifestAssetPath": Sdf.AssetPath(f"./{folder_name}/{manifest}"),
         }
