@@ -9,6 +9,7 @@ process already has); one test runs the command in a subprocess that starts its 
 
 import logging
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -250,3 +251,25 @@ def test_command_starts_its_own_ray_and_matches_serial(crates, tmp_path):
     stage = Usd.Stage.Open(str(out))
     assert stage.GetRootLayer().subLayerPaths == []
     assert assert_same_stage(serial, str(out)) > 1000
+
+
+def test_sigterm_mid_job_leaves_nothing(tmp_path):
+    """SIGTERM while the tasks run: exit 143, the staging folder removed, no OUT, no OUT.clips."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([REPO] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
+    env.pop(FAIL_ENV, None)
+    argv = [sys.executable, "-m", "warpwater", "simulate", os.path.join(ASSETS, "pond_sines.usda"), "--out",
+            str(tmp_path / "p.usda"), "--frames", "2000", "--resolution", "64", "--workers", "2"]
+    p = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        for line in p.stderr:
+            if "note: Ray started" in line:
+                break
+        time.sleep(1.0)  # the tasks are running (or their workers loading)
+        p.send_signal(signal.SIGTERM)
+        rest = p.stderr.read()
+        assert p.wait(timeout=60) == 143, rest
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert rest.strip().splitlines()[-1] == "warpwater simulate: terminated"
+    assert os.listdir(tmp_path) == []
