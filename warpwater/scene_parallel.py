@@ -110,7 +110,8 @@ def _worker_device(o: dict, threads: int | None):
 def _chunk_task(source: SceneSource, o: dict, key: str, c: int, a: int, b: int, target: str, threads):
     """Ray task: frames a .. min(b, frames - 1) of the pure water bodies into the clip ``target``;
     returns (c, declarations, seconds (loading the scene and building the surfaces, the first
-    chunk of a job in a worker only; meshing and authoring the frames; writing the clip))."""
+    chunk of a job in a worker only; meshing and authoring the frames; writing the clip; CPU
+    seconds of the process, all its threads, meshing and authoring))."""
     from .io import StageWriter
     from .io.usd_clips import export_layer, time_sample_layer
     from .scene import add_water_prims, frame_loop
@@ -128,12 +129,12 @@ def _chunk_task(source: SceneSource, o: dict, key: str, c: int, a: int, b: int, 
     writer = StageWriter(target, fps=o["fps"])
     built.update(add_water_prims(scene, writer, o["write"], device, indices=set(o["pure"]), built=built))
     surfaces = {i: built[i] for i in o["pure"]}
-    t1 = time.perf_counter()
+    t1, cpu = time.perf_counter(), time.process_time()
     frame_loop(scene, writer, surfaces, range(a, min(b, o["frames"] - 1) + 1), o["frames"], o["fps"], o["start"])
-    t2 = time.perf_counter()
+    t2, cpu = time.perf_counter(), time.process_time() - cpu
     layer, decls = time_sample_layer(writer.stage, o["fps"])
     export_layer(layer, target)
-    return c, decls, (t1 - t0, t2 - t1, time.perf_counter() - t2)
+    return c, decls, (t1 - t0, t2 - t1, time.perf_counter() - t2, cpu)
 
 
 def _state_task(source: SceneSource, o: dict, target: str, threads):
@@ -190,6 +191,8 @@ class ClipTimings:
     chunk_mesh: list = dataclasses.field(default_factory=list)
     """Per chunk: meshing and authoring its frames in the worker."""
     chunk_write: list = dataclasses.field(default_factory=list)
+    chunk_cpu: list = dataclasses.field(default_factory=list)
+    """Per chunk: CPU seconds (all threads of the worker) meshing and authoring."""
     """Per chunk: extracting and writing its clip layer."""
     state: tuple | None = None
     """(simulating, writing) of the state task, or None."""
@@ -291,7 +294,7 @@ def simulate_parallel(source: SceneSource, out_path, frames: int = 48, fps: floa
             for c, (a, b) in enumerate(chunks):
                 ref = task.remote(source, o, key, c, a, b, os.path.join(staging, chunk_name(c)), threads)
                 labels[ref] = c
-            tm.chunk_load, tm.chunk_mesh, tm.chunk_write = ([0.0] * len(chunks) for _ in range(3))
+            tm.chunk_load, tm.chunk_mesh, tm.chunk_write, tm.chunk_cpu = ([0.0] * len(chunks) for _ in range(4))
             bar = _progress(sum(b - a for a, b in chunks) + (frames if has_state else 0),
                             progress, desc=f"simulate {os.path.basename(out_path)} ({workers} workers)")
 
@@ -302,7 +305,7 @@ def simulate_parallel(source: SceneSource, out_path, frames: int = 48, fps: floa
                     tm.state = (t_sim, t_write)
                     bar.update(frames)
                 else:
-                    c, got, (tm.chunk_load[c], tm.chunk_mesh[c], tm.chunk_write[c]) = value
+                    c, got, (tm.chunk_load[c], tm.chunk_mesh[c], tm.chunk_write[c], tm.chunk_cpu[c]) = value
                     bar.update(chunks[c][1] - chunks[c][0])
                 decls.append((label, got))
 

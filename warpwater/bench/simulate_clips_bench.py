@@ -44,6 +44,7 @@ def _case(source, out, frames, workers, chunk, write):
     return {"workers": workers, "wall_s": wall, "ray_init_s": t_init, "ray_shutdown_s": t_stop,
             "tasks_s": tm.tasks, "setup_s": tm.setup, "stitch_s": tm.stitch, "chunks": len(tm.chunks),
             "frames_meshed": written, "mesh_per_frame_ms": 1e3 * sum(tm.chunk_mesh) / max(1, written),
+            "mesh_cpu_per_frame_ms": 1e3 * sum(tm.chunk_cpu) / max(1, written),
             "clip_write_per_chunk_ms": 1e3 * sum(tm.chunk_write) / max(1, len(tm.chunks)),
             "worker_load_s": max(first) if first else 0.0,
             "clip_bytes": sum(os.path.getsize(os.path.join(os.path.splitext(out)[0] + ".clips", n))
