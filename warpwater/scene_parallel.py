@@ -191,9 +191,9 @@ class ClipTimings:
     chunk_mesh: list = dataclasses.field(default_factory=list)
     """Per chunk: meshing and authoring its frames in the worker."""
     chunk_write: list = dataclasses.field(default_factory=list)
+    """Per chunk: extracting and writing its clip layer."""
     chunk_cpu: list = dataclasses.field(default_factory=list)
     """Per chunk: CPU seconds (all threads of the worker) meshing and authoring."""
-    """Per chunk: extracting and writing its clip layer."""
     state: tuple | None = None
     """(simulating, writing) of the state task, or None."""
     stitch: float = 0.0
