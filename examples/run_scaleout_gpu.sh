@@ -5,7 +5,7 @@
 # steps/s. Results go to ${OUT:-scaleout_out}/ (summary.txt, JSON of the worlds bench).
 #
 # Usage (repository root, warp, ray and usd-core importable; e.g. unpacked site folders on
-# PYTHONPATH): bash examples/run_scaleout_gpu.sh [SCENE] [FRAMES]
+# PYTHONPATH): [PHASE=render|rest] [TESTS="pytest paths"] [AREAS="worlds foam"] bash examples/run_scaleout_gpu.sh [SCENE] [FRAMES]
 set -u
 out="${OUT:-scaleout_out}"
 mkdir -p "$out"
@@ -41,16 +41,18 @@ for i in range(3):
     print(f"ray start {t1 - t0:.2f} s, shutdown {time.perf_counter() - t1:.2f} s, GPUs seen {gpus}")
 EOF
 
+phase="${PHASE:-all}"  # render | rest | all (one call of a GPU machine runs at most 10 min)
+if [ "$phase" != rest ]; then
 r="python -m warpwater render $scene --device cuda --width 1920 --height 1080 --quiet"
-mkdir -p "$fr"/{warm,s$few,s$frames,w2_$few,w4_$few,w2_$frames,w4_$frames,u4,u16,u16n}
+mkdir -p "$fr"/warm
 timed warmup $r --out "$fr/warm/w.png" --frames 2       # compiles the CUDA kernels once
 for n in "$few" "$frames"; do
-  timed "serial_${n}" $r --out "$fr/s$n/f.png" --frames "$n"
-  for k in 2 4; do
-    timed "workers${k}_${n}" $r --out "$fr/w${k}_$n/f.png" --frames "$n" --workers "$k"
+  mkdir -p "$fr/s$n"; timed "serial_${n}" $r --out "$fr/s$n/f.png" --frames "$n"
+  for k in ${WORKERS:-2 4 8}; do  # K Ray workers sharing the one GPU (num_gpus 1/K each)
+    mkdir -p "$fr/w${k}_$n"; timed "workers${k}_${n}" $r --out "$fr/w${k}_$n/f.png" --frames "$n" --workers "$k"
   done
 done
-for k in 2 4; do
+for k in ${WORKERS:-2 4 8}; do
   if (cd "$fr/s$frames" && md5sum f_*.png) | (cd "$fr/w${k}_$frames" && md5sum -c --quiet) > /dev/null 2>&1; then
     echo "workers $k: all $frames frames byte-identical to the serial render" >> "$sum"
   else
@@ -58,14 +60,27 @@ for k in 2 4; do
   fi
 done
 r4="python -m warpwater render $scene --device cuda --width 3840 --height 2160 --quiet"
-timed uhd_4 $r4 --out "$fr/u4/f.png" --frames 4
-timed uhd_16 $r4 --out "$fr/u16/f.png" --frames 16
-timed uhd_16_npy $r4 --out "$fr/u16n/f.npy" --frames 16
+for n in 4 16; do
+  mkdir -p "$fr/u$n" "$fr/n$n"
+  timed "uhd_png_$n" $r4 --out "$fr/u$n/f.png" --frames "$n"
+  timed "uhd_npy_$n" $r4 --out "$fr/n$n/f.npy" --frames "$n"
+done
+mkdir -p "$fr/u4w"; timed uhd_png_16_workers4 $r4 --out "$fr/u4w/f.png" --frames 16 --workers 4
 rm -rf "$fr"
+fi
+if [ "$phase" != render ]; then
+# simulate --workers on this machine's CPU cores (a scaling figure the 2-core dev machine cannot give)
+for k in ${SIM_WORKERS:-4 8}; do
+  timed "simulate_clips_$k" python -m warpwater.bench.simulate_clips_bench --workers "$k" --frames 192 \
+    --json "$out/simulate_clips_$k.json"
+  tail -n 25 "$out/simulate_clips_$k.log" >> "$sum"
+done
+[ -n "${TESTS:-}" ] && timed cuda_tests python -m pytest -q -p no:cacheprovider $TESTS && tail -n 15 "$out/cuda_tests.log" >> "$sum"
 
 for area in ${AREAS:-worlds}; do  # bench areas run on the GPU after the renders
   timed "bench_$area" python -m warpwater bench "$area" --device cuda:0 --json "$out/bench_$area.json"
   tail -n 40 "$out/bench_$area.log" >> "$sum"
 done
-(cd "$out" && tar -czf logs.tgz ./*.log && rm -f ./*.log)  # few files come back from a GPU machine
+fi
+(cd "$out" && tar -czf "logs_$phase.tgz" ./*.log && rm -f ./*.log)  # few files come back from a GPU machine
 cat "$sum"

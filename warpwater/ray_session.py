@@ -18,6 +18,7 @@ one worker or for ``--ray-address``. What is shared:
 from __future__ import annotations
 
 import logging
+import math
 import os
 import signal
 import socket
@@ -67,12 +68,25 @@ def check_address(address: str) -> None:
 
 
 def worker_threads(workers: int, address: str | None, gpu: bool) -> int | None:
-    """CPU threads of one worker's banded kernels: cores // K for a local session, 1 on a cluster
-    (whose cores Ray counts), None on a GPU."""
-    if gpu:
-        return None
+    """CPU threads of one worker (banded CPU kernels; on a GPU its host work: PNG deflate, USD):
+    cores // K for a local session, 1 on a cluster's CPU workers (whose cores Ray counts), the
+    default on a cluster's GPU workers."""
+    if address is not None:
+        return None if gpu else 1
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return max(1, cores // workers) if address is None else 1
+    return max(1, cores // workers)
+
+
+def gpus_per_task(ray, workers: int, flag: str = "--device cuda") -> float:
+    """``num_gpus`` of each task of a K-worker GPU job on a session with G GPUs: 1 where G >= K (a
+    GPU each), else 1 / ceil(K / G) floored to Ray's 1e-4 resource unit, so that ceil(K / G) tasks
+    share a GPU and the K workers run at once. Refuses a session without a GPU."""
+    total = float(ray.cluster_resources().get("GPU", 0.0))
+    if total < 1.0:
+        raise WarpwaterError(f"{flag}: the Ray session has no GPU (ray.cluster_resources() lists {total:g}); "
+                             "use --device cpu or a cluster with GPUs")
+    per_gpu = math.ceil(workers / math.floor(total))
+    return 1.0 if per_gpu <= 1 else math.floor(10000.0 / per_gpu) / 10000.0
 
 
 def start(ray, workers: int, address: str | None, quiet: bool, command: str = "render") -> bool:

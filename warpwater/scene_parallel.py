@@ -98,13 +98,11 @@ def _job_key(source: SceneSource, o: dict) -> str:
 
 
 def _worker_device(o: dict, threads: int | None):
-    if o["cuda"]:
-        return "cuda:0"  # the one GPU Ray gave this task (CUDA_VISIBLE_DEVICES)
     if threads:
         from .cpu_threads import set_cpu_threads
 
         set_cpu_threads(threads)
-    return "cpu"
+    return "cuda:0" if o["cuda"] else "cpu"  # cuda:0: the GPU Ray gave this task (CUDA_VISIBLE_DEVICES)
 
 
 def _chunk_task(source: SceneSource, o: dict, key: str, c: int, a: int, b: int, target: str, threads):
@@ -224,7 +222,8 @@ def simulate_parallel(source: SceneSource, out_path, frames: int = 48, fps: floa
                                staging_folder)
     from .io.usd_conventions import USD_EXTENSIONS
     from .io.usd_physics import BodyPrimWriter
-    from .ray_session import MAX_RETRIES, check_address, check_ray, run_tasks, start, task_failure, worker_threads
+    from .ray_session import (MAX_RETRIES, check_address, check_ray, gpus_per_task, run_tasks, start, task_failure,
+                              worker_threads)
     from .scene import (MAX_FRAMES, _check_fps, _check_not_source, _check_stage_memory, _check_start_time,
                         _progress, add_scenery, add_water_prims, check_write)
     from .scene_dynamic import SceneDriver
@@ -282,7 +281,7 @@ def simulate_parallel(source: SceneSource, out_path, frames: int = 48, fps: floa
         notes: list = []
         try:
             opts = dict(max_retries=MAX_RETRIES, retry_exceptions=False)
-            res = dict(num_cpus=1, num_gpus=1 if cuda else 0)
+            res = dict(num_cpus=1, num_gpus=gpus_per_task(ray, workers) if cuda else 0)
             threads = worker_threads(workers, ray_address, cuda)
             labels = {}
             t0 = time.perf_counter()

@@ -10,8 +10,10 @@ so the frames are independent Ray tasks, one per frame:
   has (``ray.init`` in a notebook or a test) is used and left running. ``--ray-address`` joins a
   cluster after a TCP check of the head's port (:data:`CONNECT_TIMEOUT_S`), so an address where
   nothing answers is one clear error instead of a hang.
-* **Workers**: each task reserves one CPU (``--device cpu``) or one GPU (``--device cuda``:
-  ``num_gpus=1``; Ray sets CUDA_VISIBLE_DEVICES, and the task renders on its ``cuda:0``). A worker
+* **Workers**: each task reserves one CPU (``--device cpu``) or a GPU (``--device cuda``: a whole
+  one where the session has a GPU per worker, else ``num_gpus`` = 1 / ceil(K / G), so that the K
+  workers share the G GPUs (:func:`~warpwater.ray_session.gpus_per_task`); Ray sets
+  CUDA_VISIBLE_DEVICES, and the task renders on its ``cuda:0``). A worker
   process builds the :class:`~warpwater.render.scene_adapter.SceneRenderer` of the job on its first
   frame and keeps it for the next ones (:data:`_RENDERERS`). A local CPU worker runs its banded
   kernels on cores // K threads (:mod:`warpwater.cpu_threads`), a cluster's on one.
@@ -35,6 +37,7 @@ from ..ray_session import (  # the shared session pieces (warpwater.ray_session)
     MAX_RETRIES,
     check_address,
     check_ray,
+    gpus_per_task,
     run_tasks,
     start,
     task_failure,
@@ -86,10 +89,8 @@ def _render_task(scene: str, o: dict, key: str, k: int, target: str, threads: in
     got = _RENDERERS.get(key)
     if got is None:
         _RENDERERS.clear()
-        device = None
-        if o["device_type"] == "cuda":
-            device = "cuda:0"  # the one GPU Ray gave this task (CUDA_VISIBLE_DEVICES)
-        elif threads:
+        device = "cuda:0" if o["device_type"] == "cuda" else None  # the GPU Ray gave it (CUDA_VISIBLE_DEVICES)
+        if threads:
             from ..cpu_threads import set_cpu_threads
 
             set_cpu_threads(threads)
@@ -116,7 +117,7 @@ def render_on_ray(scene: str, o: dict, targets: list[str], pending: list[int], w
     try:
         gpu = o["device_type"] == "cuda"
         task = ray.remote(max_retries=MAX_RETRIES, retry_exceptions=False)(_render_task).options(
-            num_cpus=1, num_gpus=1 if gpu else 0)
+            num_cpus=1, num_gpus=gpus_per_task(ray, workers) if gpu else 0)
         threads = worker_threads(workers, address, gpu)
         key, flag = job_key(scene, o), os.environ.get(KILL_ENV)
         frame_of = {task.remote(scene, o, key, k, targets[k], threads, flag): k for k in pending}
