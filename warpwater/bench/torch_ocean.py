@@ -21,6 +21,9 @@ import statistics
 
 import numpy as np
 
+FOAM_FLOOR_VALUE = 1.0 / 1024.0
+"""warpwater.waves.ocean_step.FOAM_FLOOR_VALUE (foam below it is zero), here without importing Warp."""
+
 
 def events_ms(torch, fn, repeats: int, warmup: int = 3) -> float:
     """Median time [ms] between CUDA events recorded around each ``fn()`` on torch's current
@@ -150,6 +153,7 @@ class TorchOceanStep:
         self.tmp.add_(self.thr * self.gain).clamp_(0.0, 1.0)
         self.foam.mul_(self.keep)
         torch.maximum(self.foam, self.tmp, out=self.foam)
+        self.foam.masked_fill_(self.foam < FOAM_FLOOR_VALUE, 0.0)  # as ocean_step.pack_maps
 
     def step(self) -> None:
         """One frame: spectra, one batched inverse FFT, maps and foam."""

@@ -162,6 +162,22 @@ def render_frame(renderer, o: dict, k: int, target: str) -> None:
     save_output(target, rgb, exposure=o["exposure"], tonemap=o["tonemap"], name="--out")
 
 
+def frame_clock(renderer, o: dict, resumed: bool = False, flag: str = "--resume"):
+    """The :class:`~warpwater.render.frame_history.FrameClock` of a job's renderer; refuses a
+    scene whose water never forgets its state (a dynamic-wave layer) where frames are rendered out
+    of order (``resumed``: a ``--resume`` that skips frames; ``flag`` names the option)."""
+    from ..core import WarpwaterError
+    from .frame_history import FrameClock
+
+    clock = FrameClock(renderer, o["time"], frame_fps(renderer, o))
+    if clock.history is None and resumed:
+        raise WarpwaterError(f"{flag}: the scene's water carries state over every frame before it (a dynamic-wave "
+                             "layer), so its frames can only be rendered in order, by one process; simulate the "
+                             "scene first (warpwater simulate) and render the simulated stage, whose water is "
+                             "played back")
+    return clock
+
+
 STATEFUL_OPTIONS = {"caustics": "raytrace"}
 """Options whose frame k depends on the frames before it: ``--caustics raytrace`` blends its
 caustics map over the frames (and jitters its rays by the frame count), so its frames can only
@@ -245,12 +261,15 @@ def _render_serial(scene: str, o: dict, targets: list[str], pending: list[int], 
     if not quiet:
         for note in notes:
             print(f"warpwater render: note: {note}", file=sys.stderr)
+    clock = frame_clock(renderer, o, resumed=len(pending) < len(targets))
     from tqdm import tqdm
 
     bar = tqdm(total=len(targets), initial=len(targets) - len(pending), desc=f"render {name}", unit="frame",
                disable=quiet or len(targets) == 1, leave=False)
     for k in pending:
+        clock.prepare(k)  # the water's state of frame k (frame_history.py): nothing when in order
         render_frame(renderer, o, k, targets[k])
+        clock.done(k)
         bar.update(1)
     bar.close()
     return frame_fps(renderer, o)

@@ -53,7 +53,7 @@ __all__ = ["CONNECT_TIMEOUT_S", "INSTALL_HINT", "KILL_ENV", "MAX_RETRIES", "chec
            "render_on_ray"]
 
 _RENDERERS: dict = {}
-"""Per worker process: {job key: (renderer, notes)} of the job it renders (one at a time)."""
+"""Per worker process: {job key: (renderer, notes, FrameClock)} of the job it renders (one at a time)."""
 
 
 def job_key(scene: str, o: dict) -> str:
@@ -84,7 +84,7 @@ def _die_if_asked(k: int, flag: str | None) -> None:
 
 def _render_task(scene: str, o: dict, key: str, k: int, target: str, threads: int | None, flag: str | None):
     """Ray task: render frame ``k`` of the job to ``target``; returns (k, fps, renderer notes)."""
-    from .cli import build_renderer, frame_fps, render_frame
+    from .cli import build_renderer, frame_clock, frame_fps, render_frame
 
     got = _RENDERERS.get(key)
     if got is None:
@@ -94,10 +94,13 @@ def _render_task(scene: str, o: dict, key: str, k: int, target: str, threads: in
             from ..cpu_threads import set_cpu_threads
 
             set_cpu_threads(threads)
-        got = _RENDERERS[key] = build_renderer(scene, o, device)
-    renderer, notes = got
+        renderer, notes = build_renderer(scene, o, device)
+        got = _RENDERERS[key] = (renderer, notes, frame_clock(renderer, o, True, "--workers"))
+    renderer, notes, clock = got
     _die_if_asked(k, flag)
+    clock.prepare(k)  # the frames before k that the water's state needs (render/frame_history.py)
     render_frame(renderer, o, k, target)
+    clock.done(k)
     return k, frame_fps(renderer, o), notes
 
 

@@ -338,6 +338,20 @@ class WaveModel:
         models; a spectral ocean runs its inverse FFTs here, only for :attr:`required_outputs`).
         Surfaces, renderers and bodies call it once per frame."""
 
+    # -- history: what a frame at t depends on besides t ----------------------------------------
+    def history_steps(self, dt: float) -> int | None:
+        """How many updates before one at t (each ``dt`` [s] after the last) change what the update
+        at t computes: 0 for a model that is a function of t alone (the default: every analytic
+        model), h for one whose state forgets in h steps (the spectral ocean's decaying foam), None
+        for one whose state never forgets (the dynamic-wave layer). A frame-parallel job replays
+        updates at t - h dt .. t - dt before t (after :meth:`reset_history` where the replay
+        starts at the job's first frame) and gets the serial job's values bit for bit."""
+        return 0
+
+    def reset_history(self) -> None:
+        """Forget the state carried from earlier updates: the next update is computed as a first
+        one (a no-op for models without history)."""
+
     # -- outputs: what update(t) computes ------------------------------------------------------
     def require(self, outputs) -> "WaveModel":
         """Declare that a consumer reads ``outputs`` (names of ``WAVE_OUTPUTS``) of this model:
@@ -474,6 +488,15 @@ class LayeredWaves(WaveModel):
         for layer in self.layers:
             layer.update(t, device)
 
+
+    def history_steps(self, dt: float) -> int | None:
+        """The longest history of the layers (None if any layer's never forgets)."""
+        steps = [layer.history_steps(dt) for layer in self.layers]
+        return None if any(h is None for h in steps) else max(steps)
+
+    def reset_history(self) -> None:
+        for layer in self.layers:
+            layer.reset_history()
     def require(self, outputs):
         """Every layer computes the requested outputs (the layers' samples are summed)."""
         super().require(outputs)

@@ -36,7 +36,12 @@ Cascades split the wave numbers into non-overlapping bands [b_c, b_{c+1}) (b_0 =
 b_C = inf): cascade c keeps only its band, so no energy is counted twice; the band edge
 between c - 1 and c is the geometric mean of cascade c's fundamental 2 pi / L_c and cascade
 c - 1's Nyquist pi N / L_{c-1}. Foam: J = det(I + lambda dD/dx) < ``foam_threshold`` injects
-foam, which decays as exp(-dt / foam_decay).
+foam, which decays as exp(-dt / foam_decay) and is zero below ``FOAM_FLOOR`` (1/1024), so it forgets
+its past after h = ceil(1.05 foam_decay ln(1 / FOAM_FLOOR) / dt) + 1 updates dt apart
+(:meth:`SpectralOcean.history_steps`): any two histories that share those h updates give the same
+foam bit for bit, whatever came before (a value carried from before is below keep^h <= 0.7
+FOAM_FLOOR, float32 rounding of the h products included up to h ~ 10^6, and max with a smaller
+value changes nothing above the floor).
 
 The model's ``sample(params, xz, t)`` reads the maps of the last :meth:`SpectralOcean.update`
 bilinearly (periodic), summed over cascades (:mod:`.ocean_maps`); ``t`` is not used by the sampler.
@@ -55,8 +60,8 @@ from .base import WaveModel, register_model
 from .fft import MAX_RESOLUTION, MIN_RESOLUTION, FFT2D
 from .ocean_maps import (OceanParams, TexelGrid, ocean_sample, ocean_sample_grid, sample_foam_grid, sample_foam_points,
                          texel_grid)
-from .ocean_step import (CHANNELS, OUT_DISPLACEMENT, OUT_FOAM, OUT_NORMAL, OUT_VELOCITY, channel_mask, channel_runs,
-                         count_folded, dispersion64, evolve_spectrum, mode_index, pack_maps)
+from .ocean_step import (CHANNELS, FOAM_FLOOR_VALUE, OUT_DISPLACEMENT, OUT_FOAM, OUT_NORMAL, OUT_VELOCITY, channel_mask,
+                         channel_runs, count_folded, dispersion64, evolve_spectrum, mode_index, pack_maps)
 from .phase64 import TWO_PI, split_head_tail
 from .spectrum import Spectrum, SpectrumParams, Swell, spectrum_k
 
@@ -338,6 +343,19 @@ class SpectralOcean(WaveModel):
         transformed."""
         self.time = t
         self._fresh = self._fresh | wanted
+
+    def history_steps(self, dt: float) -> int | None:
+        """0 unless foam is computed (then h of the module docstring, for updates ``dt`` [s] apart)."""
+        if "foam" not in self.required_outputs:
+            return 0
+        dt = float(check_positive("dt", dt))
+        return int(math.ceil(1.05 * self.foam_decay * math.log(1.0 / FOAM_FLOOR_VALUE) / dt)) + 1
+
+    def reset_history(self) -> None:
+        """The next update (at any t, also the current one) computes its foam as a first update:
+        its injection alone."""
+        self._foam_time = None
+        self.time = None
 
     def _transform(self, t: float, mask: int) -> None:
         """Evolve to t and inverse-FFT the channels of ``mask`` into ``_fields`` (each contiguous

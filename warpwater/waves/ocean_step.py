@@ -26,6 +26,11 @@ CHANNELS_OF = {"displacement": (0, 1), "foam": (1, 2), "normal": (1, 2, 3), "vel
 (dDx/dx, dDz/dz, dDx/dz); the normal (the slopes and the same Jacobian entries, ``ddx``/``ddz``);
 the velocity (dh/dt, dDx/dt, dDz/dt)."""
 
+FOAM_FLOOR_VALUE = 1.0 / 1024.0
+FOAM_FLOOR = wp.constant(FOAM_FLOOR_VALUE)
+"""Foam coverage below this is zero (a quarter of an 8-bit step): what makes the decaying foam
+forget its past in a bounded number of steps (``SpectralOcean.history_steps``)."""
+
 OUT_DISPLACEMENT, OUT_NORMAL, OUT_VELOCITY, OUT_FOAM = 1, 2, 4, 8
 """Bits of the ``outputs`` mask of :func:`pack_maps`."""
 
@@ -179,7 +184,8 @@ def pack_maps(
     band_start: int,
 ):
     """Spatial fields -> the maps whose OUT_* bit is set in ``outputs`` (each from its own
-    channels only); foam from the Jacobian: max(foam keep, clamp((threshold - J) gain, 0, 1)).
+    channels only); foam from the Jacobian: max(foam keep, clamp((threshold - J) gain, 0, 1)),
+    zero below :data:`FOAM_FLOOR`.
     Banded along m."""
     c, m, l = wp.tid()
     m += band_start
@@ -202,7 +208,10 @@ def pack_maps(
     if outputs & 8:
         jac = jacobian(fields[nc + c, m, l], fields[2 * nc + c, m, l], lam)
         inject = wp.clamp((foam_threshold - jac) * foam_gain, 0.0, 1.0)
-        foam[c, m, l] = wp.max(foam[c, m, l] * foam_keep, inject)
+        f = wp.max(foam[c, m, l] * foam_keep, inject)
+        if f < FOAM_FLOOR:
+            f = 0.0
+        foam[c, m, l] = f
 
 
 @wp.kernel

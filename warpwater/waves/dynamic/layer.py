@@ -248,6 +248,10 @@ class DynamicWaves(WaveModel):
             self._spectrum_valid = True
             self._dirty = True
 
+    def history_steps(self, dt: float) -> int | None:
+        """None: the layer's state is its whole past (sources, impulses, bodies), never forgotten."""
+        return None
+
     def update(self, t: float, device=None) -> None:
         """Bring the state to step ``steps_at(t)`` and the sampler's maps to exactly t (module
         docstring). Refuses a t before the state time, and a jump of more than
