@@ -81,3 +81,16 @@ def test_a_layer_that_never_forgets_is_refused_out_of_order():
 
     with pytest.raises(WarpwaterError, match=r"--workers: the scene's water carries state .* simulate the scene first"):
         frame_clock(_R(), {"time": 0.0, "fps": 24.0}, resumed=True, flag="--workers")
+
+
+def test_played_back_water_has_no_history(tmp_path):
+    """A simulated stage's water is played back from its time samples: a function of t, whatever
+    its wave model (here the dynamic layer of boat_bay), so out-of-order frames are allowed."""
+    from warpwater.scene import load_scene, simulate, with_overrides
+
+    out = tmp_path / "bay.usda"
+    simulate(with_overrides(load_scene("usd_assets/boat_bay.usda"), resolution=24), out, frames=3, progress=False)
+    r = SceneRenderer.from_usd(str(out), 16, 12, "cpu", supersample=1)
+    assert history_frames(r, 24.0) == 0
+    live = SceneRenderer.from_usd("usd_assets/boat_bay.usda", 16, 12, "cpu", supersample=1)
+    assert history_frames(live, 24.0) is None

@@ -19,10 +19,13 @@ from __future__ import annotations
 
 
 def _models(renderer):
+    """The wave models the renderer updates per frame (not those of played-back water)."""
     water = getattr(renderer, "water", None)
-    for surf in getattr(water, "surfaces", ()) if water is not None else ():
+    surfaces = list(getattr(water, "surfaces", ())) if water is not None else []
+    playback = list(getattr(water, "playback", None) or [None] * len(surfaces))
+    for surf, play in zip(surfaces, playback):
         model = getattr(surf, "model", None)
-        if model is not None:
+        if model is not None and play is None:
             yield model
 
 
