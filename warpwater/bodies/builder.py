@@ -11,6 +11,7 @@ import warp as wp
 
 from ..core import WarpwaterError, check_finite, check_positive, resolve_device
 from . import hull, shapes
+from .dry_volume import check_dry_volume, volume_centroid
 from .model import BodyModel
 
 DEFAULT_LINEAR_DRAG = 1.0
@@ -61,7 +62,10 @@ class BodyBuilder:
     * ``linear_velocity`` [m/s], ``angular_velocity`` [rad/s]: initial world-frame velocity;
     * ``linear_drag`` lambda_1 [1/s], ``quadratic_drag`` lambda_2 [1/m], ``angular_drag``
       lambda_3 [1/s]: see ``buoyancy.py`` for the force laws;
-    * ``name``: optional label kept in ``BodyModel.body_name``.
+    * ``name``: optional label kept in ``BodyModel.body_name``;
+    * ``dry_volume``: ``(vertices (V, 3), faces (F, 3))``, a closed outward-wound mesh in the
+      shape frame (where ``position`` puts the origin) that the hull keeps dry: buoyancy, drag
+      and damping come from it, mass and inertia from the shape (``dry_volume.py``).
     """
 
     def __init__(self):
@@ -126,8 +130,11 @@ class BodyBuilder:
         mesh = wp.Mesh(points=wp.array(local.astype(np.float32), dtype=wp.vec3, device="cpu"),
                        indices=wp.array(np.asarray(tm.faces, dtype=np.int32).ravel(), dtype=wp.int32, device="cpu"),
                        support_winding_number=True)
-        points, volumes, cell = shapes.sample_shape(shapes.SHAPE_MESH, lower, upper, counts, mesh=mesh,
-                                                    exact_volume=volume)
+        if opts["dry_volume"] is None:
+            points, volumes, cell = shapes.sample_shape(shapes.SHAPE_MESH, lower, upper, counts, mesh=mesh,
+                                                        exact_volume=volume)
+        else:  # the dry volume's samples replace the (thin-walled) shape's (_dry_carriers)
+            points, volumes, cell = None, None, None
         shape = {"type": "mesh", "vertices": np.asarray(tm.vertices, dtype=np.float64),
                  "faces": np.asarray(tm.faces, dtype=np.int64)}
         return self._append(shape, volume, unit_inertia, points, volumes, cell, upper - lower, com, opts,
@@ -158,7 +165,7 @@ class BodyBuilder:
         else:
             cell = np.broadcast_to(check_positive("cell_size", cell_size), (3,)).astype(np.float64)
         opts = self._options(density, mass, options)
-        for key in ("samples_per_axis", "sample_count"):
+        for key in ("samples_per_axis", "sample_count", "dry_volume"):
             if opts.pop(key) is not None:
                 raise WarpwaterError(f"{key} does not apply to add_samples (the samples are given)")
         volume = float(vol.sum())
@@ -185,6 +192,7 @@ class BodyBuilder:
         "linear_velocity": (0.0, 0.0, 0.0), "angular_velocity": (0.0, 0.0, 0.0),
         "linear_drag": DEFAULT_LINEAR_DRAG, "quadratic_drag": DEFAULT_QUADRATIC_DRAG,
         "angular_drag": DEFAULT_ANGULAR_DRAG, "name": None, "samples_per_axis": None, "sample_count": None,
+        "dry_volume": None,
     }
 
     def _options(self, density, mass, options) -> dict:
@@ -206,6 +214,9 @@ class BodyBuilder:
             opts[key] = float(check_positive(key, opts[key], allow_zero=True))
         if opts["name"] is not None and not isinstance(opts["name"], str):
             raise WarpwaterError(f"name must be a string or None, got {opts['name']!r}")
+        if opts["dry_volume"] is not None:
+            opts["dry_volume"] = check_dry_volume(opts["dry_volume"])
+        opts["grid"] = (opts["samples_per_axis"], opts["sample_count"])
         return opts
 
     def _append(self, shape, volume, unit_inertia, points, volumes, cell, extent, com, opts, hull_mesh=None) -> int:
@@ -217,12 +228,17 @@ class BodyBuilder:
             density = mass / volume
         q = opts["orientation"]
         com = np.asarray(com, dtype=np.float64)
+        dry = opts.get("dry_volume")
+        if dry is not None:  # the dry volume carries buoyancy, drag and damping (dry_volume.py)
+            volume, points, volumes, cell, hull_mesh, extent = _dry_carriers(dry, com, extent, opts["grid"])
         body = {
             "shape": shape, "name": opts["name"], "volume": volume, "mass": mass, "density": density,
             "inertia": unit_inertia * density,
             "points": points, "volumes": volumes, "cell": cell,
             # closed surface (body-frame vertices, faces) carrying the buoyancy (hull.py); None: the samples do
             "hull": hull_mesh,
+            # dry volume (body-frame vertices, faces), or None (dry_volume.py)
+            "dry_volume": None if dry is None else hull_mesh,
             "waterplane_bound": shapes.waterplane_area_bound(extent),
             "com": com,
             # `position` places the shape's own origin; the body frame (centre of mass) is R com from it
@@ -297,7 +313,25 @@ class BodyBuilder:
         model.host_waterplane_bound = col("waterplane_bound")
         model.host_linear_drag = col("linear_drag")
         model.host_angular_drag = col("angular_drag")
+        model.body_dry_volume = [b.get("dry_volume") for b in bodies]
         return model
+
+
+def _dry_carriers(dry, com, extent, grid):
+    """(volume, samples, sample volumes, cell, hull, extent) of a body whose dry volume ``dry``
+    (shape-frame vertices, faces) carries its buoyancy and drag; ``com`` the centre of mass in the
+    shape frame, ``extent`` the shape's bounding-box size, ``grid`` its sampling options."""
+    verts, faces = dry
+    local = verts - com
+    volume, centroid = volume_centroid(local, faces)
+    lower, upper = local.min(axis=0), local.max(axis=0)
+    counts = shapes.grid_counts(upper - lower, *grid)
+    mesh = wp.Mesh(points=wp.array(local.astype(np.float32), dtype=wp.vec3, device="cpu"),
+                   indices=wp.array(faces.astype(np.int32).ravel(), dtype=wp.int32, device="cpu"),
+                   support_winding_number=True)
+    points, volumes, cell = shapes.sample_shape(shapes.SHAPE_MESH, lower, upper, counts, mesh=mesh,
+                                                exact_volume=volume, com=centroid)
+    return volume, points, volumes, cell, (local, faces), np.maximum(extent, upper - lower)
 
 
 def _finalize_hulls(model, bodies, device) -> None:

@@ -95,6 +95,9 @@ class BodyModel:
         """Upper bound on each body's waterplane area [m²] (see ``shapes.waterplane_area_bound``)."""
         self.host_linear_drag: np.ndarray = np.zeros(0)
         self.host_angular_drag: np.ndarray = np.zeros(0)
+        self.body_dry_volume: list = []
+        """Per body None or its dry volume (body-frame vertices float64 (V, 3), faces int64 (F, 3)),
+        the closed region kept free of water (``dry_volume.py``); it is then also its buoyancy hull."""
 
     def state(self) -> BodyState:
         """A new :class:`BodyState` holding copies of the initial pose and velocity."""

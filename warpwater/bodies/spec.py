@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import GRAVITY, WATER_DENSITY, WarpwaterError, check_finite, check_int, check_positive
+from .dry_volume import check_dry_volume
 from .builder import DEFAULT_ANGULAR_DRAG, DEFAULT_LINEAR_DRAG, DEFAULT_QUADRATIC_DRAG, BodyBuilder
 
 SHAPES = ("box", "sphere", "capsule", "mesh")
@@ -63,6 +64,11 @@ class BodySpec:
     """Name of the collision-shape child prim written below ``prim_path``."""
     color: tuple[float, float, float] = (0.55, 0.38, 0.2)
     """``displayColor`` written on the collision shape (linear RGB in [0, 1])."""
+    dry_volume: tuple | None = None
+    """(vertices (V, 3) [m], faces (F, 3)): closed mesh in the shape frame kept free of water, the
+    hull's interior (``bodies/dry_volume.py``; USD ``rel warpwater:dryVolume``); None: none."""
+    dry_volume_prim: str | None = None
+    """USD Mesh prim the dry volume was read from (for messages and for writing the rel back)."""
 
     def shape_options(self) -> dict:
         """Positional size arguments of the matching ``BodyBuilder.add_*`` call."""
@@ -88,6 +94,10 @@ class BodySpec:
         options = dict(position=self.position, orientation=self.orientation, linear_velocity=self.linear_velocity,
                        angular_velocity=self.angular_velocity, samples_per_axis=self.samples_per_axis,
                        sample_count=self.sample_count, name=self.name, **drags)
+        if self.dry_volume is not None:
+            where = f"dry volume {self.dry_volume_prim}" if self.dry_volume_prim else \
+                f"body {self.name or self.prim_path or ''} dry_volume".replace("  ", " ")
+            options["dry_volume"] = check_dry_volume(self.dry_volume, where)
         add = {"box": builder.add_box, "sphere": builder.add_sphere, "capsule": builder.add_capsule,
                "mesh": builder.add_mesh}[self.shape]
         return add(*sizes.values(), density=self.density, mass=self.mass, **options)
