@@ -20,6 +20,7 @@ Reading (:func:`read_bodies`, :func:`read_body_solver`; layout in docs/bodies.md
   frame) give the initial velocity of the centre of mass;
 * optional ``warpwater:linear_drag``, ``warpwater:quadratic_drag`` [1/unit], ``warpwater:angular_drag``,
   ``warpwater:samples_per_axis`` (int or int3), ``warpwater:sample_count`` on the body prim;
+* optional ``rel warpwater:dryVolume`` on the body prim: its dry volume (:mod:`~warpwater.io.usd_dry_volume`);
 * solver settings from the first ``PhysicsScene`` prim: ``physics:gravityMagnitude`` [units/s^2]
   and ``physics:gravityDirection`` (must point down the stage's up axis) plus ``warpwater:substeps``,
   ``max_substeps``, ``max_rate_dt``, ``water_density`` [kg/unit^3 per kilogramsPerUnit] and default
@@ -44,6 +45,7 @@ import numpy as np
 from ..bodies.spec import BodySolverSettings, BodySpec
 from ..core import GRAVITY, WarpwaterError, _fmt, check_finite
 from .usd_conventions import MODEL_ATTRIBUTE, NAMESPACE, check_color, python_attribute_value
+from .usd_dry_volume import author_dry_volume, read_dry_volume
 from .usd_stage import StageUnits, open_stage, stage_units
 from .usd_units import BODY_UNITS, SOLVER_UNITS, convert_attributes, unknown_name_message
 
@@ -357,6 +359,9 @@ def _body_spec(body_prim, units: StageUnits) -> BodySpec:
         if key == "samples_per_axis" and isinstance(value, tuple):
             value = tuple(int(v) for v in value)
         setattr(spec, key, value)
+    dry = read_dry_volume(body_prim, spec, units, _triangles)  # rel warpwater:dryVolume (hull masking)
+    if dry is not None:
+        spec.dry_volume, spec.dry_volume_prim = dry[:2], dry[2]
     try:
         spec.validate()
     except WarpwaterError as exc:
@@ -601,6 +606,7 @@ class BodyPrimWriter:
                     type_name, v = usd_attribute_value(key, value)
                     prim.CreateAttribute(f"{NAMESPACE}:{key}", type_name, custom=True).Set(v)
             _author_collider(stage, sdf.AppendChild(spec.collider_name), spec)
+            author_dry_volume(stage, sdf, spec)
 
     def write_frame(self, time_code: float, com_offset: np.ndarray, body_q: np.ndarray) -> None:
         """Author the shape-frame pose of every body at ``time_code`` from ``BodyState.body_q``
