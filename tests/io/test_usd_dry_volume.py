@@ -12,7 +12,7 @@ from warpwater.bodies import BodySpec, build_bodies  # noqa: E402
 from warpwater.core import WarpwaterError  # noqa: E402
 from warpwater.io.usd_physics import BodyPrimWriter, read_bodies  # noqa: E402
 
-from ..bodies.dry_hulls import box_mesh  # noqa: E402
+from tests.bodies.dry_hulls import box_mesh  # noqa: E402
 
 
 def boat_stage(faces_slice=slice(None), purpose="guide", target="/World/Boat/DryProxy", proxy_offset=(0.0, 0.45, 0.0),

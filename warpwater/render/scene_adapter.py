@@ -49,6 +49,7 @@ from ..io.water_optics import WaterOptics, differing_optics
 from ..core import KERNEL_OPTIONS, RAY_BVH, WarpwaterError, check_finite, check_int, check_positive, resolve_device
 from . import bands
 from .camera import make_camera
+from .dry_mask import DryVolume, dry_reach, dry_spec
 from .environment import EnvironmentMap, Sun
 from .frame_memory import check_frame_memory
 from .image import save_image
@@ -364,6 +365,7 @@ class SceneRenderer:
             track = tracks.get(body.prim_path)
             item = body_mesh_at_rest(body) if track is None else body_mesh_track(body, *track)
             self.scenery.append(Scenery(item, len(self.scenery), dev, fps))
+        self.dry = dry_volume_scenery(getattr(scene, "bodies", None) or [], tracks, dev, fps)  # hull masking
         dome = dome if dome is not None else getattr(scene, "dome", None)
         # sun
         if scene.sun is not None:
@@ -409,7 +411,8 @@ class SceneRenderer:
                 body = self.water.bodies[0]
                 kwargs.update(model=body.model, rest=self.water.rest, local_to_world=body.local_to_world)
             water = RenderWater(self.water.mesh, self.water.normals, foam=self.water.foam, **kwargs)
-        self.render_scene = RenderScene([s.scene_mesh for s in self.scenery], water, sun, env)
+        self.render_scene = RenderScene([s.scene_mesh for s in self.scenery], water, sun, env,
+                                        dry_volumes=[DryVolume(s.scene_mesh.mesh, r) for s, r in self.dry])
         for note in self.notes:
             warnings.warn(note, stacklevel=2)
 
@@ -433,6 +436,8 @@ class SceneRenderer:
             if self.render_scene.water is not None:
                 self.render_scene.water.time = t
         for s in self.scenery:
+            s.update(t)
+        for s, _ in self.dry:
             s.update(t)
 
     def render(self, t: float = 0.0, camera_in_water: bool | None = None, buffers: bool = True):
@@ -458,6 +463,20 @@ class SceneRenderer:
         """A renderer for a USD stage (water prims, camera, sun, dome light, scenery)."""
         scene, dome = load_render_scene(path, water_prim)
         return cls(scene, width, height, device, dome=dome, **kwargs)
+
+
+def dry_volume_scenery(bodies, tracks, device, fps: float) -> list:
+    """(Scenery, reach) of each body's dry volume (``render/dry_mask.py``), placed and tracked
+    like the body."""
+    out = []
+    for body in bodies:
+        spec = dry_spec(body)
+        if spec is None:
+            continue
+        track = tracks.get(body.prim_path)
+        item = body_mesh_at_rest(spec) if track is None else body_mesh_track(spec, *track)
+        out.append((Scenery(item, len(out), device, fps), dry_reach(spec.vertices)))
+    return out
 
 
 def load_render_scene(path, water_prim: str | None = None):

@@ -100,6 +100,12 @@ class SceneArgs:
     sun_direction: wp.vec3
     sun_irradiance: wp.vec3
     sun_angular_radius: float
+    dry_count: int
+    """Dry volumes (hull masking, :mod:`warpwater.render.dry_mask`): no water surface inside them."""
+    dry_ids: wp.array(dtype=wp.uint64)
+    """Their world-space closed meshes (refit per frame)."""
+    dry_reach: wp.array(dtype=float)
+    """Per dry volume: its bounding-box diagonal [m] (an inside point has a face within it)."""
 
 
 @wp.struct

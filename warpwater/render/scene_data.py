@@ -11,6 +11,7 @@ import warp as wp
 from ..core import WATER_IOR, WarpwaterError, check_finite, check_positive, check_range
 from ..io.water_optics import PURE_WATER_ABSORPTION
 from ..waves.base import WaveModel
+from .dry_mask import device_arrays
 from .environment import EnvironmentMap, Sun, _vec3
 from .render_passes import compute_vertex_normals, render_kernels
 from .scene_args import NoWaveParams, SceneArgs, ShaftTexel, WaterWaveArgs
@@ -177,6 +178,8 @@ class RenderScene:
     water: RenderWater | None = None
     sun: Sun = field(default_factory=Sun)
     environment: EnvironmentMap | None = None
+    dry_volumes: list = field(default_factory=list)
+    """:class:`~warpwater.render.dry_mask.DryVolume` items: no water surface is drawn inside them."""
 
     def __post_init__(self):
         items = []
@@ -364,6 +367,9 @@ class RenderScene:
         a.shaft_cell = 1.0
         a.shaft_res = 2
         a.shaft_texels = arrays["shaft_texels"]
+        if "dry" not in arrays:  # hull masking (dry_mask.py); count 0: the tracer skips it
+            arrays["dry"] = device_arrays(self.dry_volumes, device)
+        a.dry_count, a.dry_ids, a.dry_reach = arrays["dry"]
         a.sun_direction = wp.vec3(*self.sun.direction)
         a.sun_irradiance = wp.vec3(*self.sun.irradiance)
         a.sun_angular_radius = self.sun.angular_radius

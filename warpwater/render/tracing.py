@@ -17,6 +17,9 @@ wp.set_module_options(KERNEL_OPTIONS)
 SELF_HIT = wp.constant(2.0e-5)
 """Water hits nearer than SELF_HIT (1 + triangle size) [m] are the surface a ray leaves (:func:`trace_water_leaving`)."""
 
+DRY_SKIPS = wp.constant(8)
+"""Water hits inside dry volumes one ray passes at most (hull masking)."""
+
 SHADING_MIN_COS = wp.constant(1.0e-3)
 """Smallest cosine between a ray and the shading normal / the triangle plane after adaptation."""
 
@@ -81,8 +84,50 @@ def refracted_view_hit(scene: SceneArgs, opts: RenderOptions, eye: wp.vec3, p: w
 
 
 @wp.func
+def inside_dry_volume(scene: SceneArgs, p: wp.vec3) -> bool:
+    """True if ``p`` lies inside any dry volume (ray-parity sign of its closed mesh, 3 rays;
+    a point farther than the volume's reach from its faces is outside)."""
+    for k in range(scene.dry_count):
+        q = wp.mesh_query_point_sign_parity(scene.dry_ids[k], p, scene.dry_reach[k], 3, 0.1)
+        if q.result:
+            if q.sign < 0.0:
+                return True
+    return False
+
+
+@wp.func
+def trace_water_dry(scene: SceneArgs, o: wp.vec3, d: wp.vec3, tmax: float, h: Hit) -> Hit:
+    """:func:`trace_water`'s hit ``h`` with the water surface inside dry volumes removed: a hit
+    inside one is passed and the ray goes on (at most DRY_SKIPS times; then: no water hit)."""
+    for _k in range(DRY_SKIPS):
+        if not inside_dry_volume(scene, o + d * h.t):
+            return h
+        start = h.t + SELF_HIT * (1.0 + water_face_size(scene, h.face))
+        h.mesh = -1
+        h.face = -1
+        if start >= tmax:
+            h.t = tmax
+            return h
+        q = wp.mesh_query_ray(scene.water_id, o + d * start, d, tmax - start)
+        if not q.result:
+            h.t = tmax
+            return h
+        h.t = start + q.t
+        h.mesh = 0
+        h.face = q.face
+        h.u = q.u
+        h.v = q.v
+        h.normal = q.normal
+    h.t = tmax
+    h.mesh = -1
+    h.face = -1
+    return h
+
+
+@wp.func
 def trace_water(scene: SceneArgs, o: wp.vec3, d: wp.vec3, tmax: float) -> Hit:
-    """Closest hit of ray o + t d on the water mesh (mesh = 0 on a hit, -1 otherwise)."""
+    """Closest hit of ray o + t d on the water mesh (mesh = 0 on a hit, -1 otherwise), outside
+    the dry volumes (:func:`trace_water_dry`; none: the plain closest hit)."""
     h = Hit()
     h.t = tmax
     h.mesh = -1
@@ -96,6 +141,8 @@ def trace_water(scene: SceneArgs, o: wp.vec3, d: wp.vec3, tmax: float) -> Hit:
             h.u = q.u
             h.v = q.v
             h.normal = q.normal
+            if scene.dry_count > 0:
+                h = trace_water_dry(scene, o, d, tmax, h)
     return h
 
 
