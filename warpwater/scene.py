@@ -442,6 +442,7 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
         raise WarpwaterError("scene has no water body to simulate")
     _check_not_source(scene, out_path, overwrite)
     _check_stage_memory(scene, frames, write)
+    from .scene_dry import DryFaces
     from .scene_dynamic import SceneDriver
 
     dynamic = SceneDriver(scene, fps)  # refuses a dynamic layer's dt that does not divide 1/fps
@@ -470,6 +471,7 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
     for note in body_notes(scene, groups):
         warnings.warn(note, stacklevel=2)
     body_writer = BodyPrimWriter(writer.stage, scene.bodies, scene.body_solver) if scene.bodies else None
+    dry = DryFaces(groups, device)  # hull masking: primvars:warpwater:dry per water face (scene_dry.py)
     com_offset = np.zeros((len(scene.bodies), 3))
     for g in groups:
         com_offset[g.indices] = g.model.body_com_offset
@@ -484,6 +486,7 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
             writer.write_water_frame(body.prim_path, float(f), surf.points.numpy(),
                                      None if surf.normals is None else surf.normals.numpy(), extra,
                                      velocities=None if surf.velocities is None else surf.velocities.numpy())
+            dry.write(writer.stage, body.prim_path, float(f), surf)
         if body_writer is not None:
             for g in groups:
                 poses[g.indices] = g.s0.body_q.numpy()

@@ -110,7 +110,8 @@ def body_notes(scene: Scene, groups: list[_BodyGroup]) -> list[str]:
         density = g.model.host_mass / np.maximum(g.model.host_volume, 1e-30)
         for k, i in enumerate(g.indices):
             spec = scene.bodies[i]
-            rho = float(spec.density) if spec.density is not None else float(density[k])
+            # a hull with a dry volume floats on it: its mean density is m / vol(dry volume)
+            rho = float(spec.density) if spec.density is not None and spec.dry_volume is None else float(density[k])
             if g.water is None:
                 notes.append((i, f"body {_body_label(scene, i)} at (x, z) = ({spec.position[0]:g}, {spec.position[2]:g}) "
                              "m is over no water (outside every water footprint): it falls under gravity"))
