@@ -63,6 +63,7 @@ def test_no_dry_volume_authors_no_primvar(tmp_path, rng):
     assert not UsdGeom.PrimvarsAPI(prim).GetPrimvar("warpwater:dry")
 
 
+@pytest.mark.filterwarnings("ignore:the scene has no")
 def test_simulated_stage_renders_with_its_dry_volume(tmp_path, rng):
     path = ww.simulate(barge_scene(rng), tmp_path / "sim.usda", frames=2, progress=False)
     scene, _ = load_render_scene(path)
