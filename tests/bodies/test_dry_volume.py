@@ -6,9 +6,9 @@ beam B at deck height H) displaces L d^2 B / (2 H), solved for d by bisection.
 Tolerances: a dry volume is a closed mesh, clipped as its own polyhedron (hull.py: exact under
 flat water), so the static error is float32 round-off: vertex depths ~1e-7 m at |y| ~ 1 m,
 V_sub summed over 12..16 triangles (~1e-6 relative), and the bisection's 2^-40 of its
-bracket: 1e-4 m covers it with a margin. The dynamic settle runs the shipped solver at 60 fps
-for 12 s: its residual is the decay of the heave oscillation (asserted 5 mm, the builder's
-draft goal / 2).
+10 m bracket: measured <= 7.3e-8 m over 16 random barges and V-hulls; asserted 1e-5 m. The
+dynamic settle runs the shipped solver at 60 fps for 12 s: its residual is the decaying heave
+oscillation (measured 13 mm at 2 s, 3.8 mm at 6 s, 0.17 mm at 12 s); asserted 2 mm.
 """
 
 import numpy as np
@@ -23,7 +23,7 @@ from warpwater.waves.world_seas import WorldSeas
 from .dry_hulls import barge, box_mesh, v_hull, v_section_volume
 
 RHO = 1000.0
-STATIC_TOL = 1e-4
+STATIC_TOL = 1e-5
 
 
 def bisect1(f, lo, hi, it=80):
@@ -105,7 +105,7 @@ def test_v_hull_floats_where_dry_displacement_carries_its_mass(device, rng):
 
 def test_barge_settles_as_shipped(device):
     """A barge dropped 10 cm above its draft settles with the default solver at 60 fps within
-    5 mm of m / (rho L B); mass and inertia stay the shell's, the body volume is the dry volume's."""
+    2 mm of m / (rho L B); mass and inertia stay the shell's, the body volume is the dry volume's."""
     L, B, H, m = 4.0, 2.0, 1.0, 2400.0
     shell, dry = barge(L, B, H, 0.05)
     spec = BodySpec("mesh", mass=m, vertices=shell[0], faces=shell[1], dry_volume=dry,
@@ -122,7 +122,7 @@ def test_barge_settles_as_shipped(device):
         s0, s1 = s1, s0
     y = s0.body_q.numpy()[0, 1]
     draft = -(y + model.body_dry_volume[0][0][:, 1].min())
-    assert abs(draft - m / (RHO * L * B)) < 5e-3, draft
+    assert abs(draft - m / (RHO * L * B)) < 2e-3, draft
 
 
 def test_dry_volume_in_batched_worlds(device):
