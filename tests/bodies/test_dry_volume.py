@@ -148,6 +148,10 @@ def test_bad_dry_volumes():
     v, f = dry
     with pytest.raises(WarpwaterError, match="dry_volume is not closed.*cannot bound a volume"):
         BodyBuilder().add_mesh(*shell, mass=10.0, dry_volume=(v, f[:-1]))
+    flipped = f.copy()
+    flipped[0] = flipped[0, ::-1]
+    with pytest.raises(WarpwaterError, match="dry_volume faces are not consistently wound"):
+        BodyBuilder().add_mesh(*shell, mass=10.0, dry_volume=(v, flipped))
     with pytest.raises(WarpwaterError, match="dry_volume encloses -"):
         BodyBuilder().add_mesh(*shell, mass=10.0, dry_volume=(v, f[:, ::-1]))
     with pytest.raises(WarpwaterError, match="dry_volume must be a"):

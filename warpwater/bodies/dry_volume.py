@@ -44,10 +44,14 @@ def check_dry_volume(value, where: str = "dry_volume"):
     faces = inverse.ravel()[faces.astype(np.int64)]
     degenerate = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 2] == faces[:, 0])
     faces = faces[~degenerate]
-    try:
-        check_closed(faces, where)
-    except WarpwaterError as exc:
-        raise WarpwaterError(f"{where} is not closed, so it cannot bound a volume: {exc}") from None
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    count = np.unique(edges, axis=0, return_counts=True)[1]
+    open_edges, shared = int(np.sum(count == 1)), int(np.sum(count > 2))
+    if open_edges or shared or len(faces) < 4:
+        raise WarpwaterError(f"{where} is not closed, so it cannot bound a volume ({open_edges} open and {shared} "
+                             "non-manifold edges); close the hull's interior with a lid at the deck line and fill "
+                             "any holes")
+    check_closed(faces, where)  # consistent winding
     volume, _ = volume_centroid(uniq, faces)
     if volume <= 0.0:
         raise WarpwaterError(f"{where} encloses {volume:g} m^3 (faces wound inward or degenerate); it must be wound "
