@@ -500,10 +500,13 @@ def frame_loop(scene: Scene, writer, surfaces: dict, frame_range, frames: int, f
     code f. Per frame: the dynamic layers' drivers (``dynamic``, a started SceneDriver, or None),
     each surface of ``surfaces`` updated to t and written, then (with ``body_writer``) the bodies'
     poses written and the body groups stepped by 1/fps unless f is the last of ``frames``."""
+    from .scene_dry import DryFaces
+
     com_offset = np.zeros((len(scene.bodies), 3))
     for g in groups:
         com_offset[g.indices] = g.model.body_com_offset
     poses = np.zeros((len(scene.bodies), 7))
+    dry = DryFaces(groups, next(iter(surfaces.values())).points.device if surfaces else None)  # hull masking
     for f in frame_range:
         t = start_time + f / fps
         if dynamic is not None:
@@ -515,6 +518,7 @@ def frame_loop(scene: Scene, writer, surfaces: dict, frame_range, frames: int, f
             writer.write_water_frame(body.prim_path, float(f), surf.points.numpy(),
                                      None if surf.normals is None else surf.normals.numpy(), extra,
                                      velocities=None if surf.velocities is None else surf.velocities.numpy())
+            dry.write(writer.stage, body.prim_path, float(f), surf)
         if body_writer is not None:
             for g in groups:
                 poses[g.indices] = g.s0.body_q.numpy()
