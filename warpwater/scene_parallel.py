@@ -81,11 +81,16 @@ def stateful_water(scene, write: tuple[str, ...]) -> list[int]:
     """Indices of the water bodies whose frames depend on the frames before: a dynamic layer (its
     heights are the last ones stepped), or foam written from a model that has foam (the spectral
     ocean's foam is injected where the surface folds and decays from the last update,
-    F <- F exp(-|t - t_last| / foam_decay) + injection: a running state, as a dynamic layer's)."""
+    F <- F exp(-|t - t_last| / foam_decay) + injection: a running state, as a dynamic layer's),
+    and every water body when a floating body carries a dry volume (its faces' ``warpwater:dry``
+    flags follow the bodies' poses, which only the state task has)."""
     from .scene_dynamic import dynamic_layer
 
+    dry = any(getattr(b, "dry_volume", None) is not None for b in scene.bodies)
+
     def stateful(w):
-        return dynamic_layer(w.model)[0] is not None or ("foam" in write and w.model is not None and w.model.has_foam)
+        return dry or dynamic_layer(w.model)[0] is not None or (
+            "foam" in write and w.model is not None and w.model.has_foam)
 
     return [i for i, w in enumerate(scene.water) if stateful(w)]
 

@@ -170,6 +170,17 @@ def test_hull_on_chunked_spectral_sea_matches_serial(ray_session_2, tmp_path):
     assert "state.usdc" in names and "water_0002.usdc" in names
 
 
+def test_dry_volume_flags_follow_the_bodies_in_the_state_task(ray_session_2, tmp_path):
+    """barge_pond: the water's warpwater:dry face flags follow the barge's pose, so its water is
+    state (no chunks) and every flag sample equals the serial one."""
+    source = SceneSource(os.path.join(ASSETS, "barge_pond.usda"), resolution=17)
+    serial, clips = serial_and_clips(str(tmp_path), source, 5, 2)
+    assert assert_same_stage(serial, clips) > 100
+    assert "water_0000.usdc" not in os.listdir(clip_folder(clips))
+    stage = Usd.Stage.Open(serial)
+    assert any("warpwater:dry" in a.GetName() for p in stage.Traverse() for a in p.GetAttributes())
+
+
 def test_one_frame_and_binary_root_match_serial(ray_session_2, tmp_path):
     for frames, name in [(1, "one.usda"), (5, "five.usdc")]:
         serial = ww.simulate(CRATES.load(), tmp_path / f"s_{name}", frames=frames, progress=False, start_time=0.5)
