@@ -6,5 +6,6 @@ queries the water height), before ``io``.
 """
 
 from .field import FoamField, FoamSettings
+from .spray import SprayParticles, SpraySettings
 
-__all__ = ["FoamField", "FoamSettings"]
+__all__ = ["FoamField", "FoamSettings", "SprayParticles", "SpraySettings"]
