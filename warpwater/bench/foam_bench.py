@@ -1,0 +1,221 @@
+"""`warpwater bench foam`: one step of the foam field (issue 21) and of the spray particles.
+
+Rows:
+
+* ``foam_step`` (N = 512; quick 64): :meth:`FoamField.step` on an N x N grid (0.5 m cells) over a
+  breaking four-wave Gerstner sea with a 0.7 m/s current: the sources kernel (Jacobian, shore
+  depth off) and the two MUSCL sweeps with decay. Baseline: the advection and decay alone in numpy
+  float32 (the same scheme, vectorised; sources not evaluated), on the host. ``advect_ms``: the
+  sweeps alone. Error: the field after ``ERROR_STEPS`` advection steps of a random field on a random
+  velocity field against the float64 numpy run of the scheme, max |f - f_64| (f in [0, 1]).
+* ``spray_step`` (P = 1e4, 1e5, 1e6 particles; quick 1e3, 1e4): :meth:`SprayParticles.step` with all P
+  slots alive (flying, filled from host arrays) over the same sea: the closed-form motion and the
+  re-entry test (``height_at``, Newton on the Gerstner displacement) of every slot, and emission
+  from a 128 x 128 emitter grid (count, prefix sum, ring write). Baseline: the closed form and a
+  flat re-entry test in numpy float64 for P particles. Error: 64 particles over 2 s (120 steps,
+  drag 0.5 / s, wind) against the analytic trajectory, max |x - x_exact| [m].
+
+Timing: CPU wall time, synchronised, median. CUDA: the step recorded in a CUDA graph
+(``wp.ScopedCapture``) and replayed, CUDA events (a graph replays the captured step's constants:
+the same step again, as ``bench dynamic`` does); where capture fails, the eager launches (wall,
+synchronised), said in ``timing``. ``ms_eager``: the eager step.
+
+Goals (issue 21, on an H100): foam step <= 0.05 ms at 512^2, spray step <= 0.2 ms at 10^6 particles;
+``goal`` is set on those rows and ``pass`` on CUDA (None elsewhere).
+"""
+
+import numpy as np
+import warp as wp
+
+from ..core import GRAVITY, resolve_device
+from ..foam import FoamField, FoamSettings, SprayParticles, SpraySettings
+from ..waves import GerstnerWaves, WaveSet
+from .timing import goal_lines, time_host_ms, time_ms
+
+CELL = 0.5
+DT = 1.0 / 60.0
+CURRENT = (0.7, 0.3)
+ERROR_STEPS = 10
+GOALS_MS = {("foam_step", 512): 0.05, ("spray_step", 1_000_000): 0.2}
+EMIT_RESOLUTION = 128
+
+
+def sea() -> GerstnerWaves:
+    return GerstnerWaves(WaveSet(wavelength=[31.0, 17.0, 9.0, 5.0], amplitude=[0.8, 0.4, 0.2, 0.08],
+                                 direction=[0.0, 25.0, -35.0, 60.0], steepness=[0.9, 0.9, 0.9, 0.9]), on_fold="clamp")
+
+
+# -- numpy baseline / reference of the advection (warpwater.foam.field, module docstring) ---------
+
+
+def _van_leer(a, b):
+    p = a * b
+    pos = p > 0
+    return np.where(pos, 2 * p / np.where(pos, a + b, 1), 0).astype(a.dtype)
+
+
+def numpy_sweep(f, u, dt_dx, axis):
+    """One conservative MUSCL sweep along ``axis`` in f's dtype (every cell wet)."""
+    dt = f.dtype
+    f = np.moveaxis(f, axis, 0)
+    u = np.moveaxis(u, axis, 0)
+    n = f.shape[0]
+    fp = np.pad(f, ((2, 2), (0, 0)))
+    up = np.pad(u, ((1, 1), (0, 0)))
+    cnt = np.full((n + 1, 1), 2, dtype=dt)
+    cnt[0] = cnt[-1] = 1
+    c = np.clip((up[:-1] + up[1:]) / cnt * dt.type(dt_dx), -1, 1)
+    fm, f0, f1, f2 = fp[0:n + 1], fp[1:n + 2], fp[2:n + 3], fp[3:n + 4]
+    half = dt.type(0.5)
+    one = dt.type(1)
+    face = np.where(c >= 0, f0 + half * (one - c) * _van_leer(f0 - fm, f1 - f0),
+                    f1 - half * (one + c) * _van_leer(f1 - f0, f2 - f1))
+    flux = c * face
+    return np.moveaxis(f - (flux[1:] - flux[:-1]), 0, axis)
+
+
+def numpy_advect(f, vel, dt_dx, q, step):
+    axes = (0, 1) if step % 2 == 0 else (1, 0)
+    for axis in axes:
+        f = numpy_sweep(f, vel[..., axis], dt_dx, axis)
+    return f * f.dtype.type(q)
+
+
+def foam_error(n: int, device) -> float:
+    """max |f - f_64| after ERROR_STEPS advection steps (module docstring)."""
+    from ..foam.field import decay_factor
+
+    rng = np.random.default_rng(n)
+    s = FoamSettings(size=n * CELL, resolution=n, sea_half_life=2.0)
+    field = FoamField(s, device=device)
+    f0 = rng.uniform(0, 1, (n, n)).astype(np.float32)
+    vel = rng.uniform(-1.0, 1.0, (n, n, 2)).astype(np.float32) * (0.9 * CELL / (2 * DT))
+    field.sea.assign(wp.array(f0, dtype=float, device=device))
+    field.velocity.assign(wp.array(vel, dtype=wp.vec2, device=device))
+    ref = f0.astype(np.float64)
+    q = decay_factor(DT, 2.0)
+    for k in range(ERROR_STEPS):
+        field.advect(DT)
+        ref = numpy_advect(ref, vel.astype(np.float64), DT / CELL, q, k)
+    return float(np.abs(field.sea.numpy() - ref).max())
+
+
+def spray_error(device) -> float:
+    rng = np.random.default_rng(1)
+    s = SpraySettings(budget=64, rate=0.0, jet=0.0, drag=0.5, wind=(4.0, 0.0, -2.0), lifetime=100.0)
+    spray = SprayParticles(s, device=device)
+    x0 = (rng.uniform(-5, 5, (64, 3)) + [0, 60, 0]).astype(np.float32).astype(np.float64)
+    v0 = rng.uniform(-8, 8, (64, 3)).astype(np.float32).astype(np.float64)
+    spray.emit(x0, v0)
+    flat = _deep()
+    for k in range(1, 121):
+        spray.step(DT, flat, t=k * DT)
+    return float(np.abs(spray.positions.numpy() - numpy_ballistic(x0, v0, s.wind, s.drag, 120 * DT)).max())
+
+
+def numpy_ballistic(x0, v0, wind, k, tau):
+    g = np.array([0.0, -GRAVITY, 0.0])
+    e = np.exp(-k * tau)
+    phi1 = (1 - e) / k
+    phi2 = (k * tau - 1 + e) / k**2
+    return x0 + v0 * phi1 + np.asarray(wind) * (tau - phi1) + g * phi2
+
+
+def _deep():
+    from ..waves import FlatWater
+
+    return FlatWater(level=-1e4)
+
+
+# -- timing ---------------------------------------------------------------------------------------
+
+
+def _timed(step, device, repeats):
+    """(ms, ms_eager, timing note)."""
+    eager = time_ms(step, device, repeats)
+    if not device.is_cuda:
+        return eager, eager, "wall, synchronised"
+    from .fft_bench import time_warp_ms
+
+    try:
+        step()
+        with wp.ScopedCapture(device) as capture:
+            step()
+        return time_warp_ms(lambda: wp.capture_launch(capture.graph), device, repeats), eager, \
+            "CUDA graph (wp.ScopedCapture) replay, CUDA events"
+    except Exception as exc:  # noqa: BLE001 - reported in the row
+        return eager, eager, f"eager (capture failed: {type(exc).__name__})"
+
+
+def _goal(row, device):
+    g = GOALS_MS.get((row["case"], row["quality"]))
+    if g is not None:
+        row["goal"] = f"<= {g} ms on an H100"
+        row["pass"] = (row["ms"] <= g) if device.is_cuda else None
+
+
+def foam_row(n: int, device, repeats: int) -> dict:
+    model = sea()
+    s = FoamSettings(size=n * CELL, resolution=n, current=CURRENT, crest_threshold=0.5)
+    field = FoamField(s, device=device)
+    model.update(0.5, device)
+    field.step(DT, model, t=0.5)
+
+    ms, eager, timing = _timed(lambda: field.step(DT, model, t=0.5), device, repeats)
+    advect_ms = time_ms(lambda: field.advect(DT), device, repeats)
+    rng = np.random.default_rng(0)
+    f = rng.uniform(0, 1, (n, n)).astype(np.float32)
+    vel = np.broadcast_to(np.asarray(CURRENT, np.float32), (n, n, 2)).copy()
+    base = time_host_ms(lambda: numpy_advect(f, vel, DT / CELL, 0.99, 0), max(1, min(repeats, 5)))
+    row = {"area": "foam", "case": "foam_step", "quality": n, "size": n * n, "device": str(device), "ms": ms,
+           "ms_eager": eager, "advect_ms": advect_ms, "timing": timing,
+           "baseline": "numpy float32 advection + decay (same scheme; sources not evaluated)", "baseline_ms": base,
+           "speedup": base / ms, "error": foam_error(min(n, 128), device),
+           "error_metric": f"max |f - f_64| after {ERROR_STEPS} advection steps (foam_step); "
+                           "max |x - x_exact| [m] over 2 s (spray_step)"}
+    _goal(row, device)
+    return row
+
+
+def spray_row(count: int, device, repeats: int) -> dict:
+    model = sea()
+    size = 256.0
+    s = SpraySettings(budget=count, rate=2.0, threshold=0.4, emit_size=size, emit_resolution=EMIT_RESOLUTION,
+                      lifetime=1e3)
+    spray = SprayParticles(s, device=device)
+    rng = np.random.default_rng(count)
+    pts = np.column_stack([rng.uniform(-size / 2, size / 2, count), rng.uniform(200.0, 400.0, count),
+                           rng.uniform(-size / 2, size / 2, count)])
+    spray.emit(pts, rng.uniform(-3, 3, (count, 3)))
+    model.update(0.5, device)
+    spray.step(DT, model, t=0.5)
+    ms, eager, timing = _timed(lambda: spray.step(DT, model, t=0.5), device, repeats)
+
+    x0, v0 = pts, rng.uniform(-3, 3, (count, 3))
+
+    def baseline():
+        p = numpy_ballistic(x0, v0, s.wind, s.drag, 0.5)
+        return p[:, 1] >= 0.0
+
+    base = time_host_ms(baseline, max(1, min(repeats, 5)))
+    row = {"area": "foam", "case": "spray_step", "quality": count, "size": count, "device": str(device), "ms": ms,
+           "ms_eager": eager, "timing": timing, "alive": spray.count(),
+           "baseline": "numpy float64 closed form + flat re-entry test (spray_step)", "baseline_ms": base,
+           "speedup": base / ms, "error": spray_error(device),
+           "error_metric": f"max |f - f_64| after {ERROR_STEPS} advection steps (foam_step); "
+                           "max |x - x_exact| [m] over 2 s (spray_step)"}
+    _goal(row, device)
+    return row
+
+
+def run(device=None, repeats: int = 10, quick: bool = False) -> list[dict]:
+    device = resolve_device(device)
+    grids = (64,) if quick else (256, 512)
+    counts = (1_000, 10_000) if quick else (10_000, 100_000, 1_000_000)
+    rows = [foam_row(n, device, repeats) for n in grids]
+    rows += [spray_row(c, device, repeats) for c in counts]
+    return rows
+
+
+def format_goals(rows) -> str:
+    return goal_lines(rows, lambda r: f"{r['ms']:.4f} ms ({r['goal']}; {r.get('timing', '')})")
