@@ -56,6 +56,8 @@ class WaterBody:
     frames: object | None = None
     """A simulated stage's written frames of dynamic water (:class:`warpwater.io.usd_frames.WaterFrames`),
     which renderers play back (``scene_dynamic.attach_frames``), or None."""
+    foam_sim: object | None = None
+    """A :class:`warpwater.scene_foam.FoamSpec` (the foam field and spray, issue 21), or None."""
 
     def surface(self, device=None, outputs=None):
         """The :class:`~warpwater.surface.WaterSurface` of this body (``outputs``: what it computes
@@ -72,6 +74,8 @@ class WaterBody:
         if self.rest_points is None:
             attrs.update(size=tuple(map(float, self.size)), resolution=tuple(map(int, self.resolution)),
                          center=tuple(map(float, self.center)))
+        if self.foam_sim is not None:
+            attrs.update(self.foam_sim.to_attributes())
         return attrs
 
     @property
@@ -242,9 +246,12 @@ def water_body_from_data(data, stage_dir: str | None = None) -> WaterBody:
 
     if getattr(data, "obstacle_meshes", None):
         attrs = with_obstacle_waterlines(attrs, data, where)
+    from .scene_foam import pop_foam_attributes
+
+    foam_sim = pop_foam_attributes(attrs, where)  # warpwater:foamfield_*, spray_* (issue 21)
     model = model_from_attributes(data.model_name, attrs, where)
     body = WaterBody(model, prim_path=data.path, local_to_world=data.local_to_world, material=data.material,
-                     optics=getattr(data, "optics", None), inputs=inputs)
+                     optics=getattr(data, "optics", None), inputs=inputs, foam_sim=foam_sim)
     if surface:
         size = check_positive(f"{where}: warpwater:size", surface.get("size", body.size))
         res = surface.get("resolution", body.resolution)
@@ -467,6 +474,9 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
                         else "/World/DomeLight")
     groups = _body_groups(scene, fps, device)
     dynamic.start(groups, start_time, device, writer.stage)
+    from .scene_foam import FoamDriver
+
+    foam = FoamDriver(scene, fps, device, writer.stage, write)  # foam fields and spray (issue 21)
     for note in body_notes(scene, groups):
         warnings.warn(note, stacklevel=2)
     body_writer = BodyPrimWriter(writer.stage, scene.bodies, scene.body_solver) if scene.bodies else None
@@ -481,6 +491,7 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
         for body, surf in zip(scene.water, surfaces):
             surf.update(t)
             extra = None if surf.foam is None else {"foam": surf.foam.numpy()}
+            extra = foam.frame(body, surf, f, t, extra)
             writer.write_water_frame(body.prim_path, float(f), surf.points.numpy(),
                                      None if surf.normals is None else surf.normals.numpy(), extra,
                                      velocities=None if surf.velocities is None else surf.velocities.numpy())

@@ -21,9 +21,10 @@ LENGTHS = {"size", "center", "wavelength", "wavelengths", "amplitude", "amplitud
            "swell_hs", "depth", "cascades", "flow_size", "flow_center", "centerline", "width", "detail_amplitude",
            "detail_wavelength", "noise_scale", "level", "cutoff", "obstacle_circles", "obstacle_polygon_points",
            "grid_size", "grid_center", "follow_offset", "impulse_points", "impulse_radii", "impulse_strengths",
-           "source_radius"}
+           "source_radius", "foamfield_size", "spray_radius", "spray_emit_size"}
 VOLUMES = {"source_volume"}
-SPEEDS = {"wind_speed", "speed", "speeds", "current", "flow_max_speed", "flow_values"}
+SPEEDS = {"wind_speed", "speed", "speeds", "current", "flow_max_speed", "flow_values", "foamfield_current", "spray_jet",
+          "spray_wind"}
 INVERSE_LENGTHS = {"quadratic_drag", "coupling_hull_foam"}
 DENSITIES = {"water_density"}
 

@@ -40,7 +40,7 @@ from .usd_shading import (  # noqa: F401  (TextureSpec, DomeSpec: public through
     water_material,
 )
 from .usd_stage import StageUnits, open_stage, stage_units
-from .usd_units import DYNAMIC_INPUT_UNITS, attribute_hint, convert_water_attributes, has_dynamic_layer, likely_typos
+from .usd_units import DYNAMIC_INPUT_UNITS, FOAM_UNITS, attribute_hint, convert_water_attributes, has_dynamic_layer, likely_typos
 from .water_optics import OPTICS_ATTRIBUTES, WaterOptics, optics_from_prim
 
 CAMERA_TARGET_DISTANCE = 10.0
@@ -547,6 +547,7 @@ def model_from_attributes(model_name: str, attrs: dict, where: str):
     cls = model_class(model_name)
     if has_dynamic_layer(model_name, attrs):  # impulses and follow feed the layer (io/usd_sources.py)
         attrs = {k: v for k, v in attrs.items() if k not in DYNAMIC_INPUT_UNITS}
+    attrs = {k: v for k, v in attrs.items() if k not in FOAM_UNITS}  # the foam field's and spray's (scene_foam)
     try:
         return cls.from_attributes(attrs)
     except WarpwaterError as exc:

@@ -68,6 +68,17 @@ DYNAMIC_INPUT_UNITS = {"impulse_times": NONE, "impulse_points": L, "impulse_radi
 """Water-prim attributes that feed a dynamic layer (``io/usd_sources.py``) rather than the model: on a
 prim whose model is ``dynamic`` or ``layered`` with a ``dynamic`` layer."""
 
+FOAM_UNITS = {"foamfield_size": L, "foamfield_resolution": NONE, "foamfield_crest_threshold": NONE,
+              "foamfield_crest_rate": NONE, "foamfield_shore_rate": NONE, "foamfield_sea_half_life": NONE,
+              "foamfield_wake_half_life": NONE, "foamfield_current": V, "foamfield_wave_velocity": NONE,
+              "foamfield_bed": NONE, "foamfield_substeps": NONE,
+              "spray_budget": NONE, "spray_rate": NONE, "spray_threshold": NONE, "spray_jet": V, "spray_spread": NONE,
+              "spray_drag": NONE, "spray_wind": V, "spray_radius": L, "spray_foam_area": L2, "spray_lifetime": NONE,
+              "spray_emit_size": L, "spray_emit_resolution": NONE, "spray_seed": NONE}
+"""Water-prim attributes of the foam field and spray (issue 21, ``warpwater.scene_foam``), on any
+model. ``foamfield_bed`` = (y_0 [m], slope_x, slope_z), a plane bed, and ``spray_rate``
+[1/(m^2 s)] are read as authored (not converted: author them on a stage in metres)."""
+
 SOURCE_UNITS = {"source_volume": L3, "source_radius": L, "source_foam": NONE, "source_ramp": NONE}
 """A moving source's attributes (any Xformable prim, ``io/usd_sources.py``)."""
 
@@ -89,7 +100,7 @@ def water_attribute_names(model_name: str, attrs=()) -> list[str]:
         names += list(MODEL_UNITS.get(model_name, {}))
     if has_dynamic_layer(model_name, attrs):
         names += list(DYNAMIC_INPUT_UNITS)
-    return names
+    return names + list(FOAM_UNITS)
 
 
 def has_dynamic_layer(model_name: str, attrs=()) -> bool:
@@ -107,6 +118,8 @@ def _dimension(model_name: str, key: str, attrs) -> str | None:
         return SURFACE_UNITS[key]
     if key in DYNAMIC_INPUT_UNITS and has_dynamic_layer(model_name, attrs):
         return DYNAMIC_INPUT_UNITS[key]
+    if key in FOAM_UNITS:
+        return FOAM_UNITS[key]
     if model_name == "layered":
         if key == "layers":
             return NONE

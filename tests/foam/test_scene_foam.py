@@ -1,0 +1,99 @@
+"""The foam field and spray in a scene: usd_assets/shore_beach.usda simulated a few frames (shore
+foam at the waterline, none on the beach, spray Points with ids and widths), the attributes' round
+trip, and errors naming the USD attribute."""
+
+import os
+
+import numpy as np
+import pytest
+
+import warpwater as ww
+from warpwater.core import WarpwaterError
+from warpwater.io.usd_spray import read_spray_points
+from warpwater.scene_foam import pop_foam_attributes
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+SHORE = os.path.join(ROOT, "usd_assets", "shore_beach.usda")
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory):
+    out = str(tmp_path_factory.mktemp("shore") / "shore.usda")
+    scene = ww.load_scene(SHORE)
+    ww.simulate(scene, out, frames=24, progress=False)
+    from pxr import Usd
+
+    return scene, out, Usd.Stage.Open(out)
+
+
+def test_shore_foam_gathers_at_the_waterline(simulated):
+    _, _, stage = simulated
+    prim = stage.GetPrimAtPath("/World/Sea")
+    foam0 = np.asarray(prim.GetAttribute("primvars:foam").Get(0))
+    foam = np.asarray(prim.GetAttribute("primvars:foam").Get(23))
+    from pxr import Usd
+
+    rest = np.asarray(prim.GetAttribute("points").Get(Usd.TimeCode.Default()))  # the rest grid, 1 m spacing
+    x = rest[:, 0]
+    assert foam0.max() == 0.0  # frame 0: nothing stepped yet
+    assert np.all((foam >= 0) & (foam <= 1))
+    surf = foam[(x > 40) & (x < 49)].mean()
+    deep = foam[x < 0].mean()
+    assert surf > 0.2 and surf > 10 * deep  # depth-limited breaking in the last 10 m before the shore
+    # the vertices beyond x = 50.5 m sample only dry cells (bed above the still water): no foam;
+    # the bilinear sample reaches half a cell (0.23 m) across the shoreline
+    assert foam[x > 50.5].max() == 0.0
+
+
+def test_spray_points_written(simulated):
+    _, _, stage = simulated
+    counts = []
+    for f in (0, 12, 23):
+        snap = read_spray_points(stage, "/World/Sea_Spray", f)
+        n = snap["positions"].shape[0]
+        assert snap["widths"].shape == (n,) and snap["ids"].shape == (n,)
+        assert len(set(snap["ids"].tolist())) == n
+        if n:
+            assert np.all((snap["widths"] >= 0.02) & (snap["widths"] <= 0.08))
+        counts.append(n)
+    assert counts[0] == 0 and max(counts) > 0
+
+
+def test_round_trip_and_same_result(simulated, tmp_path):
+    scene, out, stage = simulated
+    again = ww.load_scene(out)
+    assert again.water[0].foam_sim == scene.water[0].foam_sim
+    out2 = str(tmp_path / "again.usda")
+    ww.simulate(scene, out2, frames=24, progress=False)
+    from pxr import Usd
+
+    s2 = Usd.Stage.Open(out2)
+    a = np.asarray(stage.GetPrimAtPath("/World/Sea").GetAttribute("primvars:foam").Get(23))
+    b = np.asarray(s2.GetPrimAtPath("/World/Sea").GetAttribute("primvars:foam").Get(23))
+    np.testing.assert_array_equal(a, b)
+    ia = read_spray_points(stage, "/World/Sea_Spray", 23)["ids"]
+    ib = read_spray_points(s2, "/World/Sea_Spray", 23)["ids"]
+    np.testing.assert_array_equal(ia, ib)
+
+
+@pytest.mark.parametrize("attrs, name", [
+    ({"foamfield_sea_half_life": -1.0}, "warpwater:foamfield_sea_half_life"),
+    ({"foamfield_wake_half_life": 0.0}, "warpwater:foamfield_wake_half_life"),
+    ({"foamfield_crest_rate": -1.0}, "warpwater:foamfield_crest_rate"),
+    ({"foamfield_current": (float("nan"), 0.0)}, "warpwater:foamfield_current"),
+    ({"foamfield_substeps": 0}, "warpwater:foamfield_substeps"),
+    ({"foamfield_bed": (1.0, 2.0)}, "warpwater:foamfield_bed"),
+    ({"spray_budget": -3}, "warpwater:spray_budget"),
+    ({"spray_rate": -2.0}, "warpwater:spray_rate"),
+    ({"spray_wind": (0.0, float("nan"), 0.0)}, "warpwater:spray_wind"),
+    ({"spray_radius": (0.1,)}, "warpwater:spray_radius"),
+])
+def test_bad_attributes_name_the_attribute(attrs, name):
+    with pytest.raises(WarpwaterError, match=name):
+        pop_foam_attributes(dict(attrs), "water prim /World/Sea")
+
+
+def test_no_foam_attributes_leave_attrs_alone():
+    attrs = {"wavelengths": [3.0], "foamfield_typo": 1.0}
+    assert pop_foam_attributes(attrs, "w") is None
+    assert attrs == {"wavelengths": [3.0], "foamfield_typo": 1.0}  # the model refuses the typo
