@@ -110,7 +110,7 @@ def attach_frames(stage, path, water_bodies) -> None:
     from .io.usd_frames import read_water_frames
 
     for body in water_bodies:
-        if dynamic_layer(body.model)[0] is None:
+        if dynamic_layer(body.model)[0] is None and getattr(body, "foam_sim", None) is None:  # foam field: issue 21
             continue
         prim = stage.GetPrimAtPath(body.prim_path)
         if prim and prim.IsA(UsdGeom.Mesh) and UsdGeom.Mesh(prim).GetPointsAttr().GetNumTimeSamples() >= 2:

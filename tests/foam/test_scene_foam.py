@@ -97,3 +97,21 @@ def test_no_foam_attributes_leave_attrs_alone():
     attrs = {"wavelengths": [3.0], "foamfield_typo": 1.0}
     assert pop_foam_attributes(attrs, "w") is None
     assert attrs == {"wavelengths": [3.0], "foamfield_typo": 1.0}  # the model refuses the typo
+
+
+def test_renderer_plays_back_the_foam_field(simulated):
+    """A simulated stage's foam-field frames reach the renderer's per-vertex foam (the Lambertian
+    foam layer of render_passes.water_segment), and foam makes the water brighter."""
+    from warpwater.render.scene_adapter import SceneRenderer
+
+    _, out, stage = simulated
+    written = np.asarray(stage.GetPrimAtPath("/World/Sea").GetAttribute("primvars:foam").Get(23))
+    r = SceneRenderer.from_usd(out, 32, 18, device="cpu")
+    assert r.water.foam is not None
+    r.update(23 / 24)
+    n = written.shape[0]
+    np.testing.assert_allclose(r.water.foam.numpy()[:n], written, atol=1e-6)  # at a written frame: that frame
+    lit = r.render(23 / 24)[0].numpy().copy()
+    r.water.foam.zero_()  # the same frame without foam (render_scene holds the same array)
+    bare = r.renderer.render(r.render_scene, r.camera)["color"].numpy()
+    assert np.isfinite(lit).all() and lit.sum() > bare.sum() and np.abs(lit - bare).max() > 0.02

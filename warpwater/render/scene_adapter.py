@@ -199,7 +199,8 @@ class _Water:
         self.points = wp.zeros(n, dtype=wp.vec3, device=device)
         self.normals = wp.zeros(n, dtype=wp.vec3, device=device)
         # per-vertex foam of the bodies that have it (the spectral ocean); the horizon skirt has none
-        self.foam = wp.zeros(n, dtype=float, device=device) if any(s.foam is not None for s in self.surfaces) else None
+        self.foam = wp.zeros(n, dtype=float, device=device) if any(
+            s.foam is not None or (p is not None and p.foam is not None) for s, p in zip(self.surfaces, self.playback)) else None
         if self.extended:
             tail = slice(grid_count, n)
             self.points[tail].assign(wp.array(world.astype(np.float32), dtype=wp.vec3, device=device))
@@ -214,11 +215,12 @@ class _Water:
         self.per_pixel = len(self.bodies) == 1 and self.bodies[0].model is not None and self.playback[0] is None
 
     def _place(self):
-        for surf, off, (_, m, nm) in zip(self.surfaces, self.offsets, self.matrices):
+        for surf, off, (_, m, nm), play in zip(self.surfaces, self.offsets, self.matrices, self.playback):
             bands.launch(place_points, surf.vertex_count, [surf.points, surf.normals, m, nm, off],
                          [self.points, self.normals], self.device)
-            if surf.foam is not None:
-                wp.copy(self.foam, surf.foam, dest_offset=off, src_offset=0, count=surf.vertex_count)
+            foam = surf.foam if surf.foam is not None or play is None else play.current_foam  # a foam field's
+            if foam is not None:
+                wp.copy(self.foam, foam, dest_offset=off, src_offset=0, count=surf.vertex_count)
 
     def update(self, t: float):
         if not self.animated:

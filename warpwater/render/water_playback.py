@@ -58,6 +58,9 @@ class WaterPlayback:
             frames.normals.reshape(-1, 3).astype(np.float32), dtype=wp.vec3, device=device)
         foam = frames.primvars.get("foam")
         self.foam = None if foam is None else wp.array(foam.reshape(-1).astype(np.float32), dtype=float, device=device)
+        self.current_foam = None if foam is None else wp.zeros(v, dtype=float, device=device)
+        """The foam at the last ``apply`` where the surface has no foam array of its own (a foam field's
+        frames over a model without foam, issue 21)."""
         self.device = device
 
     def apply(self, t: float, surf) -> None:
@@ -66,5 +69,6 @@ class WaterPlayback:
         bands.launch(lerp_samples, n, [self.points, oa, ob, w], [surf.points], self.device)
         if self.normals is not None and surf.normals is not None:
             bands.launch(lerp_samples, n, [self.normals, oa, ob, w], [surf.normals], self.device)
-        if self.foam is not None and surf.foam is not None:
-            bands.launch(lerp_samples, n, [self.foam, oa, ob, w], [surf.foam], self.device)
+        if self.foam is not None:
+            out = surf.foam if surf.foam is not None else self.current_foam
+            bands.launch(lerp_samples, n, [self.foam, oa, ob, w], [out], self.device)
