@@ -115,3 +115,32 @@ def test_renderer_plays_back_the_foam_field(simulated):
     r.water.foam.zero_()  # the same frame without foam (render_scene holds the same array)
     bare = r.renderer.render(r.render_scene, r.camera)["color"].numpy()
     assert np.isfinite(lit).all() and lit.sum() > bare.sum() and np.abs(lit - bare).max() > 0.02
+
+
+def test_renderer_traces_the_spray(simulated):
+    """The spray Points become time-sampled octahedra in the BVH: at a written frame each alive
+    particle's octahedron spans its width along x, y and z around its point."""
+    from warpwater.render.scene_adapter import load_render_scene
+
+    _, out, stage = simulated
+    scene, _ = load_render_scene(out)
+    spray = [m for m in scene.meshes if m.path == "/World/Sea_Spray"]
+    assert len(spray) == 1
+    track = spray[0]
+    k = track.point_samples.shape[1] // 6
+    assert track.face_indices.shape == (8 * k, 3) and track.point_samples.shape[0] == 24
+    snap = read_spray_points(stage, "/World/Sea_Spray", 23)
+    oct_ = track.point_samples[23].reshape(k, 6, 3).astype(np.float64)
+    centres = oct_.mean(1)
+    spans = oct_.max(1) - oct_.min(1)
+    alive = spans.max(1) > 0
+    assert alive.sum() == snap["positions"].shape[0]
+    order = np.lexsort(centres[alive].T)
+    order_ref = np.lexsort(snap["positions"].T.astype(np.float64))
+    np.testing.assert_allclose(centres[alive][order], snap["positions"][order_ref], atol=1e-5)
+    np.testing.assert_allclose(np.sort(spans[alive][:, 0]), np.sort(snap["widths"]), atol=1e-5)
+    from warpwater.render.scene_adapter import SceneRenderer
+
+    r = SceneRenderer(scene, 32, 18, device="cpu")
+    img = r.render(23 / 24)[0].numpy()
+    assert np.isfinite(img).all()

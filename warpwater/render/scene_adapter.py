@@ -468,6 +468,9 @@ def load_render_scene(path, water_prim: str | None = None):
     from ..scene import load_scene
 
     scene = load_scene(path, water_prim=water_prim)
+    from .spray_mesh import with_spray
+
+    scene = with_spray(scene, path)  # a simulated stage's spray as time-sampled scenery (issue 21)
     return scene, scene.dome
 
 
