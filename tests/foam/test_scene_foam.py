@@ -117,13 +117,17 @@ def test_renderer_plays_back_the_foam_field(simulated):
     assert np.isfinite(lit).all() and lit.sum() > bare.sum() and np.abs(lit - bare).max() > 0.02
 
 
-def test_renderer_traces_the_spray(simulated):
-    """The spray Points become time-sampled octahedra in the BVH: at a written frame each alive
-    particle's octahedron spans its width along x, y and z around its point."""
+def test_spray_as_meshes_in_the_bvh(simulated):
+    """The alternative to splats (render/spray_mesh.py): the spray Points as time-sampled octahedra
+    in the BVH; at a written frame each alive particle's octahedron spans its width along x, y and z
+    around its point."""
     from warpwater.render.scene_adapter import load_render_scene
+    from warpwater.render.spray_mesh import with_spray
 
     _, out, stage = simulated
     scene, _ = load_render_scene(out)
+    assert not any(m.path == "/World/Sea_Spray" for m in scene.meshes)  # splatted by default
+    scene = with_spray(scene, out)
     spray = [m for m in scene.meshes if m.path == "/World/Sea_Spray"]
     assert len(spray) == 1
     track = spray[0]
@@ -144,3 +148,20 @@ def test_renderer_traces_the_spray(simulated):
     r = SceneRenderer(scene, 32, 18, device="cpu")
     img = r.render(23 / 24)[0].numpy()
     assert np.isfinite(img).all()
+
+
+def test_renderer_splats_the_spray(simulated):
+    """SceneRenderer.from_usd of a simulated stage draws its spray with the splat pass: the frame
+    differs from the same renderer without it only by brighter (whiter) pixels."""
+    from warpwater.render.scene_adapter import SceneRenderer
+    from warpwater.render.spray_splat import SpraySplatPass
+
+    _, out, stage = simulated
+    r = SceneRenderer.from_usd(out, 96, 54, device="cpu")
+    assert len(r.passes) == 1 and isinstance(r.passes[0], SpraySplatPass)
+    t = 23 / 24
+    with_spray = r.render(t)[0].numpy().copy()
+    r.passes.clear()
+    without = r.render(t)[0].numpy()
+    changed = np.abs(with_spray - without).max(-1) > 1e-4
+    assert changed.sum() > 0

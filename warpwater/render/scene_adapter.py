@@ -459,7 +459,11 @@ class SceneRenderer:
     def from_usd(cls, path, width: int, height: int, device=None, water_prim: str | None = None, **kwargs):
         """A renderer for a USD stage (water prims, camera, sun, dome light, scenery)."""
         scene, dome = load_render_scene(path, water_prim)
-        return cls(scene, width, height, device, dome=dome, **kwargs)
+        renderer = cls(scene, width, height, device, dome=dome, **kwargs)
+        from .spray_splat import attach_spray
+
+        attach_spray(renderer, path, scene)  # a simulated stage's spray, splatted (issue 21)
+        return renderer
 
 
 def load_render_scene(path, water_prim: str | None = None):
@@ -468,9 +472,6 @@ def load_render_scene(path, water_prim: str | None = None):
     from ..scene import load_scene
 
     scene = load_scene(path, water_prim=water_prim)
-    from .spray_mesh import with_spray
-
-    scene = with_spray(scene, path)  # a simulated stage's spray as time-sampled scenery (issue 21)
     return scene, scene.dome
 
 
