@@ -111,6 +111,7 @@ class SceneNeeds:
         origin_distance: farthest water point from the world origin [m] (None: extent / sqrt 2).
         water_scattering: the water scatters light (a scattering coefficient is authored).
         camera_under_water: the camera is below the water's surface (god rays show most there).
+        foam: the water has a foam field and spray (issue 21; :mod:`warpwater.plan_foam` sets the spray budget).
     """
 
     extent: float = 100.0
@@ -129,6 +130,7 @@ class SceneNeeds:
     origin_distance: float | None = None
     water_scattering: bool = False
     camera_under_water: bool = False
+    foam: bool = False
 
     @property
     def height(self) -> int:
@@ -197,6 +199,8 @@ class Plan:
     reasons: list = field(default_factory=list)
     sea: dict = field(default_factory=dict)
     table_source: str = ""
+    spray_budget: int | None = None
+    """Spray particle slots (``warpwater:spray_budget``) where the scene has spray (:mod:`warpwater.plan_foam`)."""
 
     @property
     def cascades(self) -> int:
@@ -535,6 +539,13 @@ def plan(needs: SceneNeeds, table=None) -> Plan:
     if vol["mode"] != "deep" and math.isfinite(vol["ms"]):
         p.render_ms["volume"] = vol["ms"]
     reasons.append(vol["reason"])
+    if needs.foam:  # foam field and spray (issue 21)
+        from .plan_foam import choose_foam
+
+        fo = choose_foam(table, None if needs.budget_ms is None else needs.budget_ms - p.total_ms)
+        p.spray_budget = fo["spray_budget"]
+        p.cost_ms.update({k: fo[f"{k}_ms"] for k in ("foam", "spray") if math.isfinite(fo[f"{k}_ms"])})
+        reasons.append(fo["reason"])
     p.meets_budget = needs.budget_ms is None or p.total_ms <= needs.budget_ms
     p.meets_error = p.error <= bound and p.body_error <= bound
     if not p.meets_error:
@@ -641,7 +652,8 @@ def scene_needs(scene, **overrides) -> SceneNeeds:
     kw = dict(extent=extent, origin_distance=origin, wind_speed=min(max(_wind_from_model(w.model)
                                                                          for w in scene.water), 60.0),
               bodies=len(scene.bodies), reflect_dynamic=bool(scene.bodies), water_scattering=water_scatters(scene),
-              camera_under_water=camera_under_water(scene))
+              camera_under_water=camera_under_water(scene),
+              foam=any(getattr(w, "foam_sim", None) is not None for w in scene.water))
     cam = scene.camera
     if cam is not None:
         px, py, pz = map(float, cam.position)

@@ -219,3 +219,23 @@ def run(device=None, repeats: int = 10, quick: bool = False) -> list[dict]:
 
 def format_goals(rows) -> str:
     return goal_lines(rows, lambda r: f"{r['ms']:.4f} ms ({r['goal']}; {r.get('timing', '')})")
+
+
+def table_section(rows) -> dict:
+    """The planner table's ``foam`` section (:mod:`warpwater.bench.tables`): least-squares
+    ms = c0 + c1 N^2 of the foam step and ms = c0 + c1 P of the spray step, with the largest
+    measured size of each ({} without foam rows)."""
+    from .tables import _fit
+
+    foam = [r for r in rows if r.get("area") == "foam" and r["case"] == "foam_step"]
+    spray = [r for r in rows if r.get("area") == "foam" and r["case"] == "spray_step"]
+    out = {}
+    if foam:
+        c0, c1 = _fit([r["quality"] ** 2 for r in foam], [r["ms"] for r in foam])
+        out["foam_step"] = {"c0_ms": c0, "ms_per_cell": c1, "max_cells": max(r["quality"] ** 2 for r in foam),
+                            "error": max(r["error"] for r in foam), "rows": len(foam)}
+    if spray:
+        c0, c1 = _fit([r["quality"] for r in spray], [r["ms"] for r in spray])
+        out["spray_step"] = {"c0_ms": c0, "ms_per_particle": c1, "max_particles": max(r["quality"] for r in spray),
+                             "error": max(r["error"] for r in spray), "rows": len(spray)}
+    return out

@@ -19,6 +19,8 @@ Fitted models (least squares on the rows, all times in ms):
   (``refl_cubemap``, ``refl_planar``, ``refl_ssr``, ``refl_hybrid``, ``refr_screen``; the
   ray-traced frame they are compared with is ``refl_raytrace``), with the largest measured mean
   |L - L_raytraced| and fallback fraction; ray-traced caustics as ms per frame at their ray count;
+- foam (area foam, :mod:`warpwater.bench.foam_bench`): ms = c0 + c1 N^2 of a foam step and
+  ms = c0 + c1 P of a spray step of P particles (``foam_step``, ``spray_step``);
 - light in the water (area volume, :mod:`warpwater.bench.volume_bench`): per mode and steps
   (``fog``, ``shafts_N``, ``traced_N``) ms = c0 + c1 * megapixels of the whole frame and of what
   the mode adds over ``volume="deep"`` (clamped >= 0), both views' rows in one fit, with the
@@ -41,7 +43,7 @@ from ...core import WarpwaterError, atomic_output, resolve_device
 
 TABLE_DIR = os.path.dirname(os.path.abspath(__file__))
 TABLE_VERSION = 1
-SECTIONS = ("waves", "ocean", "bodies", "stability", "render", "volume")
+SECTIONS = ("waves", "ocean", "bodies", "stability", "render", "volume", "foam")
 """A table's fitted sections (besides ``version`` and ``meta``); ``--only`` takes these names."""
 
 
@@ -97,6 +99,11 @@ def build_table(rows, stability=None, lookup=None, meta=None) -> dict:
     volume = _volume_table(rows)
     if volume:  # a table without volume rows has no section (the planner then says it is unmeasured)
         table["volume"] = volume
+    from ..foam_bench import table_section  # the foam field's and spray's steps (issue 21)
+
+    foam = table_section(rows)
+    if foam:  # likewise: no foam rows, no section
+        table["foam"] = foam
     for sec in stability or ():
         if sec.get("rows"):
             table["stability"][sec["key"]] = {"columns": sec["columns"], "rows": sec["rows"]}
