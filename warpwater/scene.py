@@ -178,7 +178,8 @@ def default_bodies(z0: float = -58.0) -> list[BodySpec]:
 
 def default_scene(resolution: int = 65, size: float = 160.0, bodies: bool = True, ocean_resolution: int = 128) -> Scene:
     """The built-in sea: a two-cascade FFT ocean (JONSWAP, 10 m/s wind over 100 km of fetch,
-    Hasselmann spreading, choppy, with foam) plus light sharpened fBm detail, a camera on a low
+    Hasselmann spreading, choppy, with foam; a persistent foam field and spray where it breaks,
+    issue 21) plus light sharpened fBm detail, a camera on a low
     deck looking across the water, a low afternoon sun ahead (a glitter path) and, with
     ``bodies``, three crates, a buoy and a log floating 14 m in front of the camera. The water
     carries the default :class:`~warpwater.io.WaterMaterial`, so the written stage binds it and
@@ -193,8 +194,12 @@ def default_scene(resolution: int = 65, size: float = 160.0, bodies: bool = True
     detail = SineWaves(fbm_waves(octaves=8, wavelength=2.5, amplitude=0.015, amplitude_gain=0.8,
                                  frequency_gain=1.25, direction=20.0, spread=120.0, seed=11),
                        sharpness=1.5, warp=0.2)
+    from .scene_foam import FoamSpec
+
+    foam = FoamSpec(foam={"resolution": 256, "crest_threshold": 0.75, "crest_rate": 3.0},  # persistent foam, and
+                    spray={"budget": 50_000, "rate": 300.0, "threshold": 0.66, "seed": 7})  # spray where it breaks
     water = WaterBody(LayeredWaves([ocean, detail]), size=(size, size), resolution=(resolution, resolution),
-                      material=WaterMaterial())  # a UsdPreviewSurface in the stage; demo.png renders with it
+                      material=WaterMaterial(), foam_sim=foam)  # a UsdPreviewSurface in the stage; demo.png renders with it
     camera = CameraSpec(position=(0.0, 6.0, -size * 0.45), target=(0.0, 0.0, size * 0.1), focal_length=28.0)
     sun = SunSpec(direction=(-0.25, -0.35, -0.9), intensity=3.0)  # low sun ahead: a glitter path
     floating = default_bodies(z0=-size * 0.45 + 14.0) if bodies else []

@@ -178,11 +178,12 @@ def test_material_is_carried_as_the_scene_has_it(tmp_path, rng):
 @pytest.mark.parametrize("asset", sorted(os.listdir(ASSETS)))
 def test_every_asset_and_its_output_render_the_same(tmp_path, asset):
     """Each shipped scene and its simulated output, rendered at the same time (bodies: frame 0,
-    where the written track starts at the authored pose)."""
+    where the written track starts at the authored pose; a foam field too: its foam exists only in
+    the output, from frame 1 on)."""
     scene = ww.scene.with_overrides(ww.load_scene(os.path.join(ASSETS, asset)), resolution=9)
     out = ww.simulate(scene, tmp_path / "out.usdc", frames=2, fps=4.0, progress=False)
     again = ww.load_scene(out)
-    t = 0.0 if scene.bodies else 0.25
+    t = 0.0 if scene.bodies or any(w.foam_sim is not None for w in scene.water) else 0.25
     np.testing.assert_allclose(_render(again, t), _render(scene, t), rtol=1e-4, atol=1e-5)
 
 

@@ -177,6 +177,11 @@ class _Water:
 
         self.playback = [WaterPlayback(b.frames, device) if getattr(b, "frames", None) is not None
                          and b.frames.points.shape[1] == s.vertex_count else None for b, s in zip(self.bodies, self.surfaces)]
+        from ..scene_dynamic import dynamic_layer
+
+        for b, play in zip(self.bodies, self.playback):  # a foam field's frames: only the foam (issue 21)
+            if play is not None:
+                play.foam_only = dynamic_layer(b.model)[0] is None
         self.extended = bool(extend) and len(self.bodies) == 1 and self.surfaces[0].resolution is not None
         self.matrices = []
         for body in self.bodies:
@@ -212,7 +217,8 @@ class _Water:
         self._place()
         self.mesh = wp.Mesh(points=self.points, indices=indices, bvh_constructor=RAY_BVH)
         self.animated = any(b.model is not None for b in self.bodies)
-        self.per_pixel = len(self.bodies) == 1 and self.bodies[0].model is not None and self.playback[0] is None
+        self.per_pixel = len(self.bodies) == 1 and self.bodies[0].model is not None and (
+            self.playback[0] is None or self.playback[0].foam_only)
 
     def _place(self):
         for surf, off, (_, m, nm), play in zip(self.surfaces, self.offsets, self.matrices, self.playback):
@@ -226,10 +232,12 @@ class _Water:
         if not self.animated:
             return
         for body, surf, play in zip(self.bodies, self.surfaces, self.playback):
-            if play is not None:
+            if play is not None and not play.foam_only:
                 play.apply(t, surf)
             elif body.model is not None:
                 surf.update(t)
+                if play is not None:
+                    play.apply(t, surf)  # the foam
         self._place()
         self.mesh.refit()
 

@@ -63,11 +63,16 @@ class WaterPlayback:
         frames over a model without foam, issue 21)."""
         self.device = device
 
+    foam_only = False
+    """Play back only the foam (a foam field's frames over waves the surface evaluates exactly itself:
+    no dynamic layer; set by the renderer)."""
+
     def apply(self, t: float, surf) -> None:
         a, b, w = bracket(self.times, float(t) * self.tcps)
         oa, ob, n = a * self.count, b * self.count, self.count
-        bands.launch(lerp_samples, n, [self.points, oa, ob, w], [surf.points], self.device)
-        if self.normals is not None and surf.normals is not None:
+        if not self.foam_only:
+            bands.launch(lerp_samples, n, [self.points, oa, ob, w], [surf.points], self.device)
+        if self.normals is not None and surf.normals is not None and not self.foam_only:
             bands.launch(lerp_samples, n, [self.normals, oa, ob, w], [surf.normals], self.device)
         if self.foam is not None:
             out = surf.foam if surf.foam is not None else self.current_foam
