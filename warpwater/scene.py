@@ -481,7 +481,7 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
     dynamic.start(groups, start_time, device, writer.stage)
     from .scene_foam import FoamDriver
 
-    foam = FoamDriver(scene, fps, device, writer.stage, write)  # foam fields and spray (issue 21)
+    foam = FoamDriver(scene, fps, device, writer.stage, write, groups)  # foam fields and spray (issue 21)
     for note in body_notes(scene, groups):
         warnings.warn(note, stacklevel=2)
     body_writer = BodyPrimWriter(writer.stage, scene.bodies, scene.body_solver) if scene.bodies else None

@@ -9,7 +9,8 @@ there is one). Each frame f > 0 at time t, after the surface's ``update(t)``:
 
     foam.step(dt / k, model, t)  k times (k = ``foamfield_substeps``, dt = 1 / fps);  spray.step(dt, model, t)
 
-then the written ``primvars:foam`` is c = 1 - (1 - c_model)(1 - c_field) at the vertices' world rest
+(before them, the floating bodies on that water put down wake foam and throw slam spray,
+``warpwater.foam.bodies``); then the written ``primvars:foam`` is c = 1 - (1 - c_model)(1 - c_field) at the vertices' world rest
 points (c_model: the model's own foam where it has one, e.g. the spectral ocean's Jacobian foam), and
 the spray's alive particles go to the sibling ``UsdGeom.Points`` prim ``<water>_Spray``
 (``io/usd_spray.py``). A NaN in the foam velocity raises; a clamped Courant number is warned about
@@ -110,12 +111,13 @@ class _Item:
     rest_xz: object = None
     writer: object = None
     warned: bool = False
+    bodies: list = dataclasses.field(default_factory=list)
 
 
 class FoamDriver:
     """The foam fields and spray of a scene's water bodies during :func:`simulate` (module docstring)."""
 
-    def __init__(self, scene, fps: float, device, stage, write=("points", "normals", "foam")):
+    def __init__(self, scene, fps: float, device, stage, write=("points", "normals", "foam"), groups=()):
         from .foam import FoamField, FoamSettings, SprayParticles, SpraySettings
         from .io.usd_spray import SPRAY_SUFFIX, SprayPointsWriter
 
@@ -143,6 +145,11 @@ class FoamDriver:
                       "emit_resolution": min(256, field.settings.resolution) if field else 256, **spec.spray}
                 spray = SprayParticles(SpraySettings(**kw), center=center, foam=field, device=device)
             item = _Item(body, field, spray, spec.substeps)
+            from .foam.bodies import BodyFoam
+
+            index = next(k for k, w in enumerate(scene.water) if w is body)
+            item.bodies = [BodyFoam(g, [scene.bodies[i] for i in g.indices], device) for g in groups
+                           if g.water_index == index and g.water is not None]
             if spray is not None:
                 item.writer = SprayPointsWriter(stage, body.prim_path + SPRAY_SUFFIX)
             self.items[body.prim_path] = item
@@ -155,6 +162,8 @@ class FoamDriver:
             return primvars
         model = body.model
         if f > 0:
+            for bf in item.bodies:  # wake foam and slam spray of the bodies on this water (foam/bodies.py)
+                bf.step(bf.group.water, t, self.dt, item.field, item.spray)
             if item.field is not None:
                 for _ in range(item.substeps):
                     item.field.step(self.dt / item.substeps, model, t)

@@ -165,3 +165,32 @@ def test_renderer_splats_the_spray(simulated):
     without = r.render(t)[0].numpy()
     changed = np.abs(with_spray - without).max(-1) > 1e-4
     assert changed.sum() > 0
+
+
+def test_bodies_make_wake_foam_and_slam_spray(tmp_path):
+    """A box dropped onto still water with a foam field and spray: it slams (spray thrown from its
+    waterline) and, pushed sideways, leaves wake foam; none of either without the body."""
+    import dataclasses
+
+    from warpwater.bodies import BodySpec
+    from warpwater.scene import Scene, WaterBody
+    from warpwater.scene_foam import FoamSpec
+    from warpwater.waves import FlatWater
+
+    spec = FoamSpec(foam={"size": 40.0, "resolution": 80, "wake_half_life": 100.0}, spray={"budget": 5000, "rate": 0.0})
+    water = WaterBody(FlatWater(), size=(40.0, 40.0), resolution=(21, 21), foam_sim=spec)
+    box = BodySpec(shape="box", half_extents=(1.0, 0.5, 1.0), density=500.0, position=(0.0, 2.0, 0.0),
+                   linear_velocity=(3.0, -6.0, 0.0))
+    out = ww.simulate(Scene(water=[water], bodies=[box], fps=24.0), str(tmp_path / "box.usda"), frames=12,
+                      progress=False)
+    from pxr import Usd
+
+    stage = Usd.Stage.Open(out)
+    n_spray = [read_spray_points(stage, "/World/Water_Spray", f)["positions"].shape[0] for f in range(12)]
+    foam = np.asarray(stage.GetPrimAtPath("/World/Water").GetAttribute("primvars:foam").Get(11))
+    assert max(n_spray) > 50 and foam.max() > 0.0
+    alone = dataclasses.replace(water, foam_sim=spec)
+    out2 = ww.simulate(Scene(water=[alone], fps=24.0), str(tmp_path / "none.usda"), frames=12, progress=False)
+    s2 = Usd.Stage.Open(out2)
+    assert np.asarray(s2.GetPrimAtPath("/World/Water").GetAttribute("primvars:foam").Get(11)).max() == 0.0
+    assert read_spray_points(s2, "/World/Water_Spray", 11)["positions"].shape[0] == 0
