@@ -10,7 +10,8 @@ there is one). Each frame f > 0 at time t, after the surface's ``update(t)``:
     foam.step(dt / k, model, t)  k times (k = ``foamfield_substeps``, dt = 1 / fps);  spray.step(dt, model, t)
 
 (before them, the floating bodies on that water put down wake foam and throw slam spray,
-``warpwater.foam.bodies``); then the written ``primvars:foam`` is c = 1 - (1 - c_model)(1 - c_field) at the vertices' world rest
+``warpwater.foam.bodies``, and a dynamic layer's steep waves wake foam by its own foam law,
+``FoamField.inject_slope`` with its foam_threshold and foam_gain, or 0.2 and 5 /s); then the written ``primvars:foam`` is c = 1 - (1 - c_model)(1 - c_field) at the vertices' world rest
 points (c_model: the model's own foam where it has one, e.g. the spectral ocean's Jacobian foam), and
 the spray's alive particles go to the sibling ``UsdGeom.Points`` prim ``<water>_Spray``
 (``io/usd_spray.py``). A NaN in the foam velocity raises; a clamped Courant number is warned about
@@ -112,6 +113,7 @@ class _Item:
     writer: object = None
     warned: bool = False
     bodies: list = dataclasses.field(default_factory=list)
+    layer: object = None
 
 
 class FoamDriver:
@@ -148,6 +150,9 @@ class FoamDriver:
             from .foam.bodies import BodyFoam
 
             index = next(k for k, w in enumerate(scene.water) if w is body)
+            from .scene_dynamic import dynamic_layer
+
+            item.layer = dynamic_layer(body.model)[0]
             item.bodies = [BodyFoam(g, [scene.bodies[i] for i in g.indices], device) for g in groups
                            if g.water_index == index and g.water is not None]
             if spray is not None:
@@ -164,6 +169,9 @@ class FoamDriver:
         if f > 0:
             for bf in item.bodies:  # wake foam and slam spray of the bodies on this water (foam/bodies.py)
                 bf.step(bf.group.water, t, self.dt, item.field, item.spray)
+            if item.field is not None and item.layer is not None:  # a dynamic layer's steep waves: wake foam
+                lf = item.layer.foam
+                item.field.inject_slope(item.layer, t, self.dt, *((lf.threshold, lf.gain) if lf else (0.2, 5.0)))
             if item.field is not None:
                 for _ in range(item.substeps):
                     item.field.step(self.dt / item.substeps, model, t)

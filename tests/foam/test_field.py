@@ -245,3 +245,23 @@ def test_nan_velocity_is_an_error():
         field.add([[0.0, 0.0]], [-1.0])
     with pytest.raises(WarpwaterError, match="foam bed"):
         field.set_bed(np.zeros((3, 3)))
+
+
+def test_slope_source_from_a_dynamic_layer(device):
+    """inject_slope adds dt G max(0, |grad h| - s_0) of the layer's sampled slope to the wake class."""
+    from warpwater.waves.dynamic import DynamicWaves
+
+    layer = DynamicWaves(size=32.0, resolution=64, depth=3.0, dt=1 / 60, device=device)
+    layer.add_impulse(0.0, 0.0, 1.5, 0.4)
+    layer.step(10)
+    layer.update(layer.state_time)
+    field = FoamField(FoamSettings(size=32.0, resolution=32), device=device)
+    field.inject_slope(layer, layer.state_time, 0.1, threshold=0.05, gain=2.0)
+    ev = layer.evaluate(field.cell_centers().reshape(-1, 2), t=layer.state_time, device=device)
+    n = ev.normal.numpy().astype(np.float64)  # N ~ (-h_x, 1, -h_z) / |.|: |grad h| = |N_xz| / N_y
+    slope = np.hypot(n[:, 0], n[:, 2]) / n[:, 1]
+    ref = (0.1 * 2.0 * np.maximum(slope - 0.05, 0)).reshape(32, 32)
+    assert ref.max() > 0.01
+    # the normal's float32 rounding (~1e-7 relative) carried through the division: 1e-5 absolute
+    np.testing.assert_allclose(field.wake.numpy(), ref, atol=1e-5)
+    assert field.total("sea") == 0.0

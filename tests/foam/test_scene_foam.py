@@ -194,3 +194,22 @@ def test_bodies_make_wake_foam_and_slam_spray(tmp_path):
     s2 = Usd.Stage.Open(out2)
     assert np.asarray(s2.GetPrimAtPath("/World/Water").GetAttribute("primvars:foam").Get(11)).max() == 0.0
     assert read_spray_points(s2, "/World/Water_Spray", 11)["positions"].shape[0] == 0
+
+
+def test_dynamic_layer_waves_become_field_foam(tmp_path):
+    """A dynamic layer (no foam map of its own) with a steep ring from an impulse, under a foam field:
+    the ring's slope above the layer's default foam threshold becomes wake foam in the written foam."""
+    from pxr import Usd
+
+    from warpwater.scene import Scene, WaterBody
+    from warpwater.scene_foam import FoamSpec
+    from warpwater.waves.dynamic import DynamicWaves
+
+    layer = DynamicWaves(size=32.0, resolution=64, depth=3.0, dt=1 / 48)
+    layer.add_impulse(0.0, 0.0, 1.5, 0.5)
+    water = WaterBody(layer, size=(32.0, 32.0), resolution=(33, 33),
+                      foam_sim=FoamSpec(foam={"size": 32.0, "resolution": 64}, spray=None))
+    out = ww.simulate(Scene(water=[water], fps=24.0), str(tmp_path / "ring.usda"), frames=6, progress=False)
+    stage = Usd.Stage.Open(out)
+    foam = np.asarray(stage.GetPrimAtPath("/World/Water").GetAttribute("primvars:foam").Get(5))
+    assert foam.max() > 0.01

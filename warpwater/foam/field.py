@@ -34,7 +34,8 @@ One :meth:`FoamField.step` of dt, at the time t the wave model was updated to:
 3. decay: after the last sweep f <- q f, q = 2^(-dt / T_half) per class (computed in float64,
    rounded once), so without sources or outflow each total decays by exactly q per step.
 
-``deposit`` adds foam areas A_k [m^2] at points, cloud-in-cell (bilinear weights summing to 1:
+``inject_slope`` adds f += dt G max(0, |grad eta| - s_0) of a model's slope (a dynamic layer's
+foam law, into the wake class). ``deposit`` adds foam areas A_k [m^2] at points, cloud-in-cell (bilinear weights summing to 1:
 the total grows by exactly sum A_k / dx^2 cells' worth, to rounding); spray re-entry and hull
 waterlines use it. ``recenter`` follows a camera in whole cells (new cells empty).
 """
@@ -242,6 +243,24 @@ def sources_kernel(params_type, sample_func):
     return wp.kernel(foam_sources, module="unique", module_options=KERNEL_OPTIONS)
 
 
+@functools.cache
+def slope_kernel(params_type, sample_func):
+    """Kernel: f += dt G max(0, |grad eta| - s_0) per cell (|grad eta| = |(dd_y/dx, dd_y/dz)| of the
+    sample: a dynamic layer's own foam injection law, waves/dynamic/foam.py), on wet cells."""
+
+    def foam_slope(params: params_type, origin: wp.vec2, cell: float, t: float, threshold: float, inject: float,
+                   wet: wp.array2d(dtype=float), f: wp.array2d(dtype=float), band_start: int):
+        i, j = wp.tid()
+        i += band_start
+        s = sample_func(params, origin + wp.vec2((float(i) + 0.5) * cell, (float(j) + 0.5) * cell), t)
+        g = wp.sqrt(s.ddx[1] * s.ddx[1] + s.ddz[1] * s.ddz[1])
+        add = inject * wp.max(g - threshold, 0.0)
+        if add > 0.0 and wp.isfinite(add) and wet[i, j] != 0.0:
+            f[i, j] = f[i, j] + add
+
+    return wp.kernel(foam_slope, module="unique", module_options=KERNEL_OPTIONS)
+
+
 @wp.kernel
 def deposit_cic(f: wp.array2d(dtype=float), origin: wp.vec2, inv_cell: float, xz: wp.array(dtype=wp.vec2),
                 area: wp.array(dtype=float), inv_cell_area: float):
@@ -412,6 +431,21 @@ class FoamField:
                outputs=[self._tmp_sea, self._tmp_wake])
         self.sea, self._tmp_sea = self._tmp_sea, self.sea
         self.wake, self._tmp_wake = self._tmp_wake, self.wake
+
+    def inject_slope(self, model, t: float, dt: float, threshold: float = 0.2, gain: float = 5.0,
+                     target: str = "wake") -> None:
+        """f += dt G max(0, |grad eta| - s_0) from ``model`` sampled at time ``t`` (a dynamic layer:
+        the wakes and rings it carries become persistent, advected foam of class ``target``)."""
+        if target not in ("sea", "wake"):
+            raise WarpwaterError(f"foam inject_slope target must be 'sea' or 'wake', got {target!r}")
+        dt = float(check_positive("foam dt", dt))
+        threshold = float(check_positive("foam slope threshold", threshold, allow_zero=True))
+        gain = float(check_positive("foam slope gain", gain, allow_zero=True))
+        n = self.settings.resolution
+        d = self.device
+        launch(slope_kernel(model.Params, model.sample), (n, n), device=d,
+               inputs=[model.params(d), wp.vec2(*self.origin), self.cell, model.kernel_time(t, d), threshold,
+                       gain * dt, self.wet], outputs=[self.sea if target == "sea" else self.wake])
 
     def deposit(self, xz: wp.array, area: wp.array, target: str = "sea") -> None:
         """Add foam areas A_k [m^2] >= 0 at world points x_k (device arrays vec2 / float on the
