@@ -15,6 +15,12 @@ Rows:
   flat re-entry test in numpy float64 for P particles. Error: 64 particles over 2 s (120 steps,
   drag 0.5 / s, wind) against the analytic trajectory, max |x - x_exact| [m].
 
+* ``splat_1080p`` (P = 1e4, 1e5; quick 1e3, 1e4 at 320 x 180): the spray's cost in a rendered 1920 x
+  1080 frame, the splat pass (``render/spray_splat.py``, the renderer's choice by measurement,
+  docs/foam.md) of P droplets all in view against the pass with none (its full-frame composite);
+  ``added_ms``. Error: 16 droplets' coverage 1 - e^-tau against numpy float64, max |alpha - alpha_64|. The
+  foam field's own cost in a frame is its step (above) plus one bilinear sample per water vertex.
+
 Timing: CPU wall time, synchronised, median. CUDA: the step recorded in a CUDA graph
 (``wp.ScopedCapture``) and replayed, CUDA events (a graph replays the captured step's constants:
 the same step again, as ``bench dynamic`` does); where capture fails, the eager launches (wall,
@@ -208,12 +214,79 @@ def spray_row(count: int, device, repeats: int) -> dict:
     return row
 
 
+def splat_error(device) -> float:
+    """max |alpha - alpha_64|, alpha = 1 - exp(-tau) the composited coverage, of 16 random droplets
+    splatted on a 96 x 54 image vs numpy float64 (alpha, not tau: d tau / d a = 1 / (1 - a) reaches 1000
+    at full coverage, where it does not change the image)."""
+    from ..render.camera import make_camera
+    from ..render.spray_splat import splat_droplets
+
+    rng = np.random.default_rng(3)
+    w, h = 96, 54
+    cam = make_camera((0.0, 2.0, 0.0), (0.0, 0.0, -20.0), width=w, height=h)
+    p = np.column_stack([rng.uniform(-4, 4, 16), rng.uniform(-1, 3, 16), rng.uniform(-25, -8, 16)])
+    r = rng.uniform(0.05, 0.3, 16)
+    tau = wp.zeros((h, w), dtype=float, device=device)
+    inf = wp.full((h, w), np.inf, dtype=float, device=device)
+    wp.launch(splat_droplets, 16, device=device, inputs=[cam, wp.array(p.astype(np.float32), dtype=wp.vec3, device=device),
+                                                         wp.array(r.astype(np.float32), dtype=float, device=device), 0,
+                                                         inf, inf], outputs=[tau])
+    pos = np.array([cam.position[k] for k in range(3)], np.float64)
+    basis = [np.array([getattr(cam, a)[k] for k in range(3)], np.float64) for a in ("right", "up", "forward")]
+    fx, fy = w / (2 * cam.tan_half_fov_x), h / (2 * cam.tan_half_fov_y)
+    yy, xx = np.mgrid[0:h, 0:w] + 0.5
+    ref = np.zeros((h, w))
+    for k in range(16):
+        v = p[k] - pos
+        z = v @ basis[2]
+        cx, cy = v @ basis[0] / z * fx + w / 2, h / 2 - v @ basis[1] / z * fy
+        rho = min(r[k] * fx / z, 24.0)
+        a = np.clip(rho + 0.5 - np.hypot(xx - cx, yy - cy), 0, 1)
+        ref += np.where(a > 0, -np.log(1 - np.minimum(a, 0.999)), 0.0)
+    return float(np.abs(np.exp(-tau.numpy().astype(np.float64)) - np.exp(-ref)).max())
+
+
+def splat_row(count: int, device, repeats: int, width: int = 1920, height: int = 1080) -> dict:
+    """The spray's cost in a rendered frame: the splat pass (``render/spray_splat.py``) of ``count``
+    droplets over a width x height frame (nothing nearer: every droplet is drawn), against the same
+    pass's full-frame composite alone (no droplets)."""
+    from ..render.camera import make_camera
+    from ..render.spray_splat import SpraySplatPass
+
+    rng = np.random.default_rng(count)
+    cam = make_camera((0.0, 3.0, 0.0), (0.0, 0.0, -40.0), width=width, height=height)
+    pts = np.column_stack([rng.uniform(-30, 30, count), rng.uniform(0, 6, count), rng.uniform(-80, -10, count)])
+    frames = [(0.0, pts, rng.uniform(0.01, 0.04, count))]
+    empty = [(0.0, np.zeros((0, 3)), np.zeros(0))]
+
+    class _Scene:  # what the pass reads of a RenderScene
+        water = None
+        environment = None
+
+        class sun:
+            direction = (0.3, 0.6, -0.74)
+            irradiance = (3.0, 3.0, 3.0)
+
+    shape = (height, width)
+    buffers = {"depth": wp.full(shape, np.inf, dtype=float, device=device),
+               "water_depth": wp.full(shape, np.inf, dtype=float, device=device)}
+    color = wp.zeros(shape, dtype=wp.vec3, device=device)
+    full, bare = SpraySplatPass(frames, 24.0, device), SpraySplatPass(empty, 24.0, device)
+    ms = time_ms(lambda: full.apply(None, _Scene, cam, buffers, color), device, repeats)
+    base = time_ms(lambda: bare.apply(None, _Scene, cam, buffers, color), device, repeats)
+    return {"area": "foam", "case": "splat_1080p", "quality": count, "size": count, "device": str(device), "ms": ms,
+            "added_ms": ms - base, "timing": "wall, synchronised", "width": width, "height": height,
+            "baseline": "the splat pass with no droplets (splat_1080p)", "baseline_ms": base, "speedup": base / ms,
+            "error": splat_error(device), "error_metric": "max |alpha - alpha_64| of 16 droplets (splat_1080p)"}
+
+
 def run(device=None, repeats: int = 10, quick: bool = False) -> list[dict]:
     device = resolve_device(device)
     grids = (64,) if quick else (256, 512)
     counts = (1_000, 10_000) if quick else (10_000, 100_000, 1_000_000)
     rows = [foam_row(n, device, repeats) for n in grids]
     rows += [spray_row(c, device, repeats) for c in counts]
+    rows += [splat_row(c, device, repeats, *((320, 180) if quick else (1920, 1080))) for c in counts[:2]]
     return rows
 
 
