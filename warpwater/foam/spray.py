@@ -43,6 +43,7 @@ import warp as wp
 from ..bodies.water_query import height_at
 from ..core import (GRAVITY, KERNEL_OPTIONS, WarpwaterError, check_finite, check_int, check_positive, check_range,
                     resolve_device)
+from ..cpu_threads import launch
 from ..waves.base import wave_jacobian, wave_normal
 from ..waves.flat import FlatWater
 
@@ -140,50 +141,63 @@ def ballistic(x0: wp.vec3, v0: wp.vec3, wind: wp.vec3, k: float, tau: wp.float64
 
 @functools.cache
 def advance_kernel(params_type, sample_func):
-    """Kernel: positions at the step's age, removal below the surface or past the lifetime, foam
-    deposit on re-entry (one thread per slot; atomic adds into the foam, so not banded)."""
+    """Kernel: positions at the step's age, removal below the surface or past the lifetime (one
+    thread per slot; ``entered`` = 1 where a particle re-entered this step, for ``deposit_entries``).
+    No atomics: banded on the CPU (``band_start``)."""
     water = height_at(params_type, sample_func)
 
     def spray_advance(params: params_type, t: float, step: int, dt: wp.float64, k: float, wind: wp.vec3,
                       lifetime: wp.float64, x0: wp.array(dtype=wp.vec3), v0: wp.array(dtype=wp.vec3),
                       birth: wp.array(dtype=int), alive: wp.array(dtype=int), pos: wp.array(dtype=wp.vec3),
-                      foam: wp.array2d(dtype=float), foam_origin: wp.vec2, foam_inv_cell: float, foam_amount: float,
-                      has_foam: int):
-        i = wp.tid()
+                      entered: wp.array(dtype=int), band_start: int):
+        i = wp.tid() + band_start
+        entered[i] = 0
         if alive[i] == 0:
             return
         tau = wp.float64(step - birth[i]) * dt
         p = ballistic(x0[i], v0[i], wind, k, tau)
+        pos[i] = p
         h = water(params, wp.vec2(p[0], p[2]), t).height
         if p[1] >= h and tau <= lifetime:
-            pos[i] = p
             return
         alive[i] = 0
-        pos[i] = p
-        if p[1] < h and has_foam != 0 and foam_amount > 0.0:
-            n = foam.shape[0]
-            u = (p[0] - foam_origin[0]) * foam_inv_cell - 0.5
-            v = (p[2] - foam_origin[1]) * foam_inv_cell - 0.5
-            if wp.isfinite(u * v):
-                i0 = int(wp.floor(u))
-                j0 = int(wp.floor(v))
-                wu = u - float(i0)
-                wv = v - float(j0)
-                for di in range(2):
-                    for dj in range(2):
-                        ii = i0 + di
-                        jj = j0 + dj
-                        if ii >= 0 and ii < n and jj >= 0 and jj < n:
-                            w = 1.0 - wu
-                            if di == 1:
-                                w = wu
-                            if dj == 1:
-                                w *= wv
-                            else:
-                                w *= 1.0 - wv
-                            wp.atomic_add(foam, ii, jj, foam_amount * w)
+        if p[1] < h:
+            entered[i] = 1
 
     return wp.kernel(spray_advance, module="unique", module_options=KERNEL_OPTIONS)
+
+
+@wp.kernel
+def deposit_entries(entered: wp.array(dtype=int), pos: wp.array(dtype=wp.vec3), foam: wp.array2d(dtype=float),
+                    foam_origin: wp.vec2, foam_inv_cell: float, amount: float):
+    """Re-entered particles put ``amount`` (foam_area / dx^2) into the foam, cloud-in-cell (atomic
+    adds: one CPU thread)."""
+    i = wp.tid()
+    if entered[i] == 0:
+        return
+    p = pos[i]
+    n = foam.shape[0]
+    u = (p[0] - foam_origin[0]) * foam_inv_cell - 0.5
+    v = (p[2] - foam_origin[1]) * foam_inv_cell - 0.5
+    if not wp.isfinite(u * v):
+        return
+    i0 = int(wp.floor(u))
+    j0 = int(wp.floor(v))
+    wu = u - float(i0)
+    wv = v - float(j0)
+    for di in range(2):
+        for dj in range(2):
+            ii = i0 + di
+            jj = j0 + dj
+            if ii >= 0 and ii < n and jj >= 0 and jj < n:
+                w = 1.0 - wu
+                if di == 1:
+                    w = wu
+                if dj == 1:
+                    w *= wv
+                else:
+                    w *= 1.0 - wv
+                wp.atomic_add(foam, ii, jj, amount * w)
 
 
 @functools.cache
@@ -334,7 +348,8 @@ class SprayParticles:
         self._offsets = wp.zeros(m2, dtype=int, device=d)
         self._head = wp.zeros(1, dtype=int, device=d)
         self._emitted = wp.zeros(1, dtype=int, device=d)
-        self._no_foam = wp.zeros((1, 1), dtype=float, device=d)
+        self.entered = wp.zeros(cap, dtype=int, device=d)
+        """1 where a particle re-entered the water in the last step."""
         self.steps = 0
 
     def recenter(self, center) -> None:
@@ -356,15 +371,14 @@ class SprayParticles:
         tau = model.kernel_time(t, d)
         params = model.params(d)
         self.steps += 1
+        launch(advance_kernel(model.Params, model.sample), s.budget, device=d,
+               inputs=[params, tau, self.steps, wp.float64(dt), s.drag, wp.vec3(*s.wind), wp.float64(s.lifetime),
+                       self.x0, self.v0, self.birth, self.alive], outputs=[self.positions, self.entered])
         foam = self.foam
-        f_arr = foam.sea if foam is not None else self._no_foam
-        f_origin = wp.vec2(*foam.origin) if foam is not None else wp.vec2(0.0, 0.0)
-        f_inv = 1.0 / foam.cell if foam is not None else 1.0
-        f_amount = s.foam_area / foam.cell**2 if foam is not None else 0.0
-        wp.launch(advance_kernel(model.Params, model.sample), s.budget, device=d,
-                  inputs=[params, tau, self.steps, wp.float64(dt), s.drag, wp.vec3(*s.wind), wp.float64(s.lifetime),
-                          self.x0, self.v0, self.birth, self.alive, self.positions, f_arr, f_origin, f_inv, f_amount,
-                          int(foam is not None)])
+        if foam is not None and s.foam_area > 0.0:
+            wp.launch(deposit_entries, s.budget, device=d,
+                      inputs=[self.entered, self.positions, foam.sea, wp.vec2(*foam.origin), 1.0 / foam.cell,
+                              s.foam_area / foam.cell**2])
         self._dt = dt
         if s.rate == 0.0:
             return
