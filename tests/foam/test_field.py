@@ -265,3 +265,30 @@ def test_slope_source_from_a_dynamic_layer(device):
     # the normal's float32 rounding (~1e-7 relative) carried through the division: 1e-5 absolute
     np.testing.assert_allclose(field.wake.numpy(), ref, atol=1e-5)
     assert field.total("sea") == 0.0
+
+
+def test_foam_rides_a_rivers_flow_map():
+    """On the flow model (usd_assets/river_rocks.usda) with wave_velocity = 1, a foam patch upstream
+    moves with the river's flow map: after 1 s its centroid has moved by the mean flow velocity over
+    the patch (the flow varies across the patch and along the 1.4 m path: 10 % of the distance;
+    measured 0.6 %)."""
+    import os
+
+    import warpwater as ww
+
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    model = ww.load_scene(os.path.join(root, "usd_assets", "river_rocks.usda")).water[0].model
+    field = FoamField(FoamSettings(size=24.0, resolution=96, wave_velocity=1.0, sea_half_life=1e12,
+                                   crest_rate=0.0, shore_rate=0.0), center=(-20.0, -2.0))
+    start = (-24.0, -2.5)
+    set_foam(field, gaussian_patch(field, start, 0.75))
+    c0 = centroid(field, field.sea.numpy().astype(np.float64))
+    f0 = field.sea.numpy().astype(np.float64)
+    field.step(1 / 60, model, t=0.0)  # the velocity field on the cells
+    vel = field.velocity.numpy().astype(np.float64)
+    v_mean = (vel * f0[..., None]).sum((0, 1)) / f0.sum()
+    for k in range(1, 60):
+        field.step(1 / 60, model, t=k / 60)
+    moved = centroid(field, field.sea.numpy().astype(np.float64)) - c0
+    assert np.linalg.norm(v_mean) > 0.5  # a real current there
+    assert np.linalg.norm(moved - v_mean * 1.0) < 0.1 * np.linalg.norm(v_mean)
