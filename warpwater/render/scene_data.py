@@ -138,6 +138,9 @@ class RenderWater:
     def __post_init__(self):
         self.ior = float(check_range("water ior", self.ior, 1.0, 3.0))
         self.foam_albedo = _vec3("water foam_albedo", self.foam_albedo, nonneg=True)
+        if max(self.foam_albedo) > 1.0:  # the Lambertian foam layer reflects at most what it receives
+            raise WarpwaterError(f"water foam_albedo must be in [0, 1] per channel (energy conservation), "
+                                 f"got {tuple(self.foam_albedo)}")
         self.absorption = _vec3("water absorption", self.absorption, nonneg=True)
         self.scattering = _vec3("water scattering", self.scattering, nonneg=True)
         self.phase_g = float(check_range("water phase_g", self.phase_g, -1.0, 1.0, lo_open=True, hi_open=True))
