@@ -200,3 +200,14 @@ class FoamDriver:
         out = dict(primvars or {})
         out["foam"] = cov.numpy()
         return out
+
+
+def define_spray_prims(scene, stage) -> None:
+    """Define the ``<water>_Spray`` Points prim of each water body with spray on ``stage`` (the static
+    layer of a parallel simulate, whose value clips then carry the frames: scene_parallel)."""
+    from .io.usd_spray import SPRAY_SUFFIX, SprayPointsWriter
+
+    for body in scene.water:
+        spec = getattr(body, "foam_sim", None)
+        if spec is not None and spec.spray is not None and body.model is not None:
+            SprayPointsWriter(stage, body.prim_path + SPRAY_SUFFIX)
