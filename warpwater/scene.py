@@ -399,9 +399,12 @@ def _check_stage_memory(scene: Scene, frames: int, write: tuple[str, ...] = DEFA
     def one(w):
         out = _surface_outputs(w, write)
         vec3 = sum(o in out for o in ("points", "normals", "velocities"))
-        return frame_bytes(_vertex_count(w), int("foam" in out), vec3)
+        foam = "foam" in out or (w.foam_sim is not None and "foam" in write)  # a foam field's primvar (issue 21)
+        return frame_bytes(_vertex_count(w), int(foam), vec3)
 
-    per_frame = sum(one(w) for w in scene.water)
+    from .scene_foam import spray_frame_bytes
+
+    per_frame = sum(one(w) for w in scene.water) + spray_frame_bytes(scene)
     verts = sum(_vertex_count(w) for w in scene.water)
     return check_memory("frames", frames * per_frame, "cpu",
                         f"{frames} frames of {verts} water vertices, held in the USD stage until it is saved "

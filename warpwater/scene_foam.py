@@ -211,3 +211,20 @@ def define_spray_prims(scene, stage) -> None:
         spec = getattr(body, "foam_sim", None)
         if spec is not None and spec.spray is not None and body.model is not None:
             SprayPointsWriter(stage, body.prim_path + SPRAY_SUFFIX)
+
+
+SPRAY_PARTICLE_BYTES = 24
+"""Stage bytes of one written particle a frame: a point (12), a width (4) and an id (8)."""
+
+
+def spray_frame_bytes(scene) -> int:
+    """The most stage bytes a frame of the scene's spray can take (every slot of every budget alive),
+    for ``simulate``'s memory check."""
+    from .foam import SpraySettings
+
+    total = 0
+    for body in scene.water:
+        spec = getattr(body, "foam_sim", None)
+        if spec is not None and spec.spray is not None:
+            total += SPRAY_PARTICLE_BYTES * int(spec.spray.get("budget", SpraySettings.budget))
+    return total

@@ -213,3 +213,18 @@ def test_dynamic_layer_waves_become_field_foam(tmp_path):
     stage = Usd.Stage.Open(out)
     foam = np.asarray(stage.GetPrimAtPath("/World/Water").GetAttribute("primvars:foam").Get(5))
     assert foam.max() > 0.01
+
+
+def test_memory_check_counts_foam_and_spray():
+    """simulate's stage estimate holds a foam field's primvar (a float primvar a vertex, as
+    usd_write.frame_bytes counts it) and a full spray ring (24 B a slot) per frame."""
+    import dataclasses
+
+    from warpwater.io.usd_write import PRIMVAR_BYTES_PER_VERTEX
+    from warpwater.scene import _check_stage_memory
+
+    scene = ww.load_scene(SHORE)
+    bare = dataclasses.replace(scene, water=[dataclasses.replace(scene.water[0], foam_sim=None)])
+    verts = 121 * 81
+    extra = _check_stage_memory(scene, 1) - _check_stage_memory(bare, 1)
+    assert extra == pytest.approx(PRIMVAR_BYTES_PER_VERTEX * verts + 24 * 20000, abs=1)
