@@ -5,7 +5,8 @@ per-frame driver :func:`warpwater.scene.simulate` calls (docs/foam.md, docs/usd-
 A water prim with any ``warpwater:foamfield_*`` attribute gets a :class:`~warpwater.foam.FoamField`
 (centred on its grid, as wide as its widest side unless ``foamfield_size``), any ``warpwater:spray_*``
 attribute a :class:`~warpwater.foam.SprayParticles` ring (fed into the foam field on re-entry when
-there is one). Each frame f > 0 at time t, after the surface's ``update(t)``:
+there is one). Where the water has a ``warpwater:follow`` target (a dynamic layer's), the foam grid
+and the spray's emitter grid are centred on it (+ ``follow_offset``) every frame, in whole cells. Each frame f > 0 at time t, after the surface's ``update(t)``:
 
     foam.step(dt / k, model, t)  k times (k = ``foamfield_substeps``, dt = 1 / fps);  spray.step(dt, model, t)
 
@@ -114,6 +115,8 @@ class _Item:
     warned: bool = False
     bodies: list = dataclasses.field(default_factory=list)
     layer: object = None
+    follow: object = None
+    offset: object = None
 
 
 class FoamDriver:
@@ -153,6 +156,9 @@ class FoamDriver:
             from .scene_dynamic import dynamic_layer
 
             item.layer = dynamic_layer(body.model)[0]
+            inputs = getattr(body, "inputs", None)
+            if inputs is not None and inputs.follow is not None:  # the water's follow target: the grid follows too
+                item.follow, item.offset = inputs.follow, np.asarray(inputs.follow_offset, np.float64)
             item.bodies = [BodyFoam(g, [scene.bodies[i] for i in g.indices], device) for g in groups
                            if g.water_index == index and g.water is not None]
             if spray is not None:
@@ -166,6 +172,12 @@ class FoamDriver:
         if item is None:
             return primvars
         model = body.model
+        if item.follow is not None:  # centred on the follow target (whole cells), like a dynamic layer's grid
+            p = item.follow(t) + item.offset
+            if item.field is not None:
+                item.field.recenter(p)
+            if item.spray is not None:
+                item.spray.recenter(p)
         if f > 0:
             for bf in item.bodies:  # wake foam and slam spray of the bodies on this water (foam/bodies.py)
                 bf.step(bf.group.water, t, self.dt, item.field, item.spray)

@@ -228,3 +228,24 @@ def test_memory_check_counts_foam_and_spray():
     verts = 121 * 81
     extra = _check_stage_memory(scene, 1) - _check_stage_memory(bare, 1)
     assert extra == pytest.approx(PRIMVAR_BYTES_PER_VERTEX * verts + 24 * 20000, abs=1)
+
+
+def test_foam_grid_follows_the_follow_target():
+    """boat_bay.usda's water follows the boat (warpwater:follow): so does its foam grid, frame by frame."""
+    from warpwater.scene_foam import FoamDriver, FoamSpec
+
+    scene = ww.load_scene(os.path.join(ROOT, "usd_assets", "boat_bay.usda"))
+    body = scene.water[0]
+    body.foam_sim = FoamSpec(foam={"resolution": 64}, spray=None)
+    driver = FoamDriver(scene, 24.0, "cpu", None)
+    item = driver.items[body.prim_path]
+    surf = body.surface("cpu", outputs=("points",))
+    centres = []
+    for f, t in enumerate((0.0, 2.0)):
+        surf.update(t)
+        driver.frame(body, surf, f, t, None)
+        centres.append(np.asarray(item.field.origin) + item.field.settings.size / 2)
+    target = [body.inputs.follow(t) + np.asarray(body.inputs.follow_offset) for t in (0.0, 2.0)]
+    for c, p in zip(centres, target):
+        assert np.all(np.abs(c - p) <= item.field.cell / 2 + 1e-9)
+    assert np.linalg.norm(centres[1] - centres[0]) > 1.0  # the boat moved
