@@ -56,6 +56,8 @@ class WaterBody:
     frames: object | None = None
     """A simulated stage's written frames of dynamic water (:class:`warpwater.io.usd_frames.WaterFrames`),
     which renderers play back (``scene_dynamic.attach_frames``), or None."""
+    foam_sim: object | None = None
+    """A :class:`warpwater.scene_foam.FoamSpec` (the foam field and spray, issue 21), or None."""
 
     def surface(self, device=None, outputs=None):
         """The :class:`~warpwater.surface.WaterSurface` of this body (``outputs``: what it computes
@@ -72,6 +74,8 @@ class WaterBody:
         if self.rest_points is None:
             attrs.update(size=tuple(map(float, self.size)), resolution=tuple(map(int, self.resolution)),
                          center=tuple(map(float, self.center)))
+        if self.foam_sim is not None:
+            attrs.update(self.foam_sim.to_attributes())
         return attrs
 
     @property
@@ -174,7 +178,8 @@ def default_bodies(z0: float = -58.0) -> list[BodySpec]:
 
 def default_scene(resolution: int = 65, size: float = 160.0, bodies: bool = True, ocean_resolution: int = 128) -> Scene:
     """The built-in sea: a two-cascade FFT ocean (JONSWAP, 10 m/s wind over 100 km of fetch,
-    Hasselmann spreading, choppy, with foam) plus light sharpened fBm detail, a camera on a low
+    Hasselmann spreading, choppy, with foam; a persistent foam field and spray where it breaks,
+    issue 21) plus light sharpened fBm detail, a camera on a low
     deck looking across the water, a low afternoon sun ahead (a glitter path) and, with
     ``bodies``, three crates, a buoy and a log floating 14 m in front of the camera. The water
     carries the default :class:`~warpwater.io.WaterMaterial`, so the written stage binds it and
@@ -189,8 +194,12 @@ def default_scene(resolution: int = 65, size: float = 160.0, bodies: bool = True
     detail = SineWaves(fbm_waves(octaves=8, wavelength=2.5, amplitude=0.015, amplitude_gain=0.8,
                                  frequency_gain=1.25, direction=20.0, spread=120.0, seed=11),
                        sharpness=1.5, warp=0.2)
+    from .scene_foam import FoamSpec
+
+    foam = FoamSpec(foam={"resolution": 256, "crest_threshold": 0.75, "crest_rate": 3.0},  # persistent foam, and
+                    spray={"budget": 50_000, "rate": 300.0, "threshold": 0.66, "seed": 7})  # spray where it breaks
     water = WaterBody(LayeredWaves([ocean, detail]), size=(size, size), resolution=(resolution, resolution),
-                      material=WaterMaterial())  # a UsdPreviewSurface in the stage; demo.png renders with it
+                      material=WaterMaterial(), foam_sim=foam)  # a UsdPreviewSurface in the stage; demo.png renders with it
     camera = CameraSpec(position=(0.0, 6.0, -size * 0.45), target=(0.0, 0.0, size * 0.1), focal_length=28.0)
     sun = SunSpec(direction=(-0.25, -0.35, -0.9), intensity=3.0)  # low sun ahead: a glitter path
     floating = default_bodies(z0=-size * 0.45 + 14.0) if bodies else []
@@ -242,9 +251,12 @@ def water_body_from_data(data, stage_dir: str | None = None) -> WaterBody:
 
     if getattr(data, "obstacle_meshes", None):
         attrs = with_obstacle_waterlines(attrs, data, where)
+    from .scene_foam import pop_foam_attributes
+
+    foam_sim = pop_foam_attributes(attrs, where)  # warpwater:foamfield_*, spray_* (issue 21)
     model = model_from_attributes(data.model_name, attrs, where)
     body = WaterBody(model, prim_path=data.path, local_to_world=data.local_to_world, material=data.material,
-                     optics=getattr(data, "optics", None), inputs=inputs)
+                     optics=getattr(data, "optics", None), inputs=inputs, foam_sim=foam_sim)
     if surface:
         size = check_positive(f"{where}: warpwater:size", surface.get("size", body.size))
         res = surface.get("resolution", body.resolution)
@@ -387,9 +399,12 @@ def _check_stage_memory(scene: Scene, frames: int, write: tuple[str, ...] = DEFA
     def one(w):
         out = _surface_outputs(w, write)
         vec3 = sum(o in out for o in ("points", "normals", "velocities"))
-        return frame_bytes(_vertex_count(w), int("foam" in out), vec3)
+        foam = "foam" in out or (w.foam_sim is not None and "foam" in write)  # a foam field's primvar (issue 21)
+        return frame_bytes(_vertex_count(w), int(foam), vec3)
 
-    per_frame = sum(one(w) for w in scene.water)
+    from .scene_foam import spray_frame_bytes
+
+    per_frame = sum(one(w) for w in scene.water) + spray_frame_bytes(scene)
     verts = sum(_vertex_count(w) for w in scene.water)
     return check_memory("frames", frames * per_frame, "cpu",
                         f"{frames} frames of {verts} water vertices, held in the USD stage until it is saved "
@@ -451,11 +466,15 @@ def simulate(scene: Scene, out_path: str | os.PathLike, frames: int = 48, fps: f
     add_scenery(scene, writer, fps)
     groups = _body_groups(scene, fps, device)
     dynamic.start(groups, start_time, device, writer.stage)
+    from .scene_foam import FoamDriver
+
+    foam = FoamDriver(scene, fps, device, writer.stage, write, groups)  # foam fields and spray (issue 21)
     for note in body_notes(scene, groups):
         warnings.warn(note, stacklevel=2)
     body_writer = BodyPrimWriter(writer.stage, scene.bodies, scene.body_solver) if scene.bodies else None
     bar = _progress(frames, progress, desc=f"simulate {os.path.basename(os.fspath(out_path))}")
-    frame_loop(scene, writer, surfaces, range(frames), frames, fps, start_time, dynamic, groups, body_writer, bar)
+    frame_loop(scene, writer, surfaces, range(frames), frames, fps, start_time, dynamic, groups, body_writer, bar,
+               foam)
     bar.close()
     dynamic.finish()
     writer.set_time_range(0.0, float(frames - 1))
@@ -495,11 +514,12 @@ def add_scenery(scene: Scene, writer, fps: float) -> None:
 
 
 def frame_loop(scene: Scene, writer, surfaces: dict, frame_range, frames: int, fps: float, start_time: float,
-               dynamic=None, groups=(), body_writer=None, bar=None) -> None:
+               dynamic=None, groups=(), body_writer=None, bar=None, foam=None) -> None:
     """The frames ``frame_range`` of :func:`simulate`: frame f at t = start_time + f / fps, time
     code f. Per frame: the dynamic layers' drivers (``dynamic``, a started SceneDriver, or None),
     each surface of ``surfaces`` updated to t and written, then (with ``body_writer``) the bodies'
-    poses written and the body groups stepped by 1/fps unless f is the last of ``frames``."""
+    poses written and the body groups stepped by 1/fps unless f is the last of ``frames``; ``foam``: a
+    :class:`warpwater.scene_foam.FoamDriver` (foam fields and spray, issue 21), or None."""
     from .scene_dry import DryFaces
 
     com_offset = np.zeros((len(scene.bodies), 3))
@@ -515,6 +535,8 @@ def frame_loop(scene: Scene, writer, surfaces: dict, frame_range, frames: int, f
             body = scene.water[i]
             surf.update(t)
             extra = None if surf.foam is None else {"foam": surf.foam.numpy()}
+            if foam is not None:
+                extra = foam.frame(body, surf, f, t, extra)
             writer.write_water_frame(body.prim_path, float(f), surf.points.numpy(),
                                      None if surf.normals is None else surf.normals.numpy(), extra,
                                      velocities=None if surf.velocities is None else surf.velocities.numpy())

@@ -90,7 +90,8 @@ def stateful_water(scene, write: tuple[str, ...]) -> list[int]:
 
     def stateful(w):
         return dry or dynamic_layer(w.model)[0] is not None or (
-            "foam" in write and w.model is not None and w.model.has_foam)
+            "foam" in write and w.model is not None and w.model.has_foam) \
+            or getattr(w, "foam_sim", None) is not None  # a foam field and spray: advected from the frame before
 
     return [i for i, w in enumerate(scene.water) if stateful(w)]
 
@@ -160,9 +161,13 @@ def _state_task(source: SceneSource, o: dict, target: str, threads):
     dynamic = SceneDriver(scene, fps)
     groups = _body_groups(scene, fps, device)
     dynamic.start(groups, o["start"], device, writer.stage)
+    from .scene_foam import FoamDriver
+
+    foam = FoamDriver(scene, fps, device, writer.stage, o["write"], groups)  # foam fields and spray (issue 21)
     notes = body_notes(scene, groups)
     body_writer = BodyPrimWriter(writer.stage, scene.bodies, scene.body_solver) if scene.bodies else None
-    frame_loop(scene, writer, surfaces, range(frames), frames, fps, o["start"], dynamic, groups, body_writer)
+    frame_loop(scene, writer, surfaces, range(frames), frames, fps, o["start"], dynamic, groups, body_writer,
+               foam=foam)
     dynamic.finish()
     t1 = time.perf_counter()
     layer, decls = time_sample_layer(writer.stage, fps, exclude=authored)
@@ -271,6 +276,9 @@ def simulate_parallel(source: SceneSource, out_path, frames: int = 48, fps: floa
     cuda = resolve_device(device).is_cuda
     add_water_prims(scene, static, write, resolve_device(device))
     add_scenery(scene, static, fps)
+    from .scene_foam import define_spray_prims
+
+    define_spray_prims(scene, static.stage)  # the spray's Points prims; the state clip holds their frames
     if scene.bodies:
         BodyPrimWriter(static.stage, scene.bodies, scene.body_solver)
     has_state = bool(stateful or scene.bodies)

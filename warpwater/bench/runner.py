@@ -21,6 +21,7 @@ AREAS = {
     "threads": "warpwater.bench.threads_bench",
     "dynamic": "warpwater.bench.dynamic_bench",
     "worlds": "warpwater.bench.worlds_bench",
+    "foam": "warpwater.bench.foam_bench",
 }
 """Area name -> module with ``run(device=None, repeats=10, quick=False)``."""
 

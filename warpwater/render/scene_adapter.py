@@ -178,6 +178,11 @@ class _Water:
 
         self.playback = [WaterPlayback(b.frames, device) if getattr(b, "frames", None) is not None
                          and b.frames.points.shape[1] == s.vertex_count else None for b, s in zip(self.bodies, self.surfaces)]
+        from ..scene_dynamic import dynamic_layer
+
+        for b, play in zip(self.bodies, self.playback):  # a foam field's frames: only the foam (issue 21)
+            if play is not None:
+                play.foam_only = dynamic_layer(b.model)[0] is None
         self.extended = bool(extend) and len(self.bodies) == 1 and self.surfaces[0].resolution is not None
         self.matrices = []
         for body in self.bodies:
@@ -200,7 +205,8 @@ class _Water:
         self.points = wp.zeros(n, dtype=wp.vec3, device=device)
         self.normals = wp.zeros(n, dtype=wp.vec3, device=device)
         # per-vertex foam of the bodies that have it (the spectral ocean); the horizon skirt has none
-        self.foam = wp.zeros(n, dtype=float, device=device) if any(s.foam is not None for s in self.surfaces) else None
+        self.foam = wp.zeros(n, dtype=float, device=device) if any(
+            s.foam is not None or (p is not None and p.foam is not None) for s, p in zip(self.surfaces, self.playback)) else None
         if self.extended:
             tail = slice(grid_count, n)
             self.points[tail].assign(wp.array(world.astype(np.float32), dtype=wp.vec3, device=device))
@@ -212,23 +218,27 @@ class _Water:
         self._place()
         self.mesh = wp.Mesh(points=self.points, indices=indices, bvh_constructor=RAY_BVH)
         self.animated = any(b.model is not None for b in self.bodies)
-        self.per_pixel = len(self.bodies) == 1 and self.bodies[0].model is not None and self.playback[0] is None
+        self.per_pixel = len(self.bodies) == 1 and self.bodies[0].model is not None and (
+            self.playback[0] is None or self.playback[0].foam_only)
 
     def _place(self):
-        for surf, off, (_, m, nm) in zip(self.surfaces, self.offsets, self.matrices):
+        for surf, off, (_, m, nm), play in zip(self.surfaces, self.offsets, self.matrices, self.playback):
             bands.launch(place_points, surf.vertex_count, [surf.points, surf.normals, m, nm, off],
                          [self.points, self.normals], self.device)
-            if surf.foam is not None:
-                wp.copy(self.foam, surf.foam, dest_offset=off, src_offset=0, count=surf.vertex_count)
+            foam = surf.foam if surf.foam is not None or play is None else play.current_foam  # a foam field's
+            if foam is not None:
+                wp.copy(self.foam, foam, dest_offset=off, src_offset=0, count=surf.vertex_count)
 
     def update(self, t: float):
         if not self.animated:
             return
         for body, surf, play in zip(self.bodies, self.surfaces, self.playback):
-            if play is not None:
+            if play is not None and not play.foam_only:
                 play.apply(t, surf)
             elif body.model is not None:
                 surf.update(t)
+                if play is not None:
+                    play.apply(t, surf)  # the foam
         self._place()
         self.mesh.refit()
 
@@ -462,7 +472,11 @@ class SceneRenderer:
     def from_usd(cls, path, width: int, height: int, device=None, water_prim: str | None = None, **kwargs):
         """A renderer for a USD stage (water prims, camera, sun, dome light, scenery)."""
         scene, dome = load_render_scene(path, water_prim)
-        return cls(scene, width, height, device, dome=dome, **kwargs)
+        renderer = cls(scene, width, height, device, dome=dome, **kwargs)
+        from .spray_splat import attach_spray
+
+        attach_spray(renderer, path, scene)  # a simulated stage's spray, splatted (issue 21)
+        return renderer
 
 
 def dry_volume_scenery(bodies, tracks, device, fps: float) -> list:
