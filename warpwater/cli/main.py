@@ -10,6 +10,7 @@ import signal
 import sys
 
 from .parsers import add_plan_parser, add_render_parser
+from .view_parser import add_view_parser
 
 
 def _add_device(p: argparse.ArgumentParser):
@@ -60,6 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_render_parser(sub)
     add_plan_parser(sub)
+    add_view_parser(sub)
 
     p = sub.add_parser("bench", help="time and error of each technique against its reference",
                        description="Benchmark every technique of an area: time (median after warm-up, device-"
@@ -154,8 +156,14 @@ def cmd_plan(args) -> int:
     return run(args)
 
 
+def cmd_view(args) -> int:
+    from warpwater.view.cli import cmd_view as run
+
+    return run(args)
+
+
 COMMANDS = {"demo": cmd_demo, "simulate": cmd_simulate, "render": cmd_render, "bench": cmd_bench,
-            "plan": cmd_plan}
+            "plan": cmd_plan, "view": cmd_view}
 
 
 class Terminated(BaseException):
