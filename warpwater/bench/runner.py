@@ -20,6 +20,7 @@ AREAS = {
     "volume": "warpwater.bench.volume_bench",
     "threads": "warpwater.bench.threads_bench",
     "dynamic": "warpwater.bench.dynamic_bench",
+    "view": "warpwater.bench.view_bench",
 }
 """Area name -> module with ``run(device=None, repeats=10, quick=False)``."""
 

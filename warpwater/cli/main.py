@@ -68,7 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "synchronised) beside a baseline measured in the same run, and the error "
                                    "against a float64 reference.")
     p.add_argument("area", nargs="?", default=None,
-                   help="area to run: waves, fft, ocean, bodies, flow, render, volume, threads (CPU: 1 vs all cores), dynamic (dynamic wave layer), all (default: all; "
+                   help="area to run: waves, fft, ocean, bodies, flow, render, volume, threads (CPU: 1 vs all cores), dynamic (dynamic wave layer), view (browser viewer), all (default: all; "
                         "with --peer, none)")
     p.add_argument("--json", default=None, metavar="FILE", help="also write the results as JSON")
     p.add_argument("--repeats", type=int, default=10, help="timed repeats per case (default: %(default)s)")
