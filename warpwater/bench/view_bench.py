@@ -11,8 +11,8 @@ Rows (``area`` "view"):
   software: a GPU browser draws faster) while the stage plays (``fps``), beside the same page
   paused (``baseline_fps``); ``ms`` = 1000 / fps, ``baseline_ms`` = 1000 / baseline_fps;
   ``sent_fps`` the frames the server sent a second (viser drops superseded ones for a slow
-  page). ``rss_mb`` the server process's resident memory after the playback and
-  ``rss_growth_mb`` its growth over the timed playback (bounded: one frame is held).
+  page). ``rss_mb`` the server process's own resident memory (``RssAnon``: without the .usdc
+  pages USD maps) after the playback and ``rss_growth_mb`` its growth over the timed playback.
   Skipped (a note) without a chromium executable.
 - ``live_NNN``: live mode on ``device``: one simulated frame of ``usd_assets/crates_lake.usda``
   (Gerstner waves, five floating bodies) at N^2 (``sim_ms``), and its transfer (shading, GLB,
@@ -32,11 +32,13 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
-def _rss_mb() -> float:
+def _rss_mb(field: str = "RssAnon") -> float:
+    """This process's resident memory [MB]: ``RssAnon`` (its own, not the stage file's pages USD
+    maps from a .usdc, which the kernel can drop) or ``VmRSS`` (all of it)."""
     try:
         with open("/proc/self/status") as f:
             for line in f:
-                if line.startswith("VmRSS:"):
+                if line.startswith(field + ":"):
                     return float(line.split()[1]) / 1024.0
     except OSError:
         pass

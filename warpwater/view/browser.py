@@ -103,7 +103,7 @@ class HeadlessChromium:
                     raise BrowserError(f"{method}: {msg['error'].get('message')}")
                 return msg.get("result", {})
 
-    def navigate(self, url: str, timeout: float = 30.0) -> None:
+    def navigate(self, url: str, timeout: float = 60.0) -> None:
         """Open ``url`` and wait until its document has loaded."""
         self.call("Page.navigate", url=url)
         deadline = time.monotonic() + timeout

@@ -40,42 +40,55 @@ class GlbMesh:
                                                   "roughnessFactor": float(roughness)},
                          "doubleSided": bool(double_sided)}
 
-    def encode(self, points: np.ndarray, normals: np.ndarray | None, colors: np.ndarray | None) -> bytes:
-        """GLB bytes of the mesh with (V, 3) float32 ``points``, optional (V, 3) float32
-        ``normals`` and optional (V, 4) uint8 ``colors``."""
-        points = np.ascontiguousarray(points, dtype=np.float32).reshape(-1, 3)
-        n = points.shape[0]
-        views, accessors, blobs, attributes = [], [], [], {}
-        offset = 0
-
-        def add(data: bytes, target: int, accessor: dict) -> int:
-            nonlocal offset
-            views.append({"buffer": 0, "byteOffset": offset, "byteLength": len(data), "target": target})
-            accessors.append(dict(accessor, bufferView=len(views) - 1))
-            blobs.append(_pad(data, b"\0"))
-            offset += len(blobs[-1])
-            return len(accessors) - 1
-
-        lo, hi = (points.min(axis=0), points.max(axis=0)) if n else (np.zeros(3), np.zeros(3))
-        attributes["POSITION"] = add(points.tobytes(), ARRAY_BUFFER,
-                                     {"componentType": FLOAT, "count": n, "type": "VEC3",
-                                      "min": [float(v) for v in lo], "max": [float(v) for v in hi]})
-        if normals is not None:
-            nrm = np.ascontiguousarray(normals, dtype=np.float32).reshape(n, 3)
-            attributes["NORMAL"] = add(nrm.tobytes(), ARRAY_BUFFER, {"componentType": FLOAT, "count": n, "type": "VEC3"})
-        if colors is not None:
-            col = np.ascontiguousarray(colors, dtype=np.uint8).reshape(n, 4)
-            attributes["COLOR_0"] = add(col.tobytes(), ARRAY_BUFFER,
-                                        {"componentType": UBYTE, "normalized": True, "count": n, "type": "VEC4"})
-        indices = add(self.index_bytes, ELEMENT_ARRAY_BUFFER,
-                      {"componentType": UINT, "count": int(self.faces.size), "type": "SCALAR"})
+    def _layout(self, n: int, normals: bool, colors: bool):
+        """The BIN chunk (a bytearray with the indices in place) and the buffer views and accessors
+        (POSITION's min/max left to fill) for ``n`` vertices: built once per layout."""
+        key = (n, normals, colors)
+        if getattr(self, "_key", None) == key:
+            return self._bin, self._doc, self._slots
+        parts = [("POSITION", 12 * n, ARRAY_BUFFER, {"componentType": FLOAT, "count": n, "type": "VEC3"})]
+        if normals:
+            parts.append(("NORMAL", 12 * n, ARRAY_BUFFER, {"componentType": FLOAT, "count": n, "type": "VEC3"}))
+        if colors:
+            parts.append(("COLOR_0", 4 * n, ARRAY_BUFFER,
+                          {"componentType": UBYTE, "normalized": True, "count": n, "type": "VEC4"}))
+        parts.append(("indices", len(self.index_bytes), ELEMENT_ARRAY_BUFFER,
+                      {"componentType": UINT, "count": int(self.faces.size), "type": "SCALAR"}))
+        views, accessors, slots, offset = [], [], {}, 0
+        for name, size, target, acc in parts:
+            views.append({"buffer": 0, "byteOffset": offset, "byteLength": size, "target": target})
+            accessors.append(dict(acc, bufferView=len(views) - 1))
+            slots[name] = (len(accessors) - 1, offset, size)
+            offset += size + (-size % 4)
+        binary = bytearray(offset)
+        _, off, size = slots["indices"]
+        binary[off:off + size] = self.index_bytes
+        attributes = {k: v[0] for k, v in slots.items() if k != "indices"}
         doc = {"asset": {"version": "2.0", "generator": "warpwater"}, "scene": 0, "scenes": [{"nodes": [0]}],
                "nodes": [{"mesh": 0}],
-               "meshes": [{"primitives": [{"attributes": attributes, "indices": indices, "material": 0, "mode": 4}]}],
+               "meshes": [{"primitives": [{"attributes": attributes, "indices": slots["indices"][0], "material": 0,
+                                           "mode": 4}]}],
                "materials": [self.material], "buffers": [{"byteLength": offset}], "bufferViews": views,
                "accessors": accessors}
+        self._key, self._bin, self._doc, self._slots = key, binary, doc, slots
+        return binary, doc, slots
+
+    def encode(self, points: np.ndarray, normals: np.ndarray | None, colors: np.ndarray | None) -> bytes:
+        """GLB bytes of the mesh with (V, 3) float32 ``points``, optional (V, 3) float32
+        ``normals`` and optional (V, 4) uint8 ``colors`` (each copied once into the BIN chunk)."""
+        points = np.asarray(points, dtype=np.float32).reshape(-1, 3)
+        n = points.shape[0]
+        binary, doc, slots = self._layout(n, normals is not None, colors is not None)
+        for name, data, dtype in (("POSITION", points, np.float32), ("NORMAL", normals, np.float32),
+                                  ("COLOR_0", colors, np.uint8)):
+            if data is not None:
+                _, off, size = slots[name]
+                np.frombuffer(binary, dtype=dtype, count=size // np.dtype(dtype).itemsize, offset=off)[:] = \
+                    np.asarray(data, dtype=dtype).reshape(-1)
+        acc = doc["accessors"][slots["POSITION"][0]]
+        lo, hi = (points.min(axis=0), points.max(axis=0)) if n else (np.zeros(3), np.zeros(3))
+        acc["min"], acc["max"] = [float(v) for v in lo], [float(v) for v in hi]
         js = _pad(json.dumps(doc, separators=(",", ":")).encode(), b" ")
-        binary = b"".join(blobs)
         total = 12 + 8 + len(js) + 8 + len(binary)
         return b"".join([struct.pack("<4sII", b"glTF", 2, total), struct.pack("<I4s", len(js), b"JSON"), js,
                          struct.pack("<I4s", len(binary), b"BIN\0"), binary])

@@ -26,8 +26,9 @@ import numpy as np
 from .glb import GlbMesh
 from .water_mesh import WaterShader
 
-MAX_FPS = 60.0
-"""Most frames a second the player sends."""
+MAX_FPS = 30.0
+"""Most frames a second the player sends (viser coalesces superseded updates only in the
+server's queue: a browser that draws slower than this falls behind, see docs/viewer.md)."""
 
 
 def srgb8(color) -> tuple[int, int, int]:
