@@ -247,6 +247,7 @@ class LiveControls:
                     due -= src.dt
                 sim = time.perf_counter() - t0
                 send = view.show(src.frame())
+                view.sync()
                 sent_once = True
                 self.last_sim_ms, self.last_send_ms = 1e3 * sim, 1e3 * send
                 view.frame_ms = self.last_sim_ms + self.last_send_ms

@@ -4,7 +4,7 @@ water meshes, floating bodies, scenery and the stage's camera, with playback con
 viser (https://viser.studio) is chosen because it is a maintained, pip-installable Python
 server whose web client is bundled in its wheel (no network at run time, no Node), it sends
 numpy geometry over one websocket and replaces superseded updates of a scene node in its
-outgoing queue (a slow browser drops frames instead of growing the queue), and it is what
+outgoing queue, and it is what
 robotics and neural-rendering projects already use. The page serves its client build and the
 scene sent over the websocket: no files of this machine (viser's HTTP handler serves only its
 own ``client/build`` folder and refuses ``..``).
@@ -28,7 +28,7 @@ from .water_mesh import WaterShader
 
 MAX_FPS = 30.0
 """Most frames a second the player sends (viser coalesces superseded updates only in the
-server's queue: a browser that draws slower than this falls behind, see docs/viewer.md)."""
+server's queue; :meth:`ViewServer.sync` paces the frames to the slowest page)."""
 
 
 def srgb8(color) -> tuple[int, int, int]:
@@ -126,6 +126,17 @@ class ViewServer:
         self.frames_sent += 1
         return time.perf_counter() - t0
 
+    def sync(self, timeout: float = 2.0) -> None:
+        """Wait until every connected page has handled what was sent so far (at most ``timeout``
+        seconds a page): a localStorage read is a round trip the page answers in order, after
+        the frame before it. So a page gets the next frame when it is ready for it, and a slow
+        page (a software-GL browser) is sent fewer frames instead of queueing them."""
+        for client in list(self.server.get_clients().values()):
+            try:
+                client.local_storage.get_item("warpwater-frame", timeout=timeout)
+            except (TimeoutError, RuntimeError):
+                pass  # gone, or not answering: do not hold the others
+
     # ------------------------------------------------------------------ running
     def start(self, loop) -> None:
         """Run ``loop(stop_event)`` on a background thread (the player or the live simulation)."""
@@ -194,6 +205,7 @@ class Player:
                 frame = src.frame(t)
                 read = time.perf_counter() - t_read
                 sent = view.show(frame)
+                view.sync()
                 shown = t
                 view.frame_ms = 1e3 * (read + sent)
                 self.slider.value = float(t)
