@@ -7,11 +7,11 @@ Rows (``area`` "view"):
   from the stage) + ``send_ms`` (world transform and foam colours in the Warp kernel, GLB
   packing, queueing to viser) = ``ms``; ``mb_per_frame`` what goes over the websocket.
   ``baseline_ms`` = ``read_ms`` (the stage read alone).
-- ``browser_NNN``: frames per second the page draws in headless Chromium (WebGL on SwiftShader,
-  software: a GPU browser draws faster) while the stage plays (``fps``), beside the same page
-  paused (``baseline_fps``); ``ms`` = 1000 / fps, ``baseline_ms`` = 1000 / baseline_fps;
-  ``sent_fps`` the frames the server sent a second (viser drops superseded ones for a slow
-  page). ``rss_mb`` the server process's own resident memory (``RssAnon``: without the .usdc
+- ``browser_NNN``: water frames per second a page in headless Chromium (WebGL on SwiftShader,
+  software: a GPU browser draws faster) takes while the stage plays (``fps``: the server sends a
+  frame when the page has handled the last, ``ViewServer.sync``), beside the frames per second
+  the same page draws paused (``baseline_fps``, requestAnimationFrame); ``ms`` = 1000 / fps,
+  ``baseline_ms`` = 1000 / baseline_fps; ``raf_fps`` the page's draw rate while playing. ``rss_mb`` the server process's own resident memory (``RssAnon``: without the .usdc
   pages USD maps) after the playback and ``rss_growth_mb`` its growth over the timed playback.
   Skipped (a note) without a chromium executable.
 - ``live_NNN``: live mode on ``device``: one simulated frame of ``usd_assets/crates_lake.usda``
@@ -119,8 +119,8 @@ def _browser_rows(path, res, seconds):
         return []
     finally:
         view.stop()
-    return [_row(f"browser_{res}", f"{res}^2", "chromium", 1e3 / playing, "same page paused", 1e3 / paused,
-                 fps=playing, baseline_fps=paused, sent_fps=sent, rss_mb=rss1, rss_growth_mb=rss1 - rss0)]
+    return [_row(f"browser_{res}", f"{res}^2", "chromium", 1e3 / max(sent, 1e-9), "same page paused", 1e3 / paused,
+                 fps=sent, baseline_fps=paused, raf_fps=playing, rss_mb=rss1, rss_growth_mb=rss1 - rss0)]
 
 
 def _live_rows(res, frames, device):
@@ -168,7 +168,7 @@ def format_rows(rows) -> str:
     out = []
     for r in rows:
         extra = ", ".join(f"{k} {r[k]:.3g}" for k in ("read_ms", "send_ms", "sim_ms", "mb_per_frame", "fps",
-                                                      "baseline_fps", "sent_fps", "rss_mb", "rss_growth_mb")
+                                                      "baseline_fps", "raf_fps", "rss_mb", "rss_growth_mb")
                           if k in r)
         out.append(f"{r['case']:12} {r['device']:9} {r['ms']:9.2f} ms  ({extra})")
     return "\n".join(out)
