@@ -114,7 +114,7 @@ def test_view_draws_water_and_the_slider_moves_it(small_stage, browser):
         assert np.abs(img.astype(int) - empty).mean() > 20.0  # not the empty page
         assert water_share(empty) == 0.0
         # move the time slider (the first slider: Time) with a mouse click at 80 % of its track
-        box = wait_for(browser, lambda im: True) is not None and slider_box(browser, 0)
+        box = slider_box(browser, 0)
         assert box is not None and box[4] == 0.0, box
         browser.click(box[0] + 0.8 * box[2], box[1] + 0.5 * box[3])
         moved = wait_for(browser, lambda im: np.abs(im.astype(int) - img).mean() > 0.5, timeout=20.0)

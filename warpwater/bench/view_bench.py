@@ -107,15 +107,15 @@ def _browser_rows(path, res, seconds):
             while not view.server.get_clients() and time.monotonic() < deadline:
                 time.sleep(0.2)
             time.sleep(3.0)  # the first mesh reaches the page
-            paused = b.evaluate(RAF_JS % int(1000 * seconds))
+            paused = b.evaluate(RAF_JS % int(1000 * seconds), timeout=120.0)
             player.play.value = True
             time.sleep(1.0)
             rss0, sent0, t0 = _rss_mb(), view.frames_sent, time.perf_counter()
-            playing = b.evaluate(RAF_JS % int(1000 * seconds))
+            playing = b.evaluate(RAF_JS % int(1000 * seconds), timeout=120.0)
             sent = (view.frames_sent - sent0) / (time.perf_counter() - t0)
             rss1 = _rss_mb()
-    except BrowserError as exc:
-        print(f"bench view: note: chromium did not start ({exc}); browser rows skipped", file=sys.stderr)
+    except (BrowserError, TimeoutError) as exc:
+        print(f"bench view: note: headless chromium failed ({exc}); browser rows skipped", file=sys.stderr)
         return []
     finally:
         view.stop()

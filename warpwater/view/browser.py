@@ -117,9 +117,11 @@ class HeadlessChromium:
             time.sleep(0.05)
         raise BrowserError(f"{url} did not load within {timeout:g} s")
 
-    def evaluate(self, expression: str):
-        """The value of a JavaScript expression in the page (JSON-serialisable results)."""
-        r = self.call("Runtime.evaluate", expression=expression, returnByValue=True, awaitPromise=True)
+    def evaluate(self, expression: str, timeout: float = 30.0):
+        """The value of a JavaScript expression in the page (JSON-serialisable results; a promise
+        is awaited, at most ``timeout`` seconds)."""
+        r = self.call("Runtime.evaluate", timeout=timeout, expression=expression, returnByValue=True,
+                      awaitPromise=True)
         if "exceptionDetails" in r:
             raise BrowserError(f"JavaScript error: {r['exceptionDetails'].get('text')}")
         return r.get("result", {}).get("value")
