@@ -40,7 +40,7 @@ def test_live_controls_change_the_water_and_drop_a_crate():
     src.step()
     before = src.frame().water[0][0].numpy().copy()
     src.set_attribute(0, "wind_speed", 2.0 * tun["wind_speed"][1])
-    src.surfaces[0].update(src.t - src.dt)  # same time, new wind: a different surface
+    assert src.shown_t == src.t - src.dt  # the new surface is placed at the shown time
     after = src.surfaces[0].points.numpy()
     assert np.abs(after - before).max() > 0.05  # stronger wind: waves differ by centimetres at least
     n = len(src.bodies)

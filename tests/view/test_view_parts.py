@@ -132,3 +132,23 @@ def test_pick_port_moves_past_a_busy_port():
         busy = s.getsockname()[1]
         free = pick_port("127.0.0.1", busy)
     assert free != busy and busy < free <= busy + 100
+
+
+def test_stage_stream_moves_time_sampled_scenery(tmp_path, rng):
+    """The boat of boat_bay (a followed hull, written as time-sampled points) follows its samples."""
+    import warpwater as ww
+    from warpwater.view.stage_stream import StageStream
+
+    scene = ww.scene.with_overrides(ww.load_scene(os.path.join(ROOT, "usd_assets", "boat_bay.usda")), resolution=16)
+    path = ww.simulate(scene, tmp_path / "boat.usdc", frames=4, progress=False)
+    s = StageStream(path)
+    (index, moving), = s.moving
+    mesh = s.scene.meshes[index]
+    code = float(rng.uniform(0, 3))
+    a, w = int(np.floor(code)), code - np.floor(code)
+    local = (1 - w) * mesh.point_samples[a].astype(np.float64) + w * mesh.point_samples[a + 1]
+    m = np.asarray(mesh.local_to_world, np.float64)
+    (i, pts), = s.frame(code / s.tcps).scenery
+    # float32 lerp and transform of points within ~50 m of the origin: ~1e-5 m; 1e-4 m margin
+    assert i == index and np.abs(pts - (local @ m[:3, :3] + m[3, :3])).max() < 1e-4
+    assert np.abs(s.frame(s.end).scenery[0][1] - s.frame(s.start).scenery[0][1]).max() > 0.1  # the boat moved

@@ -64,6 +64,7 @@ class LiveSource:
         self.scenery = scenery_views(scene.meshes)
         self.camera, self.sun = scene.camera, scene.sun
         self.t, self.f = 0.0, 0
+        self.shown_t = 0.0  # the time the surfaces are at (the step before self.t)
         self.poses = np.array([[*b.position, *b.orientation] for b in scene.bodies], np.float64).reshape(-1, 7)
         self.dropped = 0
 
@@ -90,6 +91,7 @@ class LiveSource:
         self.driver.frame(self.f, self.t)
         for surf in self.surfaces:
             surf.update(self.t)
+        self.shown_t = self.t
         self._read_poses()
         for g, _ in self.groups:
             g.step(self.dt, self.t)
@@ -97,8 +99,15 @@ class LiveSource:
         self.t = self.f * self.dt
 
     def frame(self) -> Frame:
-        """The water (device arrays, overwritten by the next step) and body poses now."""
-        return Frame(self.t, [(s.points, s.normals, s.foam) for s in self.surfaces], self.poses.copy())
+        """The water (device arrays, overwritten by the next step), the body poses and the moving
+        scenery (a followed boat's hull: its points carried by its prim's frame M(t), p M) now."""
+        scenery = []
+        paths = [m.path for m in self.scene.meshes]
+        for path, track, points, _ in self.driver.moving:
+            m = track.frame_matrix(self.shown_t)
+            scenery.append((paths.index(path), (points @ m[:3, :3] + m[3, :3]).astype(np.float32)))
+        return Frame(self.shown_t, [(s.points, s.normals, s.foam) for s in self.surfaces], self.poses.copy(),
+                     scenery)
 
     # ------------------------------------------------------------------ controls
     def tunables(self) -> list[tuple[int, str, float]]:
@@ -130,7 +139,7 @@ class LiveSource:
         if surf.vertex_count != self.surfaces[i].vertex_count:
             raise WarpwaterError(f"water {old.prim_path}: the rebuilt surface changed its vertex count")
         self.water_data[i], self.scene.water[i], self.surfaces[i] = data, new, surf
-        surf.update(self.t)
+        surf.update(self.shown_t)
         for g, _ in self.groups:
             if g.water_index == i and not g.coupled:
                 g.water = new.body_water_model()
@@ -251,10 +260,10 @@ class LiveControls:
                 sent_once = True
                 self.last_sim_ms, self.last_send_ms = 1e3 * sim, 1e3 * send
                 view.frame_ms = self.last_sim_ms + self.last_send_ms
-                self.info.value = f"t = {src.t:.2f} s: sim {1e3 * sim:.1f} ms + transfer {1e3 * send:.1f} ms"
+                self.info.value = f"t = {src.shown_t:.2f} s: sim {1e3 * sim:.1f} ms + transfer {1e3 * send:.1f} ms"
                 if self.raytrace is not None and self.rt_on.value:
                     t1 = time.perf_counter()
-                    self.rt_image.image = self.raytrace.image(src.t, self._camera())
+                    self.rt_image.image = self.raytrace.image(src.shown_t, self._camera())
                     self.rt_info.value = f"{1e3 * (time.perf_counter() - t1):.1f} ms a frame"
             else:
                 stop.wait(min(0.005, src.dt - due))

@@ -71,8 +71,8 @@ class ViewServer:
     # ------------------------------------------------------------------ static scene
     def _add_static(self):
         scene, src = self.server.scene, self.source
-        for i, m in enumerate(src.scenery):
-            scene.add_mesh_simple(f"/scenery/m{i}", m.points, m.faces, color=srgb8(m.color), side="double")
+        self.scenery_nodes = [scene.add_mesh_simple(f"/scenery/m{i}", m.points, m.faces, color=srgb8(m.color),
+                                                    side="double") for i, m in enumerate(src.scenery)]
         self.set_camera(src.camera)
         if getattr(src, "sun", None) is not None:
             d = -np.asarray(src.sun.direction, np.float64)
@@ -91,12 +91,13 @@ class ViewServer:
 
     def set_camera(self, cam):
         """The page's start view: the stage's camera (eye, target, up, vertical field of view
-        2 atan(v_ap / (2 f))), or a view over the first water mesh without one."""
+        2 atan(v_ap / (2 f))), or without one a view across the first water body."""
         ic = self.server.initial_camera
-        if cam is None:
-            pts = self.source.water[0].extent if hasattr(self.source.water[0], "extent") else None
-            span = 50.0 if pts is None else float(pts)
-            ic.position, ic.look_at, ic.up = (0.0, 0.4 * span, -0.8 * span), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0)
+        if cam is None:  # from the near edge of the first water's footprint, 0.3 of its depth up
+            x0, x1, z0, z1 = self.source.scene.water[0].footprint()
+            cx, cz, span = 0.5 * (x0 + x1), 0.5 * (z0 + z1), max(x1 - x0, z1 - z0, 1e-3)
+            ic.position, ic.look_at = (cx, 0.3 * span, z0 - 0.2 * span), (cx, 0.0, cz)
+            ic.up, ic.far = (0.0, 1.0, 0.0), 20.0 * span
             return
         ic.position = tuple(float(v) for v in cam.position)
         ic.look_at = tuple(float(v) for v in cam.target)
@@ -123,6 +124,8 @@ class ViewServer:
             for node, pose in zip(self.body_nodes, frame.body_poses):
                 node.position = tuple(float(v) for v in pose[:3])
                 node.wxyz = _wxyz(pose[3:7])
+            for i, points in getattr(frame, "scenery", ()):
+                self.scenery_nodes[i].vertices = points
         self.frames_sent += 1
         return time.perf_counter() - t0
 

@@ -10,13 +10,16 @@ from the file on demand; a ``.usda`` stage is parsed whole by USD when it is ope
 holds every sample).
 
 Floating bodies follow their written ``xformOp:translate`` / ``xformOp:orient`` samples
-(linear / normalised-linear between samples); scenery meshes are drawn at rest.
+(linear / normalised-linear between samples); scenery meshes with time-sampled points (a boat's
+hull in a dynamic-wave stage) follow them with the same linear rule (the ``lerp_samples`` kernel
+of water_playback; ``read_scene`` has already read those samples, which are small), the others
+are drawn at rest.
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -65,6 +68,8 @@ class Frame:
     time: float
     water: list
     body_poses: np.ndarray
+    scenery: list = field(default_factory=list)
+    """(index into the source's ``scenery``, (V, 3) world points) of each moving scenery mesh."""
 
 
 def scenery_views(meshes) -> list[SceneryView]:
@@ -86,6 +91,40 @@ def body_views(bodies) -> list[BodyView]:
         out.append(BodyView(b.name or b.prim_path or f"body{i}", np.asarray(pts, np.float32),
                             np.asarray(faces, np.uint32), tuple(b.color)))
     return out
+
+
+class MovingScenery:
+    """A scenery mesh's time-sampled points on the device: :meth:`at` gives its world points at a
+    time code."""
+
+    def __init__(self, mesh, device="cpu"):
+        import warp as wp
+
+        from .water_mesh import WaterShader
+
+        samples = np.asarray(mesh.point_samples, np.float32)
+        self.times = np.asarray(mesh.point_time_codes, np.float64)
+        self.count = samples.shape[1]
+        self.samples = wp.array(samples.reshape(-1, 3), dtype=wp.vec3, device=device)
+        self.local = wp.empty(self.count, dtype=wp.vec3, device=device)
+        self.shader = WaterShader(self.count, mesh.local_to_world, device=device)
+        self.device = device
+
+    def at(self, code: float) -> np.ndarray:
+        from ..render import bands
+        from ..render.water_playback import lerp_samples
+
+        a, b, w = bracket(self.times, code)
+        bands.launch(lerp_samples, self.count, [self.samples, a * self.count, b * self.count, w], [self.local],
+                     self.device)
+        return self.shader.shade(self.local)[0].copy()
+
+
+def moving_scenery(meshes) -> list:
+    """(index, :class:`MovingScenery`) of the meshes with two or more time samples of points."""
+    return [(i, MovingScenery(m)) for i, m in enumerate(meshes)
+            if getattr(m, "point_time_codes", None) is not None and getattr(m, "point_samples", None) is not None
+            and len(m.point_time_codes) >= 2]
 
 
 def track_pose(times: np.ndarray, pos: np.ndarray, ori: np.ndarray, code: float) -> np.ndarray:
@@ -153,6 +192,7 @@ class StageStream:
         self._tracks = [scene.body_tracks.get(b.prim_path) for b in scene.bodies]
         self._rest = np.array([[*b.position, *b.orientation] for b in scene.bodies], np.float64).reshape(-1, 7)
         self.scenery = scenery_views(scene.meshes)
+        self.moving = moving_scenery(scene.meshes)
         self.camera, self.sun = scene.camera, scene.sun
         self.path = path
 
@@ -180,4 +220,5 @@ class StageStream:
                 raise WarpwaterError(f"water mesh {view.path}: {p.shape[0]} points at time {t:g} s, {view.count} "
                                      "at the first sample; varying topology is not supported")
             water.append((p, n, f))
-        return Frame(t, water, self.body_poses(t))
+        scenery = [(i, m.at(t * self.tcps)) for i, m in self.moving]
+        return Frame(t, water, self.body_poses(t), scenery)
