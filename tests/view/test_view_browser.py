@@ -20,7 +20,7 @@ from .conftest import ROOT
 from warpwater.view.browser import BrowserError, HeadlessChromium, find_chromium
 
 URL = re.compile(r"at (http://127\.0\.0\.1:(\d+)/)")
-WIDTH, HEIGHT = 800, 450
+WIDTH, HEIGHT = 640, 360
 
 
 def ctrl_c_as_in_a_terminal():

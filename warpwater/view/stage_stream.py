@@ -156,6 +156,8 @@ class StageStream:
 
         path = os.fspath(path)
         self.scene = scene = load_scene(path, water_prim=water_prim)
+        for body in scene.water:
+            body.frames = None  # a dynamic layer's written frames (read by load_scene for renderers): not kept
         self.stage = stage = open_stage(path)
         self.units = units = stage_units(stage, path)
         self.tcps = float(units.time_codes_per_second)
