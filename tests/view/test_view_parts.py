@@ -29,7 +29,8 @@ def test_shade_water_matches_float64(device, rng):
     nrm = rng.normal(size=(n, 3)).astype(np.float32)
     foam = rng.uniform(-0.5, 1.5, n).astype(np.float32)  # clamped to [0, 1]
     m = random_transform(rng)
-    p, nn, c = WaterShader(n, m, device=device).shade(pts, nrm, foam)
+    sh = WaterShader(n, m, device=device)
+    p, nn, c = sh.shade(pts, nrm, foam)
     p_ref = pts.astype(np.float64) @ m[:3, :3] + m[3, :3]
     n_ref = nrm.astype(np.float64) @ np.linalg.inv(m[:3, :3]).T
     n_ref /= np.linalg.norm(n_ref, axis=1, keepdims=True)
@@ -37,6 +38,8 @@ def test_shade_water_matches_float64(device, rng):
     c_ref = np.round(255 * ((1 - f) * np.array(WATER_COLOR) + f * np.array(FOAM_COLOR)))
     # float32 products of |p| <= 100, |M| <= 2 plus |T| <= 50: ~1e-5 m; 1e-3 m leaves margin
     np.testing.assert_allclose(p, p_ref, atol=1e-3)
+    np.testing.assert_array_equal(sh.bounds[0], p.min(axis=0))  # the chunked bounds are exact
+    np.testing.assert_array_equal(sh.bounds[1], p.max(axis=0))
     np.testing.assert_allclose(nn, n_ref, atol=1e-5)  # unit vectors, float32 round-off ~1e-7
     # 8-bit colours: the float32 blend may round the other way at a half step
     assert np.abs(c[:, :3].astype(int) - c_ref).max() <= 1 and (c[:, 3] == 255).all()

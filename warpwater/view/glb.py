@@ -73,9 +73,11 @@ class GlbMesh:
         self._key, self._bin, self._doc, self._slots = key, binary, doc, slots
         return binary, doc, slots
 
-    def encode(self, points: np.ndarray, normals: np.ndarray | None, colors: np.ndarray | None) -> bytes:
+    def encode(self, points: np.ndarray, normals: np.ndarray | None, colors: np.ndarray | None,
+               bounds=None) -> bytes:
         """GLB bytes of the mesh with (V, 3) float32 ``points``, optional (V, 3) float32
-        ``normals`` and optional (V, 4) uint8 ``colors`` (each copied once into the BIN chunk)."""
+        ``normals`` and optional (V, 4) uint8 ``colors`` (each copied once into the BIN chunk);
+        ``bounds``: the points' (min, max) when known (else computed here)."""
         points = np.asarray(points, dtype=np.float32).reshape(-1, 3)
         n = points.shape[0]
         binary, doc, slots = self._layout(n, normals is not None, colors is not None)
@@ -86,7 +88,10 @@ class GlbMesh:
                 np.frombuffer(binary, dtype=dtype, count=size // np.dtype(dtype).itemsize, offset=off)[:] = \
                     np.asarray(data, dtype=dtype).reshape(-1)
         acc = doc["accessors"][slots["POSITION"][0]]
-        lo, hi = (points.min(axis=0), points.max(axis=0)) if n else (np.zeros(3), np.zeros(3))
+        if bounds is not None:
+            lo, hi = bounds
+        else:
+            lo, hi = (points.min(axis=0), points.max(axis=0)) if n else (np.zeros(3), np.zeros(3))
         acc["min"], acc["max"] = [float(v) for v in lo], [float(v) for v in hi]
         js = _pad(json.dumps(doc, separators=(",", ":")).encode(), b" ")
         total = 12 + 8 + len(js) + 8 + len(binary)

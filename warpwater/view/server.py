@@ -115,7 +115,7 @@ class ViewServer:
         with self.server.atomic():
             for i, (p, n, f) in enumerate(frame.water):
                 pts, nrm, col = self.shaders[i].shade(p, n, f)
-                glb = self.encoders[i].encode(pts, nrm, col)
+                glb = self.encoders[i].encode(pts, nrm, col, bounds=self.shaders[i].bounds)
                 self.bytes_sent += len(glb)
                 if self.water_nodes[i] is None:
                     self.water_nodes[i] = scene.add_glb(f"/water/w{i}", glb, cast_shadow=False)

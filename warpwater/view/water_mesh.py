@@ -50,6 +50,29 @@ def shade_water(points: wp.array(dtype=wp.vec3), normals: wp.array(dtype=wp.vec3
     out_colors[i, 3] = wp.uint8(255)
 
 
+BOUND_CHUNKS = 64
+"""Chunks of :func:`chunk_bounds` (each thread bounds one contiguous chunk of points)."""
+
+
+@wp.kernel
+def chunk_bounds(points: wp.array(dtype=wp.vec3), per_chunk: int, lo: wp.array(dtype=wp.vec3),
+                 hi: wp.array(dtype=wp.vec3)):
+    """lo[c], hi[c] = componentwise min / max of points[c k : (c + 1) k] (k = per_chunk; no
+    atomics: the host takes the min / max over the few chunks)."""
+    c = wp.tid()
+    n = points.shape[0]
+    start = c * per_chunk
+    end = wp.min(start + per_chunk, n)
+    a = wp.vec3(1.0e30, 1.0e30, 1.0e30)
+    b = wp.vec3(-1.0e30, -1.0e30, -1.0e30)
+    for i in range(start, end):
+        p = points[i]
+        a = wp.min(a, p)
+        b = wp.max(b, p)
+    lo[c] = a
+    hi[c] = b
+
+
 class WaterShader:
     """Per-frame world points, normals and colours of one water mesh of ``count`` vertices."""
 
@@ -64,6 +87,10 @@ class WaterShader:
         self.points = wp.empty(count, dtype=wp.vec3, device=device)
         self.normals = wp.empty(count, dtype=wp.vec3, device=device)
         self.colors = wp.empty((count, 4), dtype=wp.uint8, device=device)
+        self._lo = wp.empty(BOUND_CHUNKS, dtype=wp.vec3, device=device)
+        self._hi = wp.empty(BOUND_CHUNKS, dtype=wp.vec3, device=device)
+        self.bounds = (np.zeros(3, np.float32), np.zeros(3, np.float32))
+        """(min, max) of the last :meth:`shade`'s world points."""
         self._dummy_vec = wp.empty(1, dtype=wp.vec3, device=device)
         self._dummy_f = wp.empty(1, dtype=float, device=device)
 
@@ -74,7 +101,8 @@ class WaterShader:
 
     def shade(self, points, normals=None, foam=None):
         """(points (V, 3) float32, normals (V, 3) float32 or None, colours (V, 4) uint8) in numpy;
-        inputs are Warp arrays on the device or numpy arrays (local frame)."""
+        inputs are Warp arrays on the device or numpy arrays (local frame). :attr:`bounds` gets
+        the points' min and max."""
         p = self._as_array(points, wp.vec3)
         n = self._as_array(normals, wp.vec3)
         f = self._as_array(foam, float)
@@ -85,4 +113,9 @@ class WaterShader:
                           int(n is not None), int(f is not None), self.rot, self.normal_mat, self.shift,
                           self.water, self.foam_color],
                   outputs=[self.points, self.normals, self.colors])
+        if self.count:
+            per = -(-self.count // BOUND_CHUNKS)
+            wp.launch(chunk_bounds, dim=BOUND_CHUNKS, inputs=[self.points, per], outputs=[self._lo, self._hi],
+                      device=self.device)
+            self.bounds = (self._lo.numpy().min(axis=0), self._hi.numpy().max(axis=0))
         return self.points.numpy(), (None if n is None else self.normals.numpy()), self.colors.numpy()
