@@ -22,6 +22,7 @@ AREAS = {
     "dynamic": "warpwater.bench.dynamic_bench",
     "worlds": "warpwater.bench.worlds_bench",
     "foam": "warpwater.bench.foam_bench",
+    "view": "warpwater.bench.view_bench",
 }
 """Area name -> module with ``run(device=None, repeats=10, quick=False)``."""
 

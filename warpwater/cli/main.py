@@ -10,6 +10,7 @@ import signal
 import sys
 
 from .parsers import add_plan_parser, add_render_parser
+from .view_parser import add_view_parser
 
 
 def _add_device(p: argparse.ArgumentParser):
@@ -70,13 +71,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_render_parser(sub)
     add_plan_parser(sub)
+    add_view_parser(sub)
 
     p = sub.add_parser("bench", help="time and error of each technique against its reference",
                        description="Benchmark every technique of an area: time (median after warm-up, device-"
                                    "synchronised) beside a baseline measured in the same run, and the error "
                                    "against a float64 reference.")
     p.add_argument("area", nargs="?", default=None,
-                   help="area to run: waves, fft, ocean, bodies, flow, render, volume, threads (CPU: 1 vs all cores), dynamic (dynamic wave layer), worlds (batched worlds), foam (foam field and spray), all (default: all; "
+                   help="area to run: waves, fft, ocean, bodies, flow, render, volume, threads (CPU: 1 vs all cores), dynamic (dynamic wave layer), worlds (batched worlds), foam (foam field and spray), view (browser viewer), all (default: all; "
                         "with --peer, none)")
     p.add_argument("--json", default=None, metavar="FILE", help="also write the results as JSON")
     p.add_argument("--repeats", type=int, default=10, help="timed repeats per case (default: %(default)s)")
@@ -191,8 +193,14 @@ def cmd_plan(args) -> int:
     return run(args)
 
 
+def cmd_view(args) -> int:
+    from warpwater.view.cli import cmd_view as run
+
+    return run(args)
+
+
 COMMANDS = {"demo": cmd_demo, "simulate": cmd_simulate, "render": cmd_render, "bench": cmd_bench,
-            "plan": cmd_plan}
+            "plan": cmd_plan, "view": cmd_view}
 
 
 class Terminated(BaseException):
