@@ -39,3 +39,17 @@ def test_worker_threads_split_the_cores_locally():
     assert worker_threads(2, None, True) == max(1, cores // 2)  # a GPU worker's host work (PNG deflate)
     assert worker_threads(2, "head:6379", False) == 1
     assert worker_threads(2, "head:6379", True) is None
+
+
+def test_workers_a_gpu_holds_by_frame_memory():
+    """K workers sharing a GPU each hold a whole frame: 4 at 3840 x 2160, supersample 2 ran an H100
+    (80 GB) out of memory; the estimate allows 3 there and refuses 4."""
+    from warpwater.render.frame_memory import WAVEFRONT_BYTES_PER_PIXEL, workers_per_gpu
+
+    o = dict(width=3840, height=2160, supersample=2, reflections="raytrace", refraction="raytrace", caustics="none")
+    fit, need = workers_per_gpu(o, 80 * 10**9)
+    traced = 3840 * 2160 * 4
+    assert need == traced * (108 + WAVEFRONT_BYTES_PER_PIXEL) + 3840 * 2160 * 12
+    assert fit == 3 and 4 * need > 80e9
+    o.update(width=1920, height=1080)
+    assert workers_per_gpu(o, 80 * 10**9)[0] == 14

@@ -85,7 +85,8 @@ def test_scene_renderer_refuses_huge_frames(monkeypatch):
 
 
 def test_frame_estimate_is_what_the_renderer_allocates():
-    """The estimate is the renderer's own arrays: buffers and wavefront queues, byte for byte."""
+    """The estimate is the renderer's own arrays: buffers, wavefront queues and the fixed-point
+    accumulator, byte for byte."""
     import warp as wp
 
     from warpwater.render.raytrace import Renderer
@@ -100,7 +101,7 @@ def test_frame_estimate_is_what_the_renderer_allocates():
 
     buffers = sum(a.capacity for a in r.buffers.values())
     wavefront = struct_bytes(queues[0][0]) + struct_bytes(queues[0][1]) + struct_bytes(queues[1]) \
-        + struct_bytes(queues[2])
+        + struct_bytes(queues[2]) + r._fixed_accumulator().capacity
     assert frame_bytes(w, h) == buffers
     assert frame_bytes(w, h, wavefront=True) == buffers + wavefront
 

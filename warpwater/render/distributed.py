@@ -104,6 +104,29 @@ def _render_task(scene: str, o: dict, key: str, k: int, target: str, threads: in
     return k, frame_fps(renderer, o), notes
 
 
+def _check_gpu_share(o: dict, workers: int, gpus: float) -> None:
+    """Refuse K workers sharing this machine's GPUs when their frame buffers do not fit together
+    (each worker holds a whole frame: 4 workers at 3840 x 2160, --supersample 2 ran an H100 out of
+    memory)."""
+    import math
+
+    import warp as wp
+
+    from ..core import WarpwaterError
+    from .frame_memory import workers_per_gpu
+
+    if not wp.is_cuda_available():
+        return
+    total = wp.get_device("cuda:0").total_memory
+    fit, need = workers_per_gpu(o, total)
+    per_gpu = math.ceil(workers / max(1, math.floor(gpus)))
+    if per_gpu > fit:
+        raise WarpwaterError(
+            f"--workers {workers}: {per_gpu} workers would share each GPU, but one {o['width']} x {o['height']} frame at "
+            f"--supersample {o['supersample']} takes {need / 2**30:.1f} GiB of the GPU's {total / 2**30:.1f} GiB, so at "
+            f"most {fit} fit on one (--workers <= {max(1, fit) * max(1, math.floor(gpus))}, or a smaller --supersample)")
+
+
 def render_on_ray(scene: str, o: dict, targets: list[str], pending: list[int], workers: int,
                   address: str | None = None, quiet: bool = False, name: str = "frames") -> float | None:
     """Render frames ``pending`` of ``targets`` on Ray (module docstring); returns the fps of the
@@ -119,8 +142,11 @@ def render_on_ray(scene: str, o: dict, targets: list[str], pending: list[int], w
                desc=f"render {name} ({workers} workers)", disable=quiet)
     try:
         gpu = o["device_type"] == "cuda"
+        share = gpus_per_task(ray, workers) if gpu else 0
+        if gpu and share < 1.0 and address is None:
+            _check_gpu_share(o, workers, ray.cluster_resources().get("GPU", 1.0))
         task = ray.remote(max_retries=MAX_RETRIES, retry_exceptions=False)(_render_task).options(
-            num_cpus=1, num_gpus=gpus_per_task(ray, workers) if gpu else 0)
+            num_cpus=1, num_gpus=share)
         threads = worker_threads(workers, address, gpu)
         key, flag = job_key(scene, o), os.environ.get(KILL_ENV)
         frame_of = {task.remote(scene, o, key, k, targets[k], threads, flag): k for k in pending}

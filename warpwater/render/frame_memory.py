@@ -11,9 +11,10 @@ FRAME_BYTES_PER_PIXEL = 108
 position, normal and refracted position: 84 bytes) and 6 of 4 bytes (depth, material id, water
 mask, depth, Fresnel, refracted distance: 24 bytes)."""
 
-WAVEFRONT_BYTES_PER_PIXEL = 480
+WAVEFRONT_BYTES_PER_PIXEL = 504
 """The wavefront schedule's queues a traced pixel: two ray queues (44 bytes an entry) and two
-hit queues (76 bytes) of 2 entries a pixel (``WAVEFRONT_QUEUE_FACTOR``)."""
+hit queues (76 bytes) of 2 entries a pixel (``WAVEFRONT_QUEUE_FACTOR``), and its int64 RGB
+fixed-point accumulator (24 bytes)."""
 
 PASS_BYTES_PER_PIXEL = 160
 """The approximate passes together, a traced pixel: every array hybrid reflections, screen-space
@@ -49,3 +50,13 @@ def check_frame_memory(width: int, height: int, supersample: int = 1, device=Non
     else:
         check_memory(name, buffers + image, dev, f"{width} x {height} frame buffers and the image", hint)
     return buffers + image
+
+
+def workers_per_gpu(o: dict, gpu_bytes: int, reserve: float = 0.1) -> tuple[int, int]:
+    """How many renderers of the job ``o`` (:func:`~warpwater.render.cli.render_options`) fit on one
+    GPU of ``gpu_bytes``, keeping ``reserve`` of it for the scene, BVHs and the CUDA context: K
+    frame-parallel workers sharing a GPU each hold a whole frame's buffers. Returns (count, bytes
+    one renderer's frame buffers take)."""
+    passes = (o["reflections"], o["refraction"], o["caustics"]) != ("raytrace", "raytrace", "none")
+    need = frame_bytes(o["width"], o["height"], o["supersample"], True, passes)
+    return max(0, int(gpu_bytes * (1.0 - reserve) // max(need, 1))), need
