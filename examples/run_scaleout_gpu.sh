@@ -48,9 +48,10 @@ mkdir -p "$fr"/warm
 timed warmup $r --out "$fr/warm/w.png" --frames 2       # compiles the CUDA kernels once
 for n in "$few" "$frames"; do
   mkdir -p "$fr/s$n"; timed "serial_${n}" $r --out "$fr/s$n/f.png" --frames "$n"
-  for k in ${WORKERS:-2 4 8}; do  # K Ray workers sharing the one GPU (num_gpus 1/K each)
-    mkdir -p "$fr/w${k}_$n"; timed "workers${k}_${n}" $r --out "$fr/w${k}_$n/f.png" --frames "$n" --workers "$k"
-  done
+done
+mkdir -p "$fr/w4_$few"; timed "workers4_${few}" $r --out "$fr/w4_$few/f.png" --frames "$few" --workers 4  # fixed cost
+for k in ${WORKERS:-2 4 8}; do  # K Ray workers sharing the one GPU (num_gpus 1/K each)
+  mkdir -p "$fr/w${k}_$frames"; timed "workers${k}_${frames}" $r --out "$fr/w${k}_$frames/f.png" --frames "$frames" --workers "$k"
 done
 for k in ${WORKERS:-2 4 8}; do
   if (cd "$fr/s$frames" && md5sum f_*.png) | (cd "$fr/w${k}_$frames" && md5sum -c --quiet) > /dev/null 2>&1; then
