@@ -261,17 +261,11 @@ def slope_kernel(params_type, sample_func):
     return wp.kernel(foam_slope, module="unique", module_options=KERNEL_OPTIONS)
 
 
-@wp.kernel
-def deposit_cic(f: wp.array2d(dtype=float), origin: wp.vec2, inv_cell: float, xz: wp.array(dtype=wp.vec2),
-                area: wp.array(dtype=float), inv_cell_area: float):
-    """f += A_k / dx^2 spread bilinearly over the four cells around x_k (atomic adds; weights
-    falling outside the grid are lost). A_k = 0 or a NaN point adds nothing."""
-    t = wp.tid()
-    a = area[t] * inv_cell_area
-    if a == 0.0:
-        return
-    u = (xz[t][0] - origin[0]) * inv_cell - 0.5
-    v = (xz[t][1] - origin[1]) * inv_cell - 0.5
+@wp.func
+def add_cic(f: wp.array2d(dtype=float), u: float, v: float, amount: float):
+    """f += ``amount`` spread bilinearly over the four cells around the grid point (u, v) (cell
+    units, cell centres at integers; atomic adds; weights falling outside the grid are lost; a
+    non-finite point adds nothing): cloud-in-cell, whose weights sum to 1."""
     if not wp.isfinite(u * v):
         return
     n = f.shape[0]
@@ -291,7 +285,19 @@ def deposit_cic(f: wp.array2d(dtype=float), origin: wp.vec2, inv_cell: float, xz
                     w *= wv
                 else:
                     w *= 1.0 - wv
-                wp.atomic_add(f, ii, jj, a * w)
+                wp.atomic_add(f, ii, jj, amount * w)
+
+
+@wp.kernel
+def deposit_cic(f: wp.array2d(dtype=float), origin: wp.vec2, inv_cell: float, xz: wp.array(dtype=wp.vec2),
+                area: wp.array(dtype=float), inv_cell_area: float):
+    """f += A_k / dx^2 spread bilinearly over the four cells around x_k (:func:`add_cic`). A_k = 0
+    or a NaN point adds nothing."""
+    t = wp.tid()
+    a = area[t] * inv_cell_area
+    if a == 0.0:
+        return
+    add_cic(f, (xz[t][0] - origin[0]) * inv_cell - 0.5, (xz[t][1] - origin[1]) * inv_cell - 0.5, a)
 
 
 @wp.kernel

@@ -46,6 +46,7 @@ from ..core import (GRAVITY, KERNEL_OPTIONS, WarpwaterError, check_finite, check
 from ..cpu_threads import launch
 from ..waves.base import wave_jacobian, wave_normal
 from ..waves.flat import FlatWater
+from .field import add_cic
 
 wp.set_module_options(KERNEL_OPTIONS)
 
@@ -176,28 +177,7 @@ def deposit_entries(entered: wp.array(dtype=int), pos: wp.array(dtype=wp.vec3), 
     if entered[i] == 0:
         return
     p = pos[i]
-    n = foam.shape[0]
-    u = (p[0] - foam_origin[0]) * foam_inv_cell - 0.5
-    v = (p[2] - foam_origin[1]) * foam_inv_cell - 0.5
-    if not wp.isfinite(u * v):
-        return
-    i0 = int(wp.floor(u))
-    j0 = int(wp.floor(v))
-    wu = u - float(i0)
-    wv = v - float(j0)
-    for di in range(2):
-        for dj in range(2):
-            ii = i0 + di
-            jj = j0 + dj
-            if ii >= 0 and ii < n and jj >= 0 and jj < n:
-                w = 1.0 - wu
-                if di == 1:
-                    w = wu
-                if dj == 1:
-                    w *= wv
-                else:
-                    w *= 1.0 - wv
-                wp.atomic_add(foam, ii, jj, amount * w)
+    add_cic(foam, (p[0] - foam_origin[0]) * foam_inv_cell - 0.5, (p[2] - foam_origin[1]) * foam_inv_cell - 0.5, amount)
 
 
 @functools.cache
