@@ -117,6 +117,28 @@ class _Item:
     layer: object = None
     follow: object = None
     offset: object = None
+    bed: object = None
+
+
+def _bed_function(plane, body, meshes, device):
+    """cell centres (N, N, 2) -> y_bed (N, N) of a water body's foam grid: the authored plane
+    ``warpwater:foamfield_bed`` (y_0, slope_x, slope_z) where there is one, else the scenery under
+    the water (``foam/bed.py``: rays from the still-water plane), else None (deep water)."""
+    if plane is not None:
+        y0, sx, sz = plane
+        return lambda c: y0 + sx * c[..., 0] + sz * c[..., 1]
+    if not meshes:
+        return None
+    from .foam.bed import scenery_bed
+
+    m = np.eye(4) if body.local_to_world is None else np.asarray(body.local_to_world, np.float64)
+    to_water = np.linalg.inv(m)  # world = [p, 1] @ M: scenery into the water's frame (still water at y = 0)
+    local = []
+    for mesh in meshes:
+        w = np.asarray(mesh.points, np.float64) @ np.asarray(mesh.local_to_world, np.float64)[:3, :3] \
+            + np.asarray(mesh.local_to_world, np.float64)[3, :3]
+        local.append((w @ to_water[:3, :3] + to_water[3, :3], np.asarray(mesh.face_indices).reshape(-1)))
+    return lambda c: scenery_bed(local, c, device)
 
 
 class FoamDriver:
@@ -140,16 +162,16 @@ class FoamDriver:
                 kw = {"size": size, "resolution": 256,
                       "wave_velocity": 1.0 if body.model.model_name in CURRENT_MODELS else 0.0, **spec.foam}
                 field = FoamField(FoamSettings(**kw), center=center, device=device)
-                if spec.bed is not None:
-                    c = field.cell_centers()
-                    y0, sx, sz = spec.bed
-                    field.set_bed(y0 + sx * c[..., 0] + sz * c[..., 1])
+                bed_fn = _bed_function(spec.bed, body, scene.meshes, device)
+                if bed_fn is not None:
+                    field.set_bed(bed_fn(field.cell_centers()))
             spray = None
             if spec.spray is not None:
                 kw = {"emit_size": field.settings.size if field else size,
                       "emit_resolution": min(256, field.settings.resolution) if field else 256, **spec.spray}
                 spray = SprayParticles(SpraySettings(**kw), center=center, foam=field, device=device)
             item = _Item(body, field, spray, spec.substeps)
+            item.bed = bed_fn if field is not None else None
             from .foam.bodies import BodyFoam
 
             index = next(k for k, w in enumerate(scene.water) if w is body)
@@ -175,7 +197,10 @@ class FoamDriver:
         if item.follow is not None:  # centred on the follow target (whole cells), like a dynamic layer's grid
             p = item.follow(t) + item.offset
             if item.field is not None:
+                origin = item.field.origin
                 item.field.recenter(p)
+                if item.bed is not None and item.field.origin != origin:  # the bed of the cells now under the grid
+                    item.field.set_bed(item.bed(item.field.cell_centers()))
             if item.spray is not None:
                 item.spray.recenter(p)
         if f > 0:
