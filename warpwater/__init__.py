@@ -25,7 +25,8 @@ _NAMES = {
     ".surface": ("WaterSurface",),
     ".bodies": ("BodyBuilder", "BodySolver", "BodySolverSettings", "BodySpec"),
     ".scene": ("Scene", "WaterBody", "default_scene", "load_scene", "simulate"),
-    ".plan": ("Plan", "SceneNeeds", "plan", "plan_scene"),
+    ".plan": ("Plan", "SceneNeeds", "plan"),
+    ".plan_from_scene": ("plan_scene",),
 }
 
 __all__ = [

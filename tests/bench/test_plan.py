@@ -17,8 +17,10 @@ import pytest
 from warpwater.bench import reference as ref
 from warpwater.bench.tables import build_table, load_table
 from warpwater.core import WarpwaterError
-from warpwater.plan import (CALM_WIND, REFLECTIONS, SSR_MAX_FALLBACK, STILL_WIND, WHITECAP_WIND, Plan, SceneNeeds,
-                            add_plan_parser, cmd_plan, plan, plan_scene)
+from warpwater.cli.parsers import add_plan_parser
+from warpwater.cli.plan_command import cmd_plan
+from warpwater.plan import CALM_WIND, REFLECTIONS, SSR_MAX_FALLBACK, STILL_WIND, WHITECAP_WIND, Plan, SceneNeeds, plan
+from warpwater.plan_from_scene import plan_scene
 
 ASSETS = os.path.join(os.path.dirname(__file__), "..", "..", "usd_assets")
 POND = SceneNeeds(extent=30.0, camera_distance=12.0, fov=60.0, wind_speed=2.0)

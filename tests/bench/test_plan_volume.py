@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from warpwater.bench.tables import load_table
-from warpwater.plan import VOLUME_MAX_ERROR, SceneNeeds, plan, scene_needs
+from warpwater.plan import VOLUME_MAX_ERROR, SceneNeeds, plan
+from warpwater.plan_from_scene import scene_needs
 
 from .test_plan import log_uniform, synthetic_table
 

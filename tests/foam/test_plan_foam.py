@@ -7,7 +7,7 @@ import os
 import pytest
 
 from warpwater.bench.foam_bench import table_section
-from warpwater.plan import plan_scene
+from warpwater.plan_from_scene import plan_scene
 from warpwater.plan_foam import DEFAULT_SPRAY_BUDGET, SPRAY_BUDGETS, choose_foam
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))

@@ -188,7 +188,7 @@ def cmd_render(args) -> int:
 
 
 def cmd_plan(args) -> int:
-    from warpwater.plan import cmd_plan as run
+    from warpwater.cli.plan_command import cmd_plan as run
 
     return run(args)
 
