@@ -121,24 +121,29 @@ class _Item:
 
 
 def _bed_function(plane, body, meshes, device):
-    """cell centres (N, N, 2) -> y_bed (N, N) of a water body's foam grid: the authored plane
-    ``warpwater:foamfield_bed`` (y_0, slope_x, slope_z) where there is one, else the scenery under
-    the water (``foam/bed.py``: rays from the still-water plane), else None (deep water)."""
+    """field -> y_bed per cell of a water body's foam grid (``FoamField.set_bed``): the authored
+    plane ``warpwater:foamfield_bed`` (y_0, slope_x, slope_z) where there is one, else the scenery
+    under the water (``foam/bed.py``: rays from the still-water plane, on the device), else None
+    (deep water)."""
     if plane is not None:
         y0, sx, sz = plane
-        return lambda c: y0 + sx * c[..., 0] + sz * c[..., 1]
+        return lambda field: (lambda c: y0 + sx * c[..., 0] + sz * c[..., 1])(field.cell_centers())
     if not meshes:
         return None
-    from .foam.bed import scenery_bed
+    from .foam.bed import SceneryBed
 
     m = np.eye(4) if body.local_to_world is None else np.asarray(body.local_to_world, np.float64)
     to_water = np.linalg.inv(m)  # world = [p, 1] @ M: scenery into the water's frame (still water at y = 0)
     local = []
     for mesh in meshes:
-        w = np.asarray(mesh.points, np.float64) @ np.asarray(mesh.local_to_world, np.float64)[:3, :3] \
-            + np.asarray(mesh.local_to_world, np.float64)[3, :3]
+        lw = np.asarray(mesh.local_to_world, np.float64)
+        w = np.asarray(mesh.points, np.float64) @ lw[:3, :3] + lw[3, :3]
         local.append((w @ to_water[:3, :3] + to_water[3, :3], np.asarray(mesh.face_indices).reshape(-1)))
-    return lambda c: scenery_bed(local, c, device)
+    bed = SceneryBed(local, device)  # one BVH; a moving grid only re-casts its rays
+    if bed.empty:
+        return None
+    return lambda field: bed.cells(field.origin, field.cell, field.settings.resolution,
+                                   field.bed if field._has_bed else None)
 
 
 class FoamDriver:
@@ -164,7 +169,7 @@ class FoamDriver:
                 field = FoamField(FoamSettings(**kw), center=center, device=device)
                 bed_fn = _bed_function(spec.bed, body, scene.meshes, device)
                 if bed_fn is not None:
-                    field.set_bed(bed_fn(field.cell_centers()))
+                    field.set_bed(bed_fn(field))
             spray = None
             if spec.spray is not None:
                 kw = {"emit_size": field.settings.size if field else size,
@@ -200,7 +205,7 @@ class FoamDriver:
                 origin = item.field.origin
                 item.field.recenter(p)
                 if item.bed is not None and item.field.origin != origin:  # the bed of the cells now under the grid
-                    item.field.set_bed(item.bed(item.field.cell_centers()))
+                    item.field.set_bed(item.bed(item.field))
             if item.spray is not None:
                 item.spray.recenter(p)
         if f > 0:

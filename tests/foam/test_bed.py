@@ -64,9 +64,13 @@ def test_driver_bed_follows_the_water_frame_and_prefers_the_authored_plane():
     lifted = np.eye(4)
     lifted[3, 1] = -0.3  # the water 0.3 m lower: the beach is 0.3 m higher above its still water
     body = types.SimpleNamespace(local_to_world=lifted)
-    c = np.array([[[0.0, 0.0], [-2.0, 1.0]]])
-    bed = _bed_function(None, body, [mesh], "cpu")(c)
+    # a 3 x 3 foam grid of 1 m cells whose centres include (0, 0) (cell 2, 0) and (-2, 1) (cell 0, 1)
+    field = types.SimpleNamespace(origin=(-2.5, -0.5), cell=1.0, settings=types.SimpleNamespace(resolution=3),
+                                  _has_bed=0, bed=None)
+    field.cell_centers = lambda: np.stack(np.meshgrid(-2.0 + np.arange(3), np.arange(3.0), indexing="ij"), -1)
+    pick = ([2, 0], [0, 1])
+    bed = _bed_function(None, body, [mesh], "cpu")(field).numpy()[pick][None]  # on the device, no host copy
     np.testing.assert_allclose(bed, [[-0.5 + 0.3, -0.5 - 0.2 + 0.3]], atol=1e-6)
-    plane = _bed_function((-2.0, 0.0, 0.0), body, [mesh], "cpu")(c)
+    plane = _bed_function((-2.0, 0.0, 0.0), body, [mesh], "cpu")(field)[pick][None]
     np.testing.assert_array_equal(plane, [[-2.0, -2.0]])
     assert _bed_function(None, body, [], "cpu") is None

@@ -12,7 +12,8 @@ meets a face from the side its normal points to (outward for a closed solid, up 
 * no hit below: deep water, y_bed = -``DEEP`` (no shore foam).
 
 So a bridge or an overhang above the water (its lower faces face down) keeps the water under it,
-and an island's or a beach's part above the water is dry. Scenery is taken at its rest pose.
+and an island's or a beach's part above the water is dry. Scenery is taken at its rest pose; its
+BVH is built once (:class:`SceneryBed`), and a grid that moves only re-casts its rays on the device.
 """
 
 import numpy as np
@@ -26,47 +27,83 @@ DEEP = 1.0e4
 """Depth [m] given to cells with no scenery below them (deep water)."""
 
 
-@wp.kernel
-def bed_from_rays(mesh: wp.uint64, xz: wp.array(dtype=wp.vec2), reach: float, out: wp.array(dtype=float)):
-    """out[i] = y_bed of cell i (module docstring): -d, +1 (dry) or -DEEP."""
-    i = wp.tid()
-    o = wp.vec3(xz[i][0], 0.0, xz[i][1])
+@wp.func
+def bed_at(mesh: wp.uint64, x: float, z: float, reach: float) -> float:
+    """y_bed at (x, z) (module docstring): -d, +1 (dry) or -DEEP."""
+    o = wp.vec3(x, 0.0, z)
     up = wp.mesh_query_ray(mesh, o, wp.vec3(0.0, 1.0, 0.0), reach)
     if up.result and up.sign < 0.0:
-        out[i] = 1.0
-        return
+        return 1.0
     down = wp.mesh_query_ray(mesh, o, wp.vec3(0.0, -1.0, 0.0), reach)
     if not down.result:
-        out[i] = -DEEP
-    elif down.sign < 0.0:
-        out[i] = 1.0
-    else:
-        out[i] = -down.t
+        return -DEEP
+    if down.sign < 0.0:
+        return 1.0
+    return -down.t
+
+
+@wp.kernel
+def bed_at_points(mesh: wp.uint64, xz: wp.array(dtype=wp.vec2), reach: float, out: wp.array(dtype=float)):
+    i = wp.tid()
+    out[i] = bed_at(mesh, xz[i][0], xz[i][1], reach)
+
+
+@wp.kernel
+def bed_at_cells(mesh: wp.uint64, origin: wp.vec2, cell: float, reach: float, out: wp.array2d(dtype=float)):
+    """out[i, j] = y_bed at the centre of cell (i, j) of a grid from ``origin`` (x along i)."""
+    i, j = wp.tid()
+    out[i, j] = bed_at(mesh, origin[0] + (float(i) + 0.5) * cell, origin[1] + (float(j) + 0.5) * cell, reach)
+
+
+class SceneryBed:
+    """The scenery ``meshes`` ((points (V, 3), flat triangle indices) in the water's frame) as one
+    ``wp.Mesh``, for bed heights at points or over a foam grid; ``empty`` without scenery."""
+
+    def __init__(self, meshes, device=None):
+        pts, idx, base = [], [], 0
+        for p, f in meshes:
+            p = np.asarray(p, np.float64).reshape(-1, 3)
+            f = np.asarray(f, np.int64).reshape(-1)
+            if p.shape[0] == 0 or f.size == 0:
+                continue
+            if f.size % 3 or f.min() < 0 or f.max() >= p.shape[0]:
+                raise WarpwaterError("scenery mesh for the foam bed: indices must be triangles into its points")
+            pts.append(p)
+            idx.append(f + base)
+            base += p.shape[0]
+        self.device = device
+        self.mesh = None
+        if pts:
+            p = np.concatenate(pts)
+            self.reach = float(np.abs(p[:, 1]).max()) * 2.0 + 1.0
+            self.mesh = wp.Mesh(points=wp.array(p.astype(np.float32), dtype=wp.vec3, device=device),
+                                indices=wp.array(np.concatenate(idx).astype(np.int32), dtype=wp.int32, device=device))
+
+    @property
+    def empty(self) -> bool:
+        return self.mesh is None
+
+    def at(self, xz) -> np.ndarray:
+        """y_bed [m] at world (x, z) points (..., 2) (float64 host array)."""
+        c = np.asarray(xz, np.float64)
+        pts = wp.array(c.reshape(-1, 2).astype(np.float32), dtype=wp.vec2, device=self.device)
+        out = wp.empty(pts.shape[0], dtype=float, device=self.device)
+        wp.launch(bed_at_points, dim=pts.shape[0], inputs=[self.mesh.id, pts, self.reach], outputs=[out],
+                  device=self.device)
+        return out.numpy().reshape(c.shape[:-1]).astype(np.float64)
+
+    def cells(self, origin, cell: float, n: int, out: wp.array | None = None) -> wp.array:
+        """y_bed at the centres of an n x n grid of ``cell`` [m] from ``origin`` (x, z), on the device
+        (into ``out`` when given): no host copy."""
+        if out is None or out.shape != (n, n):
+            out = wp.empty((n, n), dtype=float, device=self.device)
+        wp.launch(bed_at_cells, dim=(n, n), inputs=[self.mesh.id, wp.vec2(*origin), float(cell), self.reach],
+                  outputs=[out], device=self.device)
+        return out
 
 
 def scenery_bed(meshes, centers: np.ndarray, device=None) -> np.ndarray | None:
-    """y_bed [m] (still water at 0) at the (N, N, 2) cell centres ``centers`` from the scenery
-    ``meshes``: (points (V, 3), flat triangle indices) in the water's frame. None without
-    scenery."""
-    pts, idx, base = [], [], 0
-    for p, f in meshes:
-        p = np.asarray(p, np.float64).reshape(-1, 3)
-        f = np.asarray(f, np.int64).reshape(-1)
-        if p.shape[0] == 0 or f.size == 0:
-            continue
-        if f.size % 3 or f.min() < 0 or f.max() >= p.shape[0]:
-            raise WarpwaterError("scenery mesh for the foam bed: indices must be triangles into its points")
-        pts.append(p)
-        idx.append(f + base)
-        base += p.shape[0]
-    if not pts:
-        return None
-    p = np.concatenate(pts)
-    reach = float(np.abs(p[:, 1]).max()) * 2.0 + 1.0
-    mesh = wp.Mesh(points=wp.array(p.astype(np.float32), dtype=wp.vec3, device=device),
-                   indices=wp.array(np.concatenate(idx).astype(np.int32), dtype=wp.int32, device=device))
-    c = np.asarray(centers, np.float64)
-    xz = wp.array(c.reshape(-1, 2).astype(np.float32), dtype=wp.vec2, device=device)
-    out = wp.empty(xz.shape[0], dtype=float, device=device)
-    wp.launch(bed_from_rays, dim=xz.shape[0], inputs=[mesh.id, xz, reach], outputs=[out], device=device)
-    return out.numpy().reshape(c.shape[:2]).astype(np.float64)
+    """y_bed [m] (still water at 0) at the (..., 2) points ``centers`` from the scenery ``meshes``
+    (:class:`SceneryBed`); None without scenery."""
+    bed = SceneryBed(meshes, device)
+    return None if bed.empty else bed.at(centers)

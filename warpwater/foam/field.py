@@ -376,13 +376,22 @@ class FoamField:
 
     # -- inputs --------------------------------------------------------------------------------
     def set_bed(self, bed_y) -> None:
-        """Bed height y_bed [m] (world y, still water at 0) per cell, shape (N, N); None: deep water."""
+        """Bed height y_bed [m] (world y, still water at 0) per cell, shape (N, N): a host array
+        (checked, copied) or a float wp.array on the field's device (used as it is, e.g. from
+        ``foam.bed.SceneryBed.cells``); None: deep water."""
         if bed_y is None:
             self.bed = wp.zeros((1, 1), dtype=float, device=self.device)
             self._has_bed = 0
             self.wet.fill_(1.0)
             return
         n = self.settings.resolution
+        if isinstance(bed_y, wp.array):
+            if bed_y.shape != (n, n) or bed_y.dtype != wp.float32 or bed_y.device != self.device:
+                raise WarpwaterError(f"foam bed must be a ({n}, {n}) float32 array on {self.device}, got "
+                                     f"{bed_y.shape} {bed_y.dtype} on {bed_y.device}")
+            self.bed = bed_y
+            self._has_bed = 1
+            return
         arr = check_finite("foam bed", bed_y)
         if arr.shape != (n, n):
             raise WarpwaterError(f"foam bed must have one height per cell, shape ({n}, {n}); got {arr.shape}")

@@ -153,8 +153,8 @@ def deflate_pieces(data: bytes) -> bytes:
     from ..cpu_threads import map_threads
 
     n = len(data)
-    starts = range(0, max(n, 1), PNG_PIECE_BYTES)
-    pieces = [(data[a:a + PNG_PIECE_BYTES], a + PNG_PIECE_BYTES >= n) for a in starts]
+    view = memoryview(data)  # pieces without copies
+    pieces = [(view[a:a + PNG_PIECE_BYTES], a + PNG_PIECE_BYTES >= n) for a in range(0, max(n, 1), PNG_PIECE_BYTES)]
     body = b"".join(map_threads(_deflate_piece, pieces))
     return b"\x78\x01" + body + _struct.pack(">I", zlib.adler32(data) & 0xFFFFFFFF)  # 0x7801: fastest
 
