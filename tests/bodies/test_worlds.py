@@ -239,3 +239,20 @@ def test_reseed_many_worlds(rng):
     for w in range(n):
         ref = GerstnerWaves.from_wind(seed=int(seeds[w]), count=4, steepness=0.5).evaluate(xz[w:w + 1], 1.0)
         assert np.array_equal(got[w], ref.numpy()["displacement"][0]), w
+
+
+def test_external_wrench_set_once_stays_on_through_state_swaps():
+    """A wrench set on the first state only acts on every step of an s0 / s1 ping-pong (step copies it
+    with the pose), exactly as when it is set on both states."""
+    spec = BodySpec("box", density=500.0, half_extents=(0.3, 0.3, 0.3), position=(0.0, 50.0, 0.0))
+    runs = []
+    for both in (False, True):
+        model = build_bodies([spec], device="cpu")
+        s0, s1 = model.state(), model.state()
+        for s in (s0, s1) if both else (s0,):
+            s.body_f_ext.assign(np.array([[40.0, 0.0, -25.0, 0.0, 3.0, 0.0]], dtype=np.float32))
+        for k in range(9):
+            BodySolver(substeps=1).step(model, FlatWater(), s0, s1, DT, k * DT)
+            s0, s1 = s1, s0
+        runs.append(s0.body_q.numpy().copy())
+    np.testing.assert_array_equal(runs[0], runs[1])

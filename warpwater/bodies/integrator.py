@@ -179,6 +179,7 @@ class BodySolver:
         if state_out is not state_in:
             wp.copy(state_out.body_q, state_in.body_q)
             wp.copy(state_out.body_qd, state_in.body_qd)
+            wp.copy(state_out.body_f_ext, state_in.body_f_ext)  # the wrench stays on through s0 / s1 swaps
         if model.body_count == 0:
             return
         if water_model.required_outputs != frozenset(WAVE_OUTPUTS):  # limited by its other consumers

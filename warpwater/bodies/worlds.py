@@ -118,18 +118,19 @@ def reset_worlds(model: BodyModel, state: BodyState, worlds, body_q=None, body_q
     mask = world_mask(model, worlds)
     if (seas is None) != (seeds is None):
         raise WarpwaterError("give both seas and seeds to reseed the reset worlds, or neither")
-    if seas is not None:
-        if isinstance(worlds, wp.array):
-            raise WarpwaterError("reseeding needs worlds on the host (indices or a boolean mask), got a device mask")
-        if getattr(seas, "world_count", None) != model.world_count:
-            raise WarpwaterError(f"seas must be a WorldSeas of {model.world_count} worlds, got {seas!r}")
-        seas.reseed(np.flatnonzero(mask.numpy()), seeds)
     src_q = model.body_q if body_q is None else body_q
     src_qd = model.body_qd if body_qd is None else body_qd
     for name, arr, dtype in (("body_q", src_q, wp.transform), ("body_qd", src_qd, wp.spatial_vector)):
         if not isinstance(arr, wp.array) or arr.shape != (model.body_count,) or arr.dtype != dtype \
                 or arr.device != model.device:
             raise WarpwaterError(f"{name} must be a wp.array of {model.body_count} {dtype.__name__} on {model.device}")
+    if seas is not None:
+        if isinstance(worlds, wp.array):
+            raise WarpwaterError("reseeding needs worlds on the host (indices or a boolean mask), got a device mask")
+        if getattr(seas, "world_count", None) != model.world_count:
+            raise WarpwaterError(f"seas must be a WorldSeas of {model.world_count} worlds, got {seas!r}")
+        # (poses checked first: a refused reset changes nothing)
+        seas.reseed(np.flatnonzero(mask.numpy()), seeds)
     wp.launch(reset_selected_worlds, dim=model.body_count, device=model.device,
               inputs=[model.body_world, mask, src_q, src_qd],
               outputs=[state.body_q, state.body_qd, state.body_f_ext])
