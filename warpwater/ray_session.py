@@ -90,9 +90,8 @@ def gpus_per_task(ray, workers: int, flag: str = "--device cuda") -> float:
 
 
 def start(ray, workers: int, address: str | None, quiet: bool, command: str = "render") -> bool:
-    """Connect to Ray; returns whether this call started the session (and must stop it)."""
-    if address is not None:
-        check_address(address)
+    """Connect to Ray (``address`` already passed :func:`check_address`); returns whether this call
+    started the session (and must stop it)."""
     if ray.is_initialized():
         return False
     t0 = time.perf_counter()
@@ -136,7 +135,7 @@ def signals_deferred():
         yield
         return
     caught: list = []
-    sigs = (signal.SIGINT, signal.SIGTERM)
+    sigs = [s for s in (signal.SIGINT, signal.SIGTERM) if signal.getsignal(s) is not signal.SIG_IGN]  # ignored stays so
     previous = {s: signal.signal(s, lambda signum, frame: caught.append(signum)) for s in sigs}
     try:
         yield caught

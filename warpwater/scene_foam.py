@@ -121,7 +121,8 @@ class _Item:
 
 
 def _bed_function(plane, body, meshes, device):
-    """field -> y_bed per cell of a water body's foam grid (``FoamField.set_bed``): the authored
+    """field -> y_bed (relative to the still water) per cell of a water body's foam grid, whose
+    cells are world (x, z) (``FoamField.set_bed``): the authored
     plane ``warpwater:foamfield_bed`` (y_0, slope_x, slope_z) where there is one, else the scenery
     under the water (``foam/bed.py``: rays from the still-water plane, on the device), else None
     (deep water)."""
@@ -133,12 +134,12 @@ def _bed_function(plane, body, meshes, device):
     from .foam.bed import SceneryBed
 
     m = np.eye(4) if body.local_to_world is None else np.asarray(body.local_to_world, np.float64)
-    to_water = np.linalg.inv(m)  # world = [p, 1] @ M: scenery into the water's frame (still water at y = 0)
+    level = float(m[3, 1])  # the still water's world height; the grid's cells are world (x, z)
     local = []
     for mesh in meshes:
         lw = np.asarray(mesh.local_to_world, np.float64)
         w = np.asarray(mesh.points, np.float64) @ lw[:3, :3] + lw[3, :3]
-        local.append((w @ to_water[:3, :3] + to_water[3, :3], np.asarray(mesh.face_indices).reshape(-1)))
+        local.append((w - [0.0, level, 0.0], np.asarray(mesh.face_indices).reshape(-1)))
     bed = SceneryBed(local, device)  # one BVH; a moving grid only re-casts its rays
     if bed.empty:
         return None
@@ -161,8 +162,9 @@ class FoamDriver:
             if spec is None or body.model is None:
                 continue
             field = None
-            center = tuple(map(float, body.center))
-            size = float(max(body.size)) if body.rest_points is None else float(np.ptp(body.rest_points[:, [0, 2]]))
+            x0, x1, z0, z1 = body.footprint()  # world (x, z): where the surface samples its model and foam
+            center = (0.5 * (x0 + x1), 0.5 * (z0 + z1))
+            size = float(max(x1 - x0, z1 - z0))
             if spec.foam is not None:
                 kw = {"size": size, "resolution": 256,
                       "wave_velocity": 1.0 if body.model.model_name in CURRENT_MODELS else 0.0, **spec.foam}

@@ -267,6 +267,10 @@ def simulate_parallel(source: SceneSource, out_path, frames: int = 48, fps: floa
     stateful = stateful_water(scene, write)
     pure = [i for i in range(len(scene.water)) if i not in stateful]
     chunks = plan_chunks(frames, workers, chunk) if pure else []
+    if not pure and workers > 1:
+        warnings.warn(f"every water body carries state from frame to frame (a dynamic layer, a foam field or "
+                      f"written spectral foam, or a floating body's dry volume), so one task simulates it all: "
+                      f"--workers {workers} gives no speed-up here (the output is still clips)", stacklevel=2)
     tm.chunks = chunks
     if pure:
         longest = max(b - a for a, b in chunks) + 1

@@ -54,10 +54,15 @@ def cmd_view(args) -> int:
     host = args.host
     if not host:
         raise WarpwaterError("--host must be an address such as 127.0.0.1")
+    if not args.live:
+        for flag, given in (("--raytrace", getattr(args, "raytrace", False)),
+                            ("--resolution", getattr(args, "resolution", None) is not None)):
+            if given:
+                raise WarpwaterError(f"{flag} applies to --live only (a stage plays back its own time samples)")
+    port = pick_port(host, args.port)  # checks the host too
     if host not in LOCAL_HOSTS:
         print(f"warpwater view: warning: --host {host}: the page is reachable from other machines that can reach "
               "this address (the stage's data only, no files); use 127.0.0.1 to keep it local", file=sys.stderr)
-    port = pick_port(host, args.port)
     if port != args.port and args.port != 0:
         print(f"warpwater view: note: port {args.port} is busy; serving on {port}", file=sys.stderr)
     from .server import Player, ViewServer

@@ -23,6 +23,7 @@ import time
 
 import numpy as np
 
+from ..core import WarpwaterError
 from .glb import GlbMesh
 from .water_mesh import WaterShader
 
@@ -59,6 +60,8 @@ class ViewServer:
         self.server.scene.configure_environment_map("sunset", environment_intensity=0.6)
         self._stop = threading.Event()
         self._thread = None
+        self.error: Exception | None = None
+        """What stopped the frame loop, if it failed (re-raised by :meth:`wait`)."""
         self.shaders = [WaterShader(w.count, w.local_to_world, device=device) for w in source.water]
         self.encoders = [GlbMesh(w.faces, roughness=0.12) for w in source.water]
         self.water_nodes = [None] * len(source.water)
@@ -146,19 +149,22 @@ class ViewServer:
         def run():
             try:
                 loop(self._stop)
-            except Exception as exc:  # noqa: BLE001 (report on the page and stderr, keep serving)
-                import sys
-
-                print(f"warpwater view: error in the frame loop: {type(exc).__name__}: {exc}", file=sys.stderr)
+            except Exception as exc:  # noqa: BLE001 (the command fails with it: wait() raises it)
+                self.error = exc
                 self._stop.set()
 
         self._thread = threading.Thread(target=run, name="warpwater-view", daemon=True)
         self._thread.start()
 
     def wait(self) -> None:
-        """Block until Ctrl-C / SIGTERM (raised here as usual) or the frame loop stops."""
+        """Block until Ctrl-C / SIGTERM (raised here as usual) or the frame loop stops; an error in
+        the frame loop is raised here (the command then exits non-zero, naming it)."""
         while not self._stop.wait(0.2):
             pass
+        if self.error is not None:
+            if isinstance(self.error, WarpwaterError):
+                raise self.error
+            raise RuntimeError(f"the frame loop stopped: {type(self.error).__name__}: {self.error}") from self.error
 
     def stop(self) -> None:
         """Stop the frame loop and the server (quietly)."""
